@@ -1,0 +1,256 @@
+"""The three models and the one solve call (MODEL.md section 2).
+
+* ``in_plane``: the curvature planes held together: the inner tube's precurvature is
+  projected into the outer tube's plane (kappa2 cos(psi)), exact at psi = 0 (aligned) and
+  pi (opposed), where it is the paper's in-plane formula; the distal twist is psi.
+* ``rigid``: torsionally rigid, each tube keeps its base rotation along its length; the
+  curvature is the stiffness-weighted mean of the rotated precurvature vectors.
+* ``torsion``: the boundary-value model with the corrected equation (see torsion.py),
+  every equilibrium with its stability, and the branch a continuous input follows.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import shape
+from .torsion import Equilibrium, Overlap, branches, twist_state
+from .tubes import TubeError, TubeSet
+
+__all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature', 'curvature_field']
+
+MODELS = ('torsion', 'rigid', 'in_plane')
+MAX_STEP_FRACTION = 1.0 / 100.0   # longest integration step, as a fraction of the robot's length
+
+
+def in_plane_curvature(tubes: TubeSet, opposed: bool = False) -> float:
+    """The paper's in-plane assembly curvature (1/m), length- and stiffness-weighted.
+
+    kappa = (k1 l1 kappa1 +- k2 l2 kappa2) / (k1 l1 + k2 l2), l_i the curved lengths;
+    the minus sign when the planes are opposed (input pi).
+    """
+    o, i = tubes.outer, tubes.inner
+    w1 = o.bending_stiffness * o.curved_length
+    w2 = i.bending_stiffness * i.curved_length
+    sign = -1.0 if opposed else 1.0
+    return (w1 * o.precurvature + sign * w2 * i.precurvature) / (w1 + w2)
+
+
+def rigid_curvature(tubes: TubeSet, rotation: float) -> tuple[float, float]:
+    """Torsionally rigid assembly: (|u| in 1/m, plane angle phi = atan2(u_y, u_x) in rad)."""
+    o, i = tubes.outer, tubes.inner
+    k1, k2 = o.bending_stiffness, i.bending_stiffness
+    a1 = o.precurvature_angle
+    a2 = rotation + i.precurvature_angle
+    ux = (k1 * o.precurvature * math.cos(a1) + k2 * i.precurvature * math.cos(a2)) / (k1 + k2)
+    uy = (k1 * o.precurvature * math.sin(a1) + k2 * i.precurvature * math.sin(a2)) / (k1 + k2)
+    return math.hypot(ux, uy), math.atan2(uy, ux)
+
+
+def curvature_field(ov: Overlap, profile, model: str):
+    """u(s) in the outer frame (continued past the overlap), for a batch of twist profiles.
+
+    profile(s) -> (alpha, alpha'), each of shape (B, len(s)): rad and rad/m.
+    Returns a function s -> (B, len(s), 3) for shape.integrate.
+    """
+    l1 = ov.outer_length
+    l2 = l1 + ov.translation
+    share = ov.torque_share_outer
+
+    def u(s):
+        s = np.asarray(s, dtype=float)
+        outer_on = s <= l1
+        inner_on = s <= l2
+        kap1 = np.where(outer_on & (s >= ov.outer_curved_start), ov.kappa1, 0.0)
+        kap2 = np.where(inner_on & (s >= ov.inner_curved_start), ov.kappa2, 0.0)
+        w1 = np.where(outer_on, ov.k1, 0.0)
+        w2 = np.where(inner_on, ov.k2, 0.0)
+        alpha, rate = profile(s)
+        total = w1 + w2
+        if model == 'in_plane':
+            along = (w1 * kap1 + w2 * kap2 * np.cos(alpha + ov.phase)) / total
+            ux = along * math.cos(ov.phi1)
+            uy = along * math.sin(ov.phi1)
+        else:
+            ux = (w1 * kap1 * math.cos(ov.phi1) + w2 * kap2 * np.cos(alpha + ov.phi2)) / total
+            uy = (w1 * kap1 * math.sin(ov.phi1) + w2 * kap2 * np.sin(alpha + ov.phi2)) / total
+        on_overlap = s <= ov.overlap_length
+        uz = np.where(on_overlap, -share * rate, 0.0)
+        ux, uy, uz = np.broadcast_arrays(ux, uy, uz)
+        return np.stack([ux, uy, uz], axis=-1)
+
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """One solve: the prediction for one input (SI units; angles in rad).
+
+    distal_twist: alpha at the end of the overlap, what the rig's disk reads.
+    equilibria: every equilibrium at this input, ascending by distal twist; ``branch``
+    indexes the one followed. positions (N, 3) m and quaternions (N, 4) x, y, z, w are the
+    centerline frames base to tip at arc lengths ``s``; ``twist_profile`` is alpha(s).
+    """
+
+    model: str
+    rotation: float
+    translation: float
+    distal_twist: float
+    equilibria: tuple
+    branch: int
+    stability_number: float
+    stability_margin: float
+    s: np.ndarray
+    twist_profile: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+    solve_time: float
+    tubes: TubeSet = field(repr=False)
+    # Continuation state (distal value a_L and its grid interval), for ``previous=``.
+    state: tuple = field(default=(), repr=False)
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.equilibria[self.branch].stable)
+
+    @property
+    def unique_for_all_inputs(self) -> bool:
+        return self.stability_margin > 0.0
+
+    @property
+    def tip_position(self) -> np.ndarray | None:
+        return self.positions[-1] if len(self.positions) else None
+
+    @property
+    def tip_orientation(self) -> np.ndarray | None:
+        return self.quaternions[-1] if len(self.quaternions) else None
+
+    def as_dict(self) -> dict:
+        """Plain JSON-ready values (lists and floats)."""
+        return {
+            'model': self.model,
+            'rotation': self.rotation,
+            'translation': self.translation,
+            'distal_twist': self.distal_twist,
+            'tip_position': None if self.tip_position is None else self.tip_position.tolist(),
+            'tip_orientation': None if self.tip_orientation is None else self.tip_orientation.tolist(),
+            'lambda': self.stability_number,
+            'stability_margin': self.stability_margin,
+            'unique_for_all_inputs': self.unique_for_all_inputs,
+            'stable': self.stable,
+            'equilibria': [{'distal_twist': e.distal_twist, 'stable': e.stable} for e in self.equilibria],
+            'branch': self.branch,
+            's': self.s.tolist(),
+            'twist_profile': self.twist_profile.tolist(),
+            'centerline': self.positions.tolist(),
+            'orientations': self.quaternions.tolist(),
+            'solve_time': self.solve_time,
+        }
+
+
+def _check_rotation(rotation) -> float:
+    try:
+        value = float(rotation)
+    except (TypeError, ValueError):
+        raise TubeError('rotation', f'expected a number, got {rotation!r}') from None
+    if not math.isfinite(value):
+        raise TubeError('rotation', f'must be finite, got {value}')
+    return value
+
+
+def _check_model(model: str) -> str:
+    if model not in MODELS:
+        raise TubeError('model', f'unknown model {model!r} (expected one of {", ".join(MODELS)})')
+    return model
+
+
+def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, previous=None):
+    """(a_L, interval, list of Equilibrium, branch index) for the torsion model.
+
+    Without ``previous`` the branch is the one reached by moving the input continuously
+    from 0; with it, the one reached from ``previous`` (a Solution of the same tubes).
+    """
+    br = branches(tubes, translation)
+    ov = br.ov
+    target = rotation + ov.phase
+    if br.unique:  # one equilibrium for every input: no history to follow
+        roots, intervals = br.roots(target)
+        return float(roots[0]), int(intervals[0]), (Equilibrium(float(roots[0] - ov.phase), True),), 0, ov
+    if previous is not None and previous.state and previous.tubes == tubes and previous.model == 'torsion':
+        a_prev, j_prev = previous.state
+        t_prev = previous.rotation + ov.phase
+        if previous.translation != translation:
+            # A translation step: stay on the equilibrium nearest the previous distal value.
+            a_prev, j_prev = br.start_near(t_prev, a_prev)
+        a_l, j, _ = br.follow(a_prev, t_prev, target, j_from=j_prev)
+    else:
+        start = ov.phase
+        a0, j0 = br.start(start)
+        a_l, j, _ = br.follow(a0, start, target, j_from=j0)
+    roots, intervals = br.roots(target)
+    stable = br.is_stable(intervals)
+    equilibria = tuple(Equilibrium(float(r - ov.phase), bool(st)) for r, st in zip(roots, stable))
+    branch = int(np.argmin(np.abs(roots - a_l))) if roots.size else 0
+    if not roots.size:  # cannot happen (a_l is a root), but never index an empty tuple
+        equilibria = (Equilibrium(float(a_l - ov.phase), bool(br.is_stable(j))),)
+    return a_l, j, equilibria, branch, ov
+
+
+def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples: int = 101,
+          model: str = 'torsion', previous: Solution | None = None) -> Solution:
+    """Predict the distal twist and centerline for one input.
+
+    rotation: inner tube's base rotation psi (rad). translation: d (m), within the limits.
+    samples: centerline points, base to tip (0: no centerline, fastest).
+    Raises TubeError (one line naming the parameter) on bad input.
+    """
+    started = time.perf_counter()
+    if not isinstance(tubes, TubeSet):
+        raise TubeError('tubes', 'expected a TubeSet')
+    rotation = _check_rotation(rotation)
+    _check_model(model)
+    translation = tubes.check_translation(translation)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0 or samples == 1:
+        raise TubeError('samples', f'expected 0 or an integer >= 2, got {samples!r}')
+    if model == 'torsion':
+        a_l, j, equilibria, branch, ov = torsion_equilibria(tubes, rotation, translation, previous)
+        state = (a_l, j)
+        alpha_l = a_l - ov.phase
+
+        def profile(s):
+            a, rate = twist_state(ov, a_l, np.minimum(s, ov.overlap_length))
+            return (a - ov.phase)[None, ...], rate[None, ...]
+
+        base_rate = float(twist_state(ov, a_l, 0.0)[1])
+        # theta1(0) = Lt1 theta1'(0), theta1' = -g2 alpha' / (g1 + g2): the outer tube's
+        # transmission turns its material frame at the base plate.
+        base_rotation = -tubes.outer.transmission_length * ov.torque_share_outer * base_rate
+    else:
+        ov = branches(tubes, translation).ov
+        alpha_l = rotation
+        equilibria, branch, state = (Equilibrium(rotation, True),), 0, ()
+
+        def profile(s):
+            return np.full((1,) + np.shape(s), rotation), np.zeros((1,) + np.shape(s))
+
+        base_rotation = 0.0
+
+    if samples:
+        breakpoints = (ov.outer_curved_start, ov.inner_curved_start, ov.curved_start, ov.overlap_length)
+        nodes, index = shape.integration_grid(ov.tip_length, samples, breakpoints,
+                                              ov.tip_length * MAX_STEP_FRACTION)
+        u = curvature_field(ov, profile, model)
+        poses = shape.integrate(nodes, u, np.array([base_rotation]))[0][index]
+        s_out = nodes[index]
+        positions = poses[:, :3, 3]
+        quaternions = shape.quaternions_from_matrices(poses[:, :3, :3])
+        twist_profile = profile(s_out)[0][0]
+    else:
+        s_out = twist_profile = np.empty(0)
+        positions, quaternions = np.empty((0, 3)), np.empty((0, 4))
+    return Solution(model, rotation, translation, float(alpha_l), equilibria, branch,
+                    ov.stability_number, ov.stability_margin, s_out, twist_profile, positions,
+                    quaternions, time.perf_counter() - started, tubes, state)

@@ -1,0 +1,140 @@
+"""Vectorised sweeps of the input, following the branch in the order of the sweep.
+
+Every equilibrium of every input is found at once (one bracket search and one
+vectorised root refinement); a short pass then follows the branch: it stays on the run
+it is on while that run has a root, and snaps where the run ends, as a rig does.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import shape
+from .models import MAX_STEP_FRACTION, Solution, _check_model, curvature_field
+from .torsion import branches, twist_state
+from .tubes import TubeError, TubeSet
+
+__all__ = ['Sweep', 'sweep']
+
+_TIP_BATCH = 512
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A sweep's results, one entry per input (rad, m).
+
+    snapped[i] is True where the followed branch ended between input i-1 and i and the
+    tubes snapped to another equilibrium.
+    """
+
+    model: str
+    translation: float
+    rotations: np.ndarray
+    distal_twist: np.ndarray
+    n_equilibria: np.ndarray
+    stable: np.ndarray
+    snapped: np.ndarray
+    tip_position: np.ndarray | None
+    stability_number: float
+    stability_margin: float
+
+
+def _tips(ov, model, profile_of, base_rotation, count, tip_steps):
+    nodes, _ = shape.integration_grid(
+        ov.tip_length, 2, (ov.outer_curved_start, ov.inner_curved_start, ov.curved_start,
+                           ov.overlap_length), ov.tip_length / tip_steps)
+    out = np.empty((count, 3))
+    for lo in range(0, count, _TIP_BATCH):
+        sl = slice(lo, min(lo + _TIP_BATCH, count))
+        u = curvature_field(ov, lambda s: profile_of(sl, s), model)
+        out[sl] = shape.integrate(nodes, u, base_rotation[sl], tip_only=True)[:, :3, 3]
+    return out
+
+
+def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = 'torsion',
+          with_tips: bool = False, tip_steps: int = 64, start: Solution | None = None) -> Sweep:
+    """Solve for every input in ``rotations`` (rad), in order, following the branch.
+
+    The first input is reached from rotation 0 (or from ``start``, a Solution), each
+    next input from the previous one. with_tips adds the tip positions (m).
+    """
+    _check_model(model)
+    d = tubes.check_translation(translation)
+    psi = np.asarray(rotations, dtype=float).ravel()
+    if psi.size == 0:
+        raise TubeError('rotations', 'no inputs to sweep')
+    if not np.all(np.isfinite(psi)):
+        raise TubeError('rotations', 'must be finite')
+    br = branches(tubes, d)
+    ov = br.ov
+    count = psi.size
+    if model != 'torsion':
+        a_l = psi + ov.phase
+        n_eq = np.ones(count, dtype=int)
+        stable = np.ones(count, dtype=bool)
+        snapped = np.zeros(count, dtype=bool)
+    else:
+        target = psi + ov.phase
+        rows, j = br.brackets(target)
+        roots = br.refine(target[rows], j)
+        n_eq = np.bincount(rows, minlength=count)
+        if br.unique:
+            a_l = roots
+            stable = br.is_stable(j)
+            snapped = np.zeros(count, dtype=bool)
+        else:
+            a_l, stable, snapped = _follow_branch(br, tubes, psi, target, rows, j, roots, n_eq, start)
+    distal = a_l - ov.phase
+    tips = None
+    if with_tips:
+        share = ov.torque_share_outer
+        if model == 'torsion':
+            def profile_of(sl, s):
+                a, rate = twist_state(ov, a_l[sl, None], np.minimum(s, ov.overlap_length)[None, :])
+                return a - ov.phase, rate
+
+            base_rate = twist_state(ov, a_l, 0.0)[1]
+            base_rotation = -tubes.outer.transmission_length * share * base_rate
+        else:
+            def profile_of(sl, s):
+                shape_ = (len(psi[sl]), len(s))
+                return np.broadcast_to(psi[sl, None], shape_), np.zeros(shape_)
+
+            base_rotation = np.zeros(count)
+        tips = _tips(ov, model, profile_of, base_rotation, count, tip_steps)
+    return Sweep(model, d, psi, distal, n_eq, np.asarray(stable, dtype=bool), snapped, tips,
+                 ov.stability_number, ov.stability_margin)
+
+
+def _follow_branch(br, tubes, psi, target, rows, j, roots, n_eq, start):
+    count = psi.size
+    offsets = np.concatenate([[0], np.cumsum(n_eq)])
+    a_l = np.empty(count)
+    stable = np.empty(count, dtype=bool)
+    snapped = np.zeros(count, dtype=bool)
+    if start is not None and start.state and start.tubes == tubes:
+        a_cur, j_cur, _ = br.follow(start.state[0], start.rotation + br.ov.phase, target[0],
+                                    j_from=start.state[1])
+    else:
+        a0, j0 = br.start(br.ov.phase)
+        a_cur, j_cur, _ = br.follow(a0, br.ov.phase, target[0], j_from=j0)
+    run = br.run_of(j_cur)
+    stable_j = br.is_stable(j)
+    for i in range(count):
+        lo, hi = offsets[i], offsets[i + 1]
+        found = -1
+        for k in range(lo, hi):
+            if run[0] <= j[k] <= run[1]:
+                found = k
+                break
+        if found >= 0:
+            a_cur, j_cur = roots[found], int(j[found])
+        elif i > 0:
+            a_cur, j_cur, snaps = br.follow(a_cur, target[i - 1], target[i], j_from=j_cur)
+            snapped[i] = snaps > 0
+            run = br.run_of(j_cur)
+        a_l[i] = a_cur
+        stable[i] = bool(stable_j[found]) if found >= 0 else bool(br.is_stable(j_cur))
+    return a_l, stable, snapped

@@ -1,0 +1,452 @@
+"""The twist boundary-value problem (MODEL.md sections 2 and 3).
+
+With a = alpha + (phi2 - phi1) (the relative twist shifted by the precurvature
+directions) the corrected Euler-Lagrange equation is a'' = c(s) sin(a), with
+c piecewise constant along the overlap [0, L]:
+
+* c > 0 on [s_c, L], where both tubes are curved. Because both curved sections are
+  distal and the overlap ends where the first tube ends, this is always one interval
+  that ends at the overlap end, so the torque-free condition a'(L) = 0 makes it a
+  pendulum with a turning point at L: the closed form of MODEL.md section 3.
+* c = 0 on [0, s_c] (one of the tubes straight): a is linear there.
+
+Base condition: a(0) - tau a'(0) = psi + phi2 - phi1 (tau = 0: rigid transmission).
+
+Shooting from the distal end, the input that holds a given distal value a_L is an
+explicit function, ``input_for(a_L) = a(0) - tau a'(0)``, with no integration. So
+every equilibrium for an input is a root of one scalar function, its stability
+follows from the run of that function it lies on, and a sweep follows its branch by
+walking along the runs (see ``Branches``).
+
+Closed form on [s_c, L] with b = a - pi, x = sqrt(c) (L - s), b_L reduced to
+[-pi, pi], k = sin(b_L / 2), k' = cos(b_L / 2), m = k^2:
+
+    sin(b/2) = k cd(x | m)   <=>   tan(b/2) = k cn(x | m) / k'
+    b'(s) = 2 sqrt(c) k k' sn(x | m) / dn(x | m)
+
+The tangent form stays well conditioned near the separatrix (k' -> 0, inputs near 0),
+where inverting sin(b/2) ~ +-1 would lose half the digits.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import ellipj
+
+from .tubes import Tube, TubeSet
+
+__all__ = ['Overlap', 'overlap', 'Branches', 'branches', 'Equilibrium']
+
+TWO_PI = 2.0 * math.pi
+
+
+def _effective_precurvature(tube: Tube) -> tuple[float, float]:
+    """(kappa >= 0, angle): a negative precurvature is the same tube turned by pi."""
+    if tube.precurvature < 0.0:
+        return -tube.precurvature, tube.precurvature_angle + math.pi
+    return tube.precurvature, tube.precurvature_angle
+
+
+@dataclass(frozen=True)
+class Overlap:
+    """The coefficients of the twist problem for one tube set and translation.
+
+    Lengths in m, stiffnesses in N m^2, c in 1/m^2, angles in rad.
+    """
+
+    translation: float
+    outer_length: float        # L1, m
+    overlap_length: float      # L = min(L1, L1 + d): where the overlap ends
+    tip_length: float          # max(L1, L1 + d): arc length of the robot's tip
+    curved_start: float        # s_c: start of the interval where both tubes are curved
+    outer_curved_start: float  # where the outer tube's curved section starts
+    inner_curved_start: float  # where the inner tube's curved section starts (may be < 0)
+    k1: float
+    k2: float
+    g1: float
+    g2: float
+    kappa1: float
+    kappa2: float
+    phi1: float
+    phi2: float
+    c: float                   # c on [s_c, L]; 0 where either tube is straight
+    tau: float                 # transmission compliance length (MODEL.md: transmission)
+
+    @property
+    def sqrt_c(self) -> float:
+        return math.sqrt(self.c)
+
+    @property
+    def curved_overlap(self) -> float:
+        return self.overlap_length - self.curved_start
+
+    @property
+    def stability_number(self) -> float:
+        """lambda = sqrt(c) * (length of the overlap where c > 0)."""
+        return self.sqrt_c * self.curved_overlap
+
+    @property
+    def tau_effective(self) -> float:
+        """tau plus the straight overlap before s_c, which twists linearly like a transmission."""
+        return self.tau + self.curved_start
+
+    @property
+    def stability_margin(self) -> float:
+        """cos(lambda) - tau_eff sqrt(c) sin(lambda): > 0 means one equilibrium for every input."""
+        lam = self.stability_number
+        return math.cos(lam) - self.tau_effective * self.sqrt_c * math.sin(lam)
+
+    @property
+    def phase(self) -> float:
+        """phi2 - phi1: a = alpha + phase."""
+        return self.phi2 - self.phi1
+
+    @property
+    def torque_share_outer(self) -> float:
+        """theta1' = -torque_share_outer * alpha' (zero total torque)."""
+        return self.g2 / (self.g1 + self.g2)
+
+
+def overlap(tubes: TubeSet, translation: float) -> Overlap:
+    """The coefficients of the twist problem at ``translation`` (m), checked against the limits."""
+    d = tubes.check_translation(translation)
+    outer, inner = tubes.outer, tubes.inner
+    l1 = outer.length
+    length = min(l1, l1 + d)
+    tip = max(l1, l1 + d)
+    outer_start = outer.straight_length
+    inner_start = l1 + d - inner.curved_length
+    kappa1, phi1 = _effective_precurvature(outer)
+    kappa2, phi2 = _effective_precurvature(inner)
+    k1, k2 = outer.bending_stiffness, inner.bending_stiffness
+    g1, g2 = outer.torsional_stiffness, inner.torsional_stiffness
+    curved_start = min(max(0.0, outer_start, inner_start), length)
+    if curved_start >= length or kappa1 == 0.0 or kappa2 == 0.0:
+        c = 0.0
+        curved_start = length
+    else:
+        big_k = k1 * k2 * kappa1 * kappa2 / (k1 + k2)
+        c = big_k * (g1 + g2) / (g1 * g2)
+    # The inner carriage holds the inner tube's base: advancing it by d shortens its
+    # transmission by d (0 stays rigid); TubeSet has checked it stays positive.
+    lt2 = inner.transmission_length - d if inner.transmission_length > 0.0 else 0.0
+    lt1 = outer.transmission_length
+    tau = (lt2 * g1 + lt1 * g2) / (g1 + g2)
+    return Overlap(d, l1, length, tip, curved_start, outer_start, inner_start,
+                   k1, k2, g1, g2, kappa1, kappa2, phi1, phi2, c, tau)
+
+
+def _elliptic(b_distal, x):
+    """(b, b'/sqrt(c), cos b) at x = sqrt(c)(L - s), for distal values b_distal (arrays broadcast)."""
+    b_distal = np.asarray(b_distal, dtype=float)
+    turns = np.round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = np.sin(0.5 * wrapped)
+    kp = np.cos(0.5 * wrapped)
+    m = np.minimum(k * k, 1.0)
+    sn, cn, dn, _ = ellipj(x, m)
+    kcn = k * cn
+    half = np.arctan2(kcn, kp)
+    b = 2.0 * half + TWO_PI * turns
+    slope = 2.0 * k * kp * sn / dn
+    dn2 = kp * kp + kcn * kcn
+    cos_b = (kp * kp - kcn * kcn) / dn2
+    return b, slope, cos_b
+
+
+def twist_state(ov: Overlap, a_distal, s):
+    """a(s) and a'(s) (rad, rad/m) on the overlap for distal values ``a_distal``.
+
+    ``a_distal`` and ``s`` broadcast; s in [0, L].
+    """
+    a_distal = np.asarray(a_distal, dtype=float)
+    s = np.asarray(s, dtype=float)
+    if ov.c == 0.0:
+        return np.broadcast_to(a_distal, np.broadcast(a_distal, s).shape).copy(), \
+            np.zeros(np.broadcast(a_distal, s).shape)
+    rc = ov.sqrt_c
+    sc = ov.curved_start
+    x = rc * (ov.overlap_length - np.maximum(s, sc))
+    b, slope, _ = _elliptic(a_distal - math.pi, x)
+    a = b + math.pi
+    da = rc * slope
+    # Linear over the straight part [0, s_c): same slope as at s_c.
+    straight = s < sc
+    a = np.where(straight, a - da * (sc - s), a)
+    return a, da
+
+
+def input_for(ov: Overlap, a_distal):
+    """The shifted input psi + phi2 - phi1 that holds distal value(s) ``a_distal``: a(0) - tau a'(0)."""
+    a_distal = np.asarray(a_distal, dtype=float)
+    if ov.c == 0.0:
+        return a_distal.copy()
+    b, slope, _ = _elliptic(a_distal - math.pi, ov.stability_number)
+    return b + math.pi - ov.sqrt_c * slope * ov.tau_effective
+
+
+def input_for_scalar(ov: Overlap, a_distal: float) -> float:
+    """input_for for one float, with the math module (the hot path of a single solve)."""
+    if ov.c == 0.0:
+        return a_distal
+    b_distal = a_distal - math.pi
+    turns = round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = math.sin(0.5 * wrapped)
+    kp = math.cos(0.5 * wrapped)
+    sn, cn, dn, _ = ellipj(ov.stability_number, min(k * k, 1.0))
+    b = 2.0 * math.atan2(k * cn, kp) + TWO_PI * turns
+    return b + math.pi - ov.sqrt_c * (2.0 * k * kp * sn / dn) * ov.tau_effective
+
+
+def jacobi_positive(ov: Overlap, a_distal, steps: int = 96):
+    """Whether the Jacobi field w stays positive on (0, L] for each distal value.
+
+    w'' = c cos(a) w, w(0) = tau, w'(0) = 1 (MODEL.md section 3). On [0, s_c] w is linear
+    (w(s_c) = tau_eff, w' = 1); on the curved part it is propagated with the exact
+    transfer matrix of piecewise-constant coefficients. Together with w'(L) > 0, which is
+    d input / d a_L > 0, this is the second variation being positive: stability.
+    By Sturm comparison w cannot vanish when lambda <= pi/2, so that case is free.
+    """
+    a_distal = np.atleast_1d(np.asarray(a_distal, dtype=float))
+    lam = ov.stability_number
+    if ov.c == 0.0 or lam <= 0.5 * math.pi:
+        return np.ones(a_distal.shape, dtype=bool)
+    rc = ov.sqrt_c
+    dx = lam / steps
+    x_mid = lam - (np.arange(steps) + 0.5) * dx  # from s_c towards L
+    _, _, cos_b = _elliptic((a_distal - math.pi)[:, None], x_mid[None, :])
+    q = -cos_b  # c cos(a) / c, with a = b + pi; in units of x = sqrt(c) s
+    w = np.full(a_distal.shape, ov.tau_effective * rc)  # w scaled so that dw/dx = 1
+    dw = np.ones(a_distal.shape)
+    positive = w >= 0.0
+    for i in range(steps):
+        qi = q[:, i]
+        r = np.sqrt(np.abs(qi))
+        h = r * dx
+        grow = qi > 0
+        r_safe = np.where(r > 0.0, r, 1.0)
+        c_ = np.where(grow, np.cosh(h), np.cos(h))
+        s_over = np.where(r > 0.0, np.where(grow, np.sinh(h), np.sin(h)) / r_safe, dx)
+        s_times = np.where(grow, r * np.sinh(h), -r * np.sin(h))
+        w, dw = w * c_ + dw * s_over, w * s_times + dw * c_
+        positive &= w > 0.0
+    return positive
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """One equilibrium: distal twist alpha(L) (rad) and whether it is stable."""
+
+    distal_twist: float
+    stable: bool
+
+
+class Branches:
+    """All equilibria of one tube set at one translation, as runs of ``input_for``.
+
+    input_for(a) - a is 2 pi periodic; it is sampled once on a periodic grid. Between
+    folds (where d input/d a = 0) input_for is monotone; each monotone run is one branch
+    of equilibria. Increasing runs are stable when the Jacobi field stays positive
+    (the number of unstable modes only changes at folds), decreasing runs are unstable.
+    """
+
+    GRID = 1024
+
+    def __init__(self, ov: Overlap):
+        self.ov = ov
+        n = self.GRID
+        self.h = TWO_PI / n
+        self.a0 = -math.pi
+        grid = self.a0 + self.h * np.arange(n + 1)
+        values = input_for(ov, grid)
+        self.offset = values[:n] - grid[:n]              # periodic part, one period
+        self.amplitude = float(np.max(np.abs(self.offset)))
+        self.rising = np.diff(values) > 0.0              # interval j -> j+1
+        if np.all(self.rising):
+            self.starts = None                           # one run: unique for every input
+        else:
+            self.starts = np.flatnonzero(self.rising != np.roll(self.rising, 1))
+        stable_pts = jacobi_positive(ov, grid[:n])
+        self.stable_interval = self.rising & (stable_pts | np.roll(stable_pts, -1))
+        self.unique = self.starts is None
+
+    # -- the grid, extended periodically over all integers j ---------------------------
+    def point(self, j):
+        j = np.asarray(j)
+        return self.a0 + self.h * j
+
+    def value(self, j):
+        j = np.asarray(j)
+        return self.point(j) + self.offset[np.mod(j, self.GRID)]
+
+    def interval_of(self, a: float) -> int:
+        return int(math.floor((a - self.a0) / self.h))
+
+    def run_of(self, j: int) -> tuple[float, float]:
+        """Interval indices (first, last) of the run holding interval j (+-inf: unbounded)."""
+        if self.starts is None:
+            return -math.inf, math.inf
+        n = self.GRID
+        r = j % n
+        base = j - r
+        starts = self.starts
+        i = np.searchsorted(starts, r, side='right') - 1
+        first = base + (starts[i] if i >= 0 else starts[-1] - n)
+        nxt = np.searchsorted(starts, r, side='right')
+        last = base + (starts[nxt] if nxt < len(starts) else starts[0] + n) - 1
+        return int(first), int(last)
+
+    # -- roots -----------------------------------------------------------------------
+    def _window(self, target):
+        target = np.atleast_1d(np.asarray(target, dtype=float))
+        lo = np.floor((target - self.amplitude - self.a0) / self.h).astype(np.int64) - 2
+        hi = np.ceil((target + self.amplitude - self.a0) / self.h).astype(np.int64) + 2
+        return target, lo, hi
+
+    def brackets(self, target):
+        """For each target input (shifted), the intervals j whose ends bracket a root.
+
+        Returns (target index, interval j) arrays, sorted by target then j.
+        """
+        target, lo, hi = self._window(target)
+        width = int(np.max(hi - lo)) + 1
+        j = lo[:, None] + np.arange(width)[None, :]
+        f = self.value(j) - target[:, None]
+        valid = j[:, 1:] <= hi[:, None]
+        f0, f1 = f[:, :-1], f[:, 1:]
+        # Half-open intervals [a_j, a_j+1): a root on a grid point belongs to one interval only.
+        hit = valid & ((f0 == 0.0) | ((f0 < 0.0) & (f1 > 0.0)) | ((f0 > 0.0) & (f1 < 0.0)))
+        rows, cols = np.nonzero(hit)
+        return rows, j[rows, cols]
+
+    def refine(self, target, j, iterations=60):
+        """Roots a in interval j of input_for(a) = target (Illinois regula falsi, vectorised)."""
+        target = np.asarray(target, dtype=float)
+        a_lo = self.point(j).astype(float)
+        a_hi = a_lo + self.h
+        f_lo = input_for(self.ov, a_lo) - target
+        f_hi = input_for(self.ov, a_hi) - target
+        exact = f_lo == 0.0
+        f_tol = 2e-16 * (1.0 + np.abs(target))
+        for _ in range(iterations):
+            denom = f_hi - f_lo
+            safe = np.where(denom != 0.0, denom, 1.0)
+            a_new = np.where(denom != 0.0, a_hi - f_hi * (a_hi - a_lo) / safe, 0.5 * (a_lo + a_hi))
+            f_new = input_for(self.ov, a_new) - target
+            keep = np.sign(f_new) == np.sign(f_hi)
+            # Illinois: when the same end is retained, halve its value so it moves next time.
+            f_lo = np.where(keep, 0.5 * f_lo, f_hi)
+            a_lo = np.where(keep, a_lo, a_hi)
+            a_hi, f_hi = a_new, f_new
+            if np.all((np.abs(a_hi - a_lo) <= 1e-15 * (1.0 + np.abs(a_hi))) | (np.abs(f_new) <= f_tol)):
+                break
+        return np.where(exact, self.point(j), a_hi)
+
+    def roots(self, target: float):
+        """All roots (ascending) with their interval indices, for one shifted input."""
+        _, j = self.brackets(target)
+        if j.size == 0:
+            return np.empty(0), j
+        return np.array([self._refine_one(target, int(jj)) for jj in j]), j
+
+    def _refine_one(self, target: float, j: int) -> float:
+        """One root in interval j: secant steps kept inside the bracket (floats, no numpy)."""
+        ov = self.ov
+        a_lo = self.a0 + self.h * j
+        a_hi = a_lo + self.h
+        f_lo = input_for_scalar(ov, a_lo) - target
+        if f_lo == 0.0:
+            return a_lo
+        f_hi = input_for_scalar(ov, a_hi) - target
+        a, f = a_hi, f_hi
+        a_old, f_old = a_lo, f_lo
+        for _ in range(60):
+            a_new = a - f * (a - a_old) / (f - f_old) if f != f_old else 0.5 * (a_lo + a_hi)
+            if not a_lo < a_new < a_hi:
+                a_new = 0.5 * (a_lo + a_hi)  # the secant left the bracket: bisect
+            f_new = input_for_scalar(ov, a_new) - target
+            if f_new == 0.0:
+                return a_new
+            if (f_new > 0.0) == (f_lo > 0.0):
+                a_lo, f_lo = a_new, f_new
+            else:
+                a_hi, f_hi = a_new, f_new
+            step = abs(a_new - a)
+            a_old, f_old, a, f = a, f, a_new, f_new
+            if step <= 4e-16 * (1.0 + abs(a)) or a_hi - a_lo <= 4e-16 * (1.0 + abs(a)):
+                break
+        return a
+
+    def root_in_run(self, target: float, run: tuple) -> tuple[float, int] | None:
+        a, j = self.roots(target)
+        inside = (j >= run[0]) & (j <= run[1])
+        if not np.any(inside):
+            return None
+        i = int(np.flatnonzero(inside)[0])
+        return float(a[i]), int(j[i])
+
+    def is_stable(self, j) -> np.ndarray:
+        return self.stable_interval[np.mod(np.asarray(j), self.GRID)]
+
+    def start(self, target: float) -> tuple[float, int]:
+        """The equilibrium a rig starts in at this input: stable, with a_L nearest the input."""
+        a, j = self.roots(target)
+        stable = self.is_stable(j)
+        pool = np.flatnonzero(stable) if np.any(stable) else np.arange(a.size)
+        i = pool[np.argmin(np.abs(a[pool] - target))]
+        return float(a[i]), int(j[i])
+
+    def follow(self, a_from: float, t_from: float, t_to: float, j_from: int | None = None,
+               max_snaps: int = 64):
+        """The equilibrium reached from (a_from at input t_from) by moving the input to t_to.
+
+        Walks along the run that holds a_from; where the run ends (a fold) before t_to,
+        the tubes snap to the nearest stable equilibrium of another run at the fold's
+        input and go on from there. Returns (a, interval j, snapped count).
+        """
+        j = self.interval_of(a_from) if j_from is None else int(j_from)
+        if not (self.is_stable(j) or self.unique):
+            a_from, j = self.start_near(t_from, a_from)
+        snaps = 0
+        t = t_from
+        while True:
+            run = self.run_of(j)
+            found = self.root_in_run(t_to, run)
+            if found is not None:
+                return found[0], found[1], snaps
+            if snaps >= max_snaps:
+                break
+            direction = 1.0 if t_to > t else -1.0
+            # The fold: the run's extreme end in the direction of travel.
+            end_j = run[1] + 1 if self.rising[run[1] % self.GRID] == (direction > 0) else run[0]
+            t_fold = float(self.value(end_j))
+            a_fold = float(self.point(end_j))
+            a, jj = self.roots(t_fold + direction * 1e-9)
+            other = (jj < run[0]) | (jj > run[1])
+            stable = other & self.is_stable(jj)
+            pool = np.flatnonzero(stable) if np.any(stable) else np.flatnonzero(other)
+            if pool.size == 0:
+                break
+            i = pool[np.argmin(np.abs(a[pool] - a_fold))]
+            j = int(jj[i])
+            t = t_fold
+            snaps += 1
+        a, j = self.start_near(t_to, a_from)
+        return a, j, snaps
+
+    def start_near(self, target: float, a_near: float) -> tuple[float, int]:
+        a, j = self.roots(target)
+        stable = self.is_stable(j)
+        pool = np.flatnonzero(stable) if np.any(stable) else np.arange(a.size)
+        i = pool[np.argmin(np.abs(a[pool] - a_near))]
+        return float(a[i]), int(j[i])
+
+
+@lru_cache(maxsize=128)
+def branches(tubes: TubeSet, translation: float) -> Branches:
+    """Cached: the branches depend only on the tubes and the translation, not the input."""
+    return Branches(overlap(tubes, translation))

@@ -1,0 +1,152 @@
+"""The topic contract of the rig: every joint name, topic name and QoS profile, in one place.
+
+Only standard common_interfaces messages are used. SI units: rad and m.
+
+All profiles are reliable, volatile, keep-last: that is the ROS 2 default profile
+(``QoSProfile(depth=10)``), so ``ros2 topic pub``, ``ros2 topic echo`` and
+``ros2 bag record`` interoperate with every node without any ``--qos-*`` flag, and a
+subscriber that asks for the default profile always matches.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# --- joints -----------------------------------------------------------------------------
+
+INNER_ROTATION = 'inner_rotation'
+"""Rotation of the inner tube at its base, rad (not wrapped: 2 pi and 0 are different commands)."""
+INNER_TRANSLATION = 'inner_translation'
+"""Translation of the inner tube, m, within the rig's translation limits."""
+JOINT_NAMES: tuple[str, ...] = (INNER_ROTATION, INNER_TRANSLATION)
+JOINT_UNITS: dict[str, str] = {INNER_ROTATION: 'rad', INNER_TRANSLATION: 'm'}
+
+DISK_READING_JOINT = 'disk_reading'
+"""The one joint name in RIG_DISK_READING_STAMPED: the distal disk's reading, rad."""
+
+DEFAULT_FRAME_ID = 'ctr_base'
+"""Frame of the robot base: z along the tubes at the base, as in the model."""
+
+# --- topics -----------------------------------------------------------------------------
+
+# commands (user or controller -> model and rig)
+JOINT_COMMANDS = '/ctr/joint_commands'
+ROTATION_COMMAND = '/ctr/inner_rotation/command'
+TRANSLATION_COMMAND = '/ctr/inner_translation/command'
+TWIST_TARGET = '/ctr/twist_target'
+
+# model outputs
+MODEL_DISTAL_TWIST = '/ctr/model/distal_twist'
+MODEL_CENTERLINE = '/ctr/model/centerline'
+MODEL_FRAMES = '/ctr/model/frames'
+MODEL_JOINT_STATES = '/ctr/model/joint_states'
+DIAGNOSTICS = '/diagnostics'
+
+# rig outputs
+RIG_JOINT_STATES = '/ctr/rig/joint_states'
+RIG_DISK_READING = '/ctr/rig/disk_reading'
+RIG_DISK_READING_STAMPED = '/ctr/rig/disk_reading_stamped'
+CONTROLLER_STATUS = '/ctr/controller/status'
+
+# --- QoS --------------------------------------------------------------------------------
+
+
+def _reliable(depth: int) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+COMMAND_QOS = _reliable(10)
+"""Commands: reliable so no command is silently dropped (a lost step of a sweep is a wrong
+data point); volatile so a late-joining node never acts on a stale command; depth 10
+absorbs a burst from a script without blocking it."""
+
+PREDICTION_QOS = _reliable(10)
+"""Model predictions (twist, centerline, frames, model joint states): reliable so a
+recorded bag holds every prediction paired with its command; volatile because a
+prediction is only meaningful for the command that caused it; depth 10 lets a slow
+viewer (RViz) fall behind briefly without the model blocking."""
+
+STATE_QOS = _reliable(10)
+"""Rig measurements (joint states, disk readings, controller status): reliable because
+each reading is an experimental sample; volatile as readings are time-stamped and
+superseded; depth 10 covers bursts at the rig's rate."""
+
+DIAGNOSTICS_QOS = _reliable(10)
+"""/diagnostics: the profile the diagnostic_aggregator and rqt_robot_monitor use
+(the ROS default: reliable, volatile, depth 10), so standard tools see our status."""
+
+QOS_PROFILES: dict[str, QoSProfile] = {
+    'COMMAND_QOS': COMMAND_QOS,
+    'PREDICTION_QOS': PREDICTION_QOS,
+    'STATE_QOS': STATE_QOS,
+    'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,
+}
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the contract: topic name, ROS type, who talks to whom, QoS profile name."""
+
+    name: str
+    type: str
+    direction: str
+    qos: str
+    description: str
+
+    @property
+    def qos_profile(self) -> QoSProfile:
+        return QOS_PROFILES[self.qos]
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic(JOINT_COMMANDS, 'sensor_msgs/msg/JointState', 'user -> model, rig', 'COMMAND_QOS',
+          f'joint position command: name one joint or both, any order '
+          f'({INNER_ROTATION} rad, {INNER_TRANSLATION} m); velocity and effort are ignored'),
+    Topic(ROTATION_COMMAND, 'std_msgs/msg/Float64', 'user -> model, rig', 'COMMAND_QOS',
+          'inner tube rotation command, rad (not wrapped)'),
+    Topic(TRANSLATION_COMMAND, 'std_msgs/msg/Float64', 'user -> model, rig', 'COMMAND_QOS',
+          'inner tube translation command, m (within the translation limits)'),
+    Topic(TWIST_TARGET, 'std_msgs/msg/Float64', 'user -> controller', 'COMMAND_QOS',
+          'desired distal twist (disk reading), rad'),
+    Topic(MODEL_DISTAL_TWIST, 'std_msgs/msg/Float64', 'model -> user', 'PREDICTION_QOS',
+          'predicted relative twist at the distal end (what the disk reads), rad'),
+    Topic(MODEL_CENTERLINE, 'nav_msgs/msg/Path', 'model -> user', 'PREDICTION_QOS',
+          f'predicted centerline, base to tip, poses in {DEFAULT_FRAME_ID!r}, m'),
+    Topic(MODEL_FRAMES, 'geometry_msgs/msg/PoseArray', 'model -> user', 'PREDICTION_QOS',
+          'predicted material frames along the centerline (same samples as the centerline)'),
+    Topic(MODEL_JOINT_STATES, 'sensor_msgs/msg/JointState', 'model -> user', 'PREDICTION_QOS',
+          'joint values the latest prediction was made for (rad, m)'),
+    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'model, rig -> user',
+          'DIAGNOSTICS_QOS', 'solver and rig health: stability margin, rejected commands, timing'),
+    Topic(RIG_JOINT_STATES, 'sensor_msgs/msg/JointState', 'rig -> user, controller', 'STATE_QOS',
+          'measured joint values of the (simulated) rig (rad, m)'),
+    Topic(RIG_DISK_READING, 'std_msgs/msg/Float64', 'rig -> user, controller', 'STATE_QOS',
+          'distal disk reading, rad (1 degree resolution)'),
+    Topic(RIG_DISK_READING_STAMPED, 'sensor_msgs/msg/JointState', 'rig -> user, controller',
+          'STATE_QOS',
+          f'the disk reading with a time stamp: one joint {DISK_READING_JOINT!r}, '
+          'position [rad]'),
+    Topic(CONTROLLER_STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', 'controller -> user',
+          'STATE_QOS', 'twist controller state: level, message and key values (target, error)'),
+)
+
+
+def topic(name: str) -> Topic:
+    """The contract row for ``name``; KeyError names the unknown topic."""
+    for row in TOPICS:
+        if row.name == name:
+            return row
+    raise KeyError(f'no topic {name!r} in the contract')
+
+
+def markdown_table(topics: tuple[Topic, ...] = TOPICS) -> str:
+    """The contract as a Markdown table (for the README)."""
+    lines = ['| topic | type | direction | QoS | description |', '|---|---|---|---|---|']
+    for row in topics:
+        cells = [f'`{row.name}`', f'`{row.type}`', row.direction, f'`{row.qos}`',
+                 row.description.replace('|', '\\|')]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'

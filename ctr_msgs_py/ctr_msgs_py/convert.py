@@ -1,0 +1,219 @@
+"""Plain arrays -> standard ROS messages, fast.
+
+The ``encode_*`` functions return the serialized message (CDR bytes) that
+``publisher.publish(data)`` sends as it is (rclpy's ``Publisher.publish`` publishes a
+``bytes`` argument raw; a bytearray or memoryview is refused). Building a 101-pose
+nav_msgs/Path field by field costs milliseconds in rclpy because every setter checks
+types; encoding it here costs tens of microseconds.
+
+Format: what rmw_fastrtps (ROS 2 Jazzy) writes: the 4-byte encapsulation header
+``00 01 00 00`` (plain CDR, little endian, XCDR1), then the fields in order. Offsets for
+alignment count from the end of that header; every primitive is aligned to its size
+(float64 to 8); a string is a uint32 length that counts the terminating NUL, the UTF-8
+bytes and the NUL; a sequence is a uint32 count then the elements (no alignment padding
+when the sequence is empty). Padding bytes are zero here (Fast DDS leaves them as
+whatever was in its buffer; readers ignore them).
+
+Stamps are (sec: int32, nanosec: uint32), e.g. ``clock.now().seconds_nanoseconds()``.
+Positions m, quaternions (x, y, z, w), joint values rad or m. Values are written as given
+(NaN included): validation is the caller's job.
+
+The ``*_msg`` builders make message objects for low-rate topics (diagnostics, status).
+"""
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
+
+_ENCAPSULATION = b'\x00\x01\x00\x00'
+_POSE_BYTES = 7 * 8  # Point (x, y, z) + Quaternion (x, y, z, w), float64
+
+
+def _pad(offset: int, alignment: int) -> int:
+    return -offset % alignment
+
+
+def _utf8(text: str, what: str) -> bytes:
+    if not isinstance(text, str):
+        raise TypeError(f'{what}: expected str, got {type(text).__name__}')
+    if '\0' in text:
+        raise ValueError(f'{what}: a ROS string cannot contain NUL characters')
+    return text.encode('utf-8')
+
+
+def _header(stamp_sec: int, stamp_nanosec: int, frame_id: str) -> bytes:
+    """std_msgs/Header; valid at any 4-aligned offset (it holds no 8-byte field)."""
+    try:
+        stamp = struct.pack('<iI', stamp_sec, stamp_nanosec)
+    except struct.error:
+        raise ValueError(f'stamp: ({stamp_sec!r}, {stamp_nanosec!r}) is not an int32 sec and '
+                         'uint32 nanosec') from None
+    frame = _utf8(frame_id, 'frame_id')
+    return stamp + struct.pack('<I', len(frame) + 1) + frame + b'\0'
+
+
+def _poses(positions: Any, quaternions: Any) -> np.ndarray:
+    """(N, 7) float64 rows x, y, z, qx, qy, qz, qw."""
+    p = np.asarray(positions, dtype=np.float64)
+    q = np.asarray(quaternions, dtype=np.float64)
+    if p.size == 0 and q.size == 0:
+        return np.empty((0, 7))
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f'positions: expected shape (N, 3), got {p.shape}')
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise ValueError(f'quaternions: expected shape (N, 4), got {q.shape}')
+    if len(p) != len(q):
+        raise ValueError(f'positions and quaternions: {len(p)} positions but {len(q)} quaternions')
+    return np.concatenate((p, q), axis=1)
+
+
+def encode_float64(value: float) -> bytes:
+    """std_msgs/msg/Float64."""
+    return _ENCAPSULATION + struct.pack('<d', value)
+
+
+def encode_path(stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                positions: Any, quaternions: Any) -> bytes:
+    """nav_msgs/msg/Path of N poses, each PoseStamped carrying the Path's header.
+
+    positions: (N, 3) m; quaternions: (N, 4) x, y, z, w.
+    """
+    poses = _poses(positions, quaternions)
+    n = len(poses)
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    count_at = len(head) + _pad(len(head), 4)
+    first = count_at + 4                           # PoseStamped 0, 4-aligned
+    first_pose = first + len(head) + _pad(first + len(head), 8)
+    # Every later PoseStamped starts 8-aligned (after 8-byte doubles): one fixed stride.
+    pose_at = len(head) + _pad(len(head), 8)
+    stride = pose_at + _POSE_BYTES
+    size = first_pose + _POSE_BYTES + (n - 1) * stride if n else first
+    out = np.zeros(4 + size, dtype=np.uint8)
+    out[:4] = np.frombuffer(_ENCAPSULATION, np.uint8)
+    body = out[4:]
+    hb = np.frombuffer(head, np.uint8)
+    body[:len(head)] = hb
+    body[count_at:first] = np.frombuffer(struct.pack('<I', n), np.uint8)
+    if n:
+        body[first:first + len(head)] = hb
+        body[first_pose:first_pose + _POSE_BYTES] = np.frombuffer(poses[0].tobytes(), np.uint8)
+        rows = body[first_pose + _POSE_BYTES:].reshape(n - 1, stride)
+        rows[:, :len(head)] = hb
+        rows[:, pose_at:].view('<f8')[:] = poses[1:]
+    return out.tobytes()
+
+
+def encode_pose_array(stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                      positions: Any, quaternions: Any) -> bytes:
+    """geometry_msgs/msg/PoseArray of N poses. positions: (N, 3) m; quaternions: (N, 4) xyzw."""
+    poses = _poses(positions, quaternions)
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    count_at = len(head) + _pad(len(head), 4)
+    parts = [_ENCAPSULATION, head, bytes(count_at - len(head)), struct.pack('<I', len(poses))]
+    if len(poses):
+        parts += [bytes(_pad(count_at + 4, 8)), poses.astype('<f8').tobytes()]
+    return b''.join(parts)
+
+
+def _float64_sequence(parts: list, offset: int, values: Any, what: str) -> int:
+    array = np.asarray(values, dtype='<f8')
+    if array.ndim != 1:
+        raise ValueError(f'{what}: expected a 1-D sequence, got shape {array.shape}')
+    pad = _pad(offset, 4)
+    parts += [bytes(pad), struct.pack('<I', len(array))]
+    offset += pad + 4
+    if len(array):
+        pad = _pad(offset, 8)
+        parts += [bytes(pad), array.tobytes()]
+        offset += pad + array.nbytes
+    return offset
+
+
+def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
+                       positions: Any, velocities: Any = (), efforts: Any = (),
+                       frame_id: str = '') -> bytes:
+    """sensor_msgs/msg/JointState. positions rad or m per joint; velocities, efforts optional.
+
+    Lengths are written as given (ROS allows empty velocity/effort arrays).
+    """
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    parts: list[bytes] = [_ENCAPSULATION, head]
+    offset = len(head)
+    pad = _pad(offset, 4)
+    parts += [bytes(pad), struct.pack('<I', len(names))]
+    offset += pad + 4
+    for name in names:
+        data = _utf8(name, 'names')
+        pad = _pad(offset, 4)
+        parts += [bytes(pad), struct.pack('<I', len(data) + 1), data, b'\0']
+        offset += pad + 4 + len(data) + 1
+    offset = _float64_sequence(parts, offset, positions, 'positions')
+    offset = _float64_sequence(parts, offset, velocities, 'velocities')
+    _float64_sequence(parts, offset, efforts, 'efforts')
+    return b''.join(parts)
+
+
+# --- message objects for low-rate topics ------------------------------------------------
+
+
+def _time(stamp: Any) -> Time:
+    if isinstance(stamp, Time):
+        return stamp
+    sec, nanosec = stamp
+    return Time(sec=int(sec), nanosec=int(nanosec))
+
+
+def joint_state_msg(stamp: Any, names: Sequence[str], positions: Any, velocities: Any = (),
+                    efforts: Any = (), frame_id: str = '') -> JointState:
+    """sensor_msgs/msg/JointState; stamp: builtin_interfaces/Time or (sec, nanosec)."""
+    msg = JointState()
+    msg.header.stamp = _time(stamp)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(v) for v in np.ravel(positions)]
+    msg.velocity = [float(v) for v in np.ravel(velocities)]
+    msg.effort = [float(v) for v in np.ravel(efforts)]
+    return msg
+
+
+_LEVELS = {'OK': 0, 'WARN': 1, 'ERROR': 2, 'STALE': 3}
+
+
+def diagnostic_status_msg(name: str, level: int | str | bytes, message: str,
+                          hardware_id: str = '',
+                          values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
+    """diagnostic_msgs/msg/DiagnosticStatus.
+
+    level: 0..3 (OK, WARN, ERROR, STALE), their names, or the message's byte constant.
+    values: key -> value; values are written with str() (floats in full precision).
+    """
+    if isinstance(level, str):
+        level = _LEVELS[level.upper()]
+    if isinstance(level, (bytes, bytearray)):
+        level = level[0]
+    if not 0 <= int(level) <= 3:
+        raise ValueError(f'level: {level} is not one of 0 (OK), 1 (WARN), 2 (ERROR), 3 (STALE)')
+    status = DiagnosticStatus(name=name, message=message, hardware_id=hardware_id,
+                              level=bytes([int(level)]))
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+    return status
+
+
+def diagnostic_array_msg(stamp: Any, statuses: Iterable[tuple],
+                         frame_id: str = '') -> DiagnosticArray:
+    """diagnostic_msgs/msg/DiagnosticArray for DIAGNOSTICS.
+
+    stamp: builtin_interfaces/Time or (sec, nanosec). statuses: tuples
+    (name, level, message, hardware_id, {key: value}) as for `diagnostic_status_msg`.
+    """
+    msg = DiagnosticArray()
+    msg.header.stamp = _time(stamp)
+    msg.header.frame_id = frame_id
+    msg.status = [diagnostic_status_msg(*status) for status in statuses]
+    return msg

@@ -1,0 +1,32 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ctr_rig_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='CTR rig maintainers',
+    maintainer_email='maintainers@ctr-rig.dev',
+    description='Simulated concentric-tube rig, twist controller, recorder and experiment tools.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'rig_driver = ctr_rig_driver.rig_driver:main',
+            'twist_controller = ctr_rig_driver.twist_controller:main',
+            'recorder = ctr_rig_driver.recorder:main',
+            'experiment = ctr_rig_driver.experiment:main',
+            'analyze = ctr_rig_driver.analyze:main',
+        ],
+    },
+)

@@ -1,0 +1,288 @@
+"""The simulated rig (ctr_rig_driver.plant): actuators, scales, hysteresis, friction noise.
+
+A smooth stand-in twist model (monotone, odd about 180 degrees) is injected so these tests
+do not depend on the mechanics core; one test checks the default (core) model when the
+core is importable.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from ctr_rig_driver.plant import (
+    DEGREE, BallScrew, Indexer, PlantParameters, PrandtlIshlinskii, RigPlant, StickSlip,
+    loop_width, quantize, sweep_readings, up_down_sweep,
+)
+
+
+def stand_in(rotation: float, translation: float) -> float:
+    """Twist, rad: psi - 0.41 sin(psi) (the rig's map is close to it), plus a translation term."""
+    return rotation - 0.41 * math.sin(rotation) * (1.0 + 2.0 * translation)
+
+
+def plant(**changes) -> RigPlant:
+    return RigPlant(PlantParameters(**changes), twist_model=stand_in)
+
+
+SWEEP = up_down_sweep()  # 0 -> 360 -> 0 degrees in 1 degree steps
+
+
+def core_available() -> bool:
+    try:
+        from ctr_model.mechanics import solve  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------- actuators and scales
+
+@settings(max_examples=40, deadline=None)
+@given(target=st.floats(-20.0, 20.0), dt=st.floats(1e-4, 0.2))
+def test_indexer_is_rate_limited_and_reads_whole_degrees(target, dt):
+    rig = plant()
+    rig.command(rotation=target)
+    for _ in range(5):
+        before = rig.reading().rotation
+        reading = rig.step(dt)
+        assert abs(reading.rotation - before) <= 2.0 * dt + 1e-12
+        assert abs(reading.rotation_velocity) <= 2.0 + 1e-9
+        steps = reading.rotation_reading / DEGREE
+        assert steps == pytest.approx(round(steps), abs=1e-9)
+        assert reading.rotation_reading == round(reading.rotation / DEGREE) * DEGREE
+
+
+def test_one_degree_step_settles_well_under_50_ms():
+    rig = plant()
+    rig.command(rotation=DEGREE)
+    t = 0.0
+    while not rig.settled:
+        rig.step(1e-3)
+        t += 1e-3
+        assert rig.reading().rotation_moving or rig.settled
+    assert t < 0.015
+    assert rig.reading().rotation == DEGREE and not rig.reading().moving
+    assert rig.reading().rotation_velocity == pytest.approx(0.0, abs=2.0)
+
+
+def test_velocity_is_the_mean_speed_of_the_step():
+    rig = plant()
+    rig.command(rotation=1.0, translation=0.01)
+    reading = rig.step(0.1)
+    assert reading.rotation_velocity == pytest.approx(2.0)
+    assert reading.translation_velocity == pytest.approx(0.005)
+    assert reading.rotation == pytest.approx(0.2) and reading.translation == pytest.approx(5e-4)
+    assert reading.moving and not rig.settled
+
+
+def test_ball_screw_stops_at_the_end_stops_and_reports_the_clamp():
+    rig = plant()
+    result = rig.command(translation=0.25)
+    assert result.clamped == ('translation',) and result.translation_clamped
+    assert result.translation_target == 0.1 and result.translation_requested == 0.25
+    reading = rig.step(100.0)
+    assert reading.translation == 0.1 and reading.at_upper_stop and reading.at_stop
+    assert not reading.at_lower_stop and rig.settled
+    result = rig.command(translation=-1.0)
+    assert result.clamped == ('translation',) and result.translation_target == -0.1
+    reading = rig.step(100.0)
+    assert reading.translation == -0.1 and reading.at_lower_stop and reading.at_stop
+    result = rig.command(translation=0.05)
+    assert result.clamped == () and not result.translation_clamped
+    reading = rig.step(100.0)
+    assert reading.translation == 0.05 and not reading.at_stop
+    assert rig.command(rotation=1.0).clamped == ()
+
+
+def test_ball_screw_scale_resolution():
+    screw = BallScrew(rate=0.005, resolution=1e-5, limits=(-0.1, 0.1))
+    screw.command(0.0123456)
+    for _ in range(9):
+        screw.step(0.3)
+        assert screw.reading == round(screw.position / 1e-5) * 1e-5
+        assert abs(screw.reading - screw.position) <= 0.5e-5 + 1e-15
+    assert screw.position == 0.0123456 and screw.settled
+
+
+def test_rotation_is_unlimited_and_turns_are_counted():
+    indexer = Indexer()
+    indexer.command(4.0 * math.pi)
+    indexer.step(10.0)
+    assert indexer.position == 4.0 * math.pi and indexer.reading == pytest.approx(4.0 * math.pi)
+
+
+def test_translation_moves_the_twist():
+    rig = plant(hysteresis_width=0.0, friction_noise=0.0, disk_resolution=0.0)
+    rig.command(rotation=math.pi / 2)
+    rig.step(10.0)
+    before = rig.reading().disk_reading
+    rig.command(translation=0.05)
+    rig.step(100.0)
+    assert rig.reading().disk_reading == stand_in(math.pi / 2, 0.05) != before
+
+
+def test_bad_commands_are_refused():
+    rig = plant()
+    with pytest.raises(ValueError, match=r'^rotation: must be finite, got nan$'):
+        rig.command(rotation=float('nan'))
+    with pytest.raises(ValueError, match=r'^translation: expected a number'):
+        rig.command(translation='0.1')
+    with pytest.raises(ValueError, match=r'^dt: must not be negative'):
+        rig.step(-0.1)
+
+
+# --------------------------------------------------------------------------- hysteresis
+
+def test_default_loop_width_is_the_papers_14_degrees():
+    readings = sweep_readings(plant(), SWEEP, dt=0.05)
+    width = math.degrees(loop_width(SWEEP, readings))
+    assert 12.0 <= width <= 16.0
+    forward, reverse = readings[:361], readings[361:][::-1]
+    difference = np.degrees(reverse - forward[:360])
+    # The loop is widest mid-range: near the ends the lag is still unwinding.
+    assert abs(difference[0]) < 9.0 and abs(difference[180]) >= 12.0
+    assert readings[0] == 0.0 and readings[-1] > 0.0  # the return leg ends above 0: remanence
+
+
+def test_loop_width_without_noise_is_exactly_the_parameter():
+    width = math.radians(9.0)
+    for elements in (1, 3, 8):
+        readings = sweep_readings(plant(hysteresis_width=width, hysteresis_elements=elements,
+                                        friction_noise=0.0, disk_resolution=0.0), SWEEP, dt=0.05)
+        assert loop_width(SWEEP, readings) == pytest.approx(width, abs=1e-9)
+
+
+def test_zero_width_and_no_noise_reads_the_model_exactly():
+    rig = plant(hysteresis_width=0.0, friction_noise=0.0)
+    readings = sweep_readings(rig, SWEEP, dt=3e-3)
+    expected = [round(stand_in(x, 0.0) / DEGREE) * DEGREE for x in SWEEP]
+    assert readings.tolist() == expected
+    assert rig.reading().true_twist == stand_in(0.0, 0.0)
+
+
+def test_play_operator_lags_by_half_the_width_and_sticks_on_reversal():
+    backlash = PrandtlIshlinskii(width=0.2, elements=1)
+    assert backlash.update(0.05) == 0.0          # inside the play: stuck
+    assert backlash.update(1.0) == pytest.approx(0.9)
+    assert backlash.update(0.85) == pytest.approx(0.9)  # reversed: stuck again
+    assert backlash.update(0.5) == pytest.approx(0.6)
+    with pytest.raises(ValueError, match=r'^hysteresis_width: must not be negative, got -0.1$'):
+        PrandtlIshlinskii(width=-0.1)
+
+
+def test_stick_slip_error_stays_within_the_amplitude():
+    friction = StickSlip(amplitude=0.01, seed=3)
+    errors = [friction.update(z) - z for z in np.linspace(0.0, 2.0, 2001)]
+    assert -0.01 - 1e-12 <= min(errors) and max(errors) <= 0.45 * 0.01 + 1e-12
+    assert friction.slips > 100
+    assert -0.003 < float(np.mean(errors)) < -0.001  # a small mean lag (0.2 amplitude)
+    back = [friction.update(z) - z for z in np.linspace(2.0, 0.0, 2001)]
+    assert -0.45 * 0.01 - 1e-12 <= min(back) and max(back) <= 0.01 + 1e-12
+
+
+# --------------------------------------------------------------------------- rate independence and seeds
+
+def test_readings_do_not_depend_on_step_size_or_speed():
+    reference = sweep_readings(plant(), SWEEP, dt=1e-3)
+    assert sweep_readings(plant(), SWEEP, dt=3.7e-3).tolist() == reference.tolist()
+    assert sweep_readings(plant(), SWEEP, dt=0.05).tolist() == reference.tolist()
+    slow = plant(rotation_rate=0.3)
+    assert sweep_readings(slow, SWEEP, dt=0.02, dwell_s=0.5).tolist() == reference.tolist()
+
+
+def test_a_seed_repeats_and_different_seeds_differ():
+    first = sweep_readings(plant(seed=7), SWEEP, dt=0.05)
+    again = sweep_readings(plant(seed=7), SWEEP, dt=0.05)
+    other = sweep_readings(plant(seed=8), SWEEP, dt=0.05)
+    assert first.tolist() == again.tolist()
+    assert first.tolist() != other.tolist()
+    rig = plant(seed=7)
+    sweep_readings(rig, SWEEP[:100], dt=0.05)
+    rig.reset()
+    assert sweep_readings(rig, SWEEP, dt=0.05).tolist() == first.tolist()
+
+
+def test_without_noise_the_seed_does_not_matter():
+    a = sweep_readings(plant(seed=1, friction_noise=0.0), SWEEP, dt=0.05)
+    b = sweep_readings(plant(seed=2, friction_noise=0.0), SWEEP, dt=0.05)
+    assert a.tolist() == b.tolist()
+
+
+def test_dwell_passes_time_without_changing_the_reading():
+    rig = plant()
+    readings = sweep_readings(rig, [0.1, 0.2], dwell_s=0.25, dt=1e-3)
+    assert rig.reading().time == pytest.approx(0.5 + 0.2 / 2.0, abs=3e-3)
+    assert readings[-1] == rig.step(1.0).disk_reading
+
+
+# --------------------------------------------------------------------------- parameters
+
+@pytest.mark.parametrize('name, value, message', [
+    ('hysteresis_width', -0.1, 'hysteresis_width: must not be negative, got -0.1'),
+    ('rotation_rate', 0.0, 'rotation_rate: must be positive, got 0.0'),
+    ('translation_rate', -1.0, 'translation_rate: must be positive, got -1.0'),
+    ('disk_resolution', -1e-3, 'disk_resolution: must not be negative, got -0.001'),
+    ('indexer_resolution', float('inf'), 'indexer_resolution: must be finite, got inf'),
+    ('friction_noise', -0.01, 'friction_noise: must not be negative, got -0.01'),
+    ('friction_noise', 1e-9, 'friction_noise: must be 0 or at least 0.0001 rad, got 1e-09'),
+    ('hysteresis_elements', 0, 'hysteresis_elements: must be at least 1, got 0'),
+    ('hysteresis_elements', 2.5, 'hysteresis_elements: expected an integer, got 2.5'),
+    ('seed', -1, 'seed: must not be negative, got -1'),
+    ('shear_modulus_scale', 0.0, 'shear_modulus_scale: must be positive, got 0.0'),
+    ('translation_limits', (0.1, -0.1), 'translation_limits: lower 0.1 m is above upper -0.1 m'),
+    ('translation_limits', (0.1,), 'translation_limits: expected [lower, upper], got (0.1,)'),
+    ('translation_rate', True, 'translation_rate: expected a number, got True'),
+])
+def test_parameter_validation_names_the_parameter(name, value, message):
+    with pytest.raises(ValueError) as err:
+        PlantParameters(**{name: value})
+    assert str(err.value) == message
+    assert '\n' not in str(err.value)
+
+
+def test_parameters_from_ros_values():
+    params = PlantParameters.from_mapping({'rotation_rate': 3, 'translation_limits': [-0.05, 0.05],
+                                           'seed': 4, 'hysteresis_elements': 2.0})
+    assert params.rotation_rate == 3.0 and isinstance(params.rotation_rate, float)
+    assert params.translation_limits == (-0.05, 0.05) and params.seed == 4
+    assert params.hysteresis_elements == 2 and params.hysteresis_width == math.radians(14.0)
+    assert PlantParameters.from_mapping(params.as_dict()) == params
+    with pytest.raises(ValueError, match=r'^use_sim_time: unknown plant parameter$'):
+        PlantParameters.from_mapping({'use_sim_time': False})
+    assert PlantParameters.from_mapping({'use_sim_time': False}, strict=False) == PlantParameters()
+
+
+def test_start_position_is_inside_narrow_limits():
+    rig = RigPlant(PlantParameters(translation_limits=(0.01, 0.02)), twist_model=stand_in)
+    assert rig.reading().translation == 0.01 and rig.reading().at_lower_stop
+
+
+def test_quantize():
+    assert quantize(0.6 * DEGREE, DEGREE) == DEGREE
+    assert quantize(0.123, 0.0) == 0.123
+
+
+# --------------------------------------------------------------------------- the default (core) model
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_default_model_is_the_mechanics_core():
+    rig = RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0, disk_resolution=0.0))
+    readings = sweep_readings(rig, np.radians([45.0, 90.0, 170.0, 180.0]), dt=0.05)
+    assert math.degrees(readings[1]) == pytest.approx(66.4169, abs=1e-3)
+    assert math.degrees(readings[2]) == pytest.approx(163.2554, abs=1e-3)
+    assert math.degrees(readings[3]) == pytest.approx(180.0, abs=1e-6)
+    softer = RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0,
+                                      disk_resolution=0.0, shear_modulus_scale=0.8))
+    assert sweep_readings(softer, [math.radians(90.0)], dt=0.05)[0] < readings[1]
+
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_default_loop_width_with_the_mechanics_core():
+    readings = sweep_readings(RigPlant(), SWEEP, dt=0.05)
+    assert 12.0 <= math.degrees(loop_width(SWEEP, readings)) <= 16.0
+    exact = sweep_readings(RigPlant(PlantParameters(friction_noise=0.0, disk_resolution=0.0)),
+                           SWEEP, dt=0.05)
+    assert loop_width(SWEEP, exact) == pytest.approx(math.radians(14.0), abs=1e-9)

@@ -1,0 +1,249 @@
+"""Command validation: exact user-facing messages, and random messages never slip through."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ctr_msgs_py import contract
+from ctr_msgs_py.validate import (CommandRejected, JointCommand, RejectionCounter,
+                                  from_joint_state, from_rotation, from_translation, quote_name)
+
+LIMITS = (-0.1, 0.1)
+ROT, TRA = contract.INNER_ROTATION, contract.INNER_TRANSLATION
+
+
+def js(names, positions, velocities=(), efforts=()) -> JointState:
+    msg = JointState()
+    msg.name = list(names)
+    msg.position = list(positions)
+    msg.velocity = list(velocities)
+    msg.effort = list(efforts)
+    return msg
+
+
+# --- accepted ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize('names, positions, expected', [
+    ([ROT, TRA], [1.5, 0.02], JointCommand(1.5, 0.02)),
+    ([TRA, ROT], [0.02, 1.5], JointCommand(1.5, 0.02)),
+    ([ROT], [-7.0], JointCommand(rotation=-7.0)),
+    ([TRA], [-0.1], JointCommand(translation=-0.1)),  # limits are inclusive
+    ([TRA], [0.1], JointCommand(translation=0.1)),
+    ([ROT], [1e300], JointCommand(rotation=1e300)),  # rotation is not wrapped
+])
+def test_joint_state_accepted(names, positions, expected):
+    assert from_joint_state(js(names, positions), LIMITS) == expected
+
+
+def test_velocity_and_effort_ignored():
+    msg = js([ROT], [1.0], velocities=[math.nan, 2.0], efforts=[math.inf])
+    assert from_joint_state(msg, LIMITS) == JointCommand(rotation=1.0)
+
+
+def test_negative_zero_is_zero():
+    command = from_joint_state(js([ROT, TRA], [-0.0, -0.0]), LIMITS)
+    assert command == JointCommand(0.0, 0.0)
+    assert math.copysign(1.0, command.rotation) == 1.0
+    assert math.copysign(1.0, command.translation) == 1.0
+    assert math.copysign(1.0, from_rotation(Float64(data=-0.0)).rotation) == 1.0
+    assert math.copysign(1.0, from_translation(-0.0, LIMITS).translation) == 1.0
+
+
+def test_float64_commands():
+    assert from_rotation(Float64(data=3.0)) == JointCommand(rotation=3.0)
+    assert from_rotation(2) == JointCommand(rotation=2.0)
+    assert isinstance(from_rotation(2).rotation, float)
+    assert from_translation(Float64(data=0.05), LIMITS) == JointCommand(translation=0.05)
+    assert from_translation(0.0, (0.0, 0.0)) == JointCommand(translation=0.0)
+
+
+def test_joint_command_is_frozen():
+    with pytest.raises(AttributeError):
+        JointCommand(1.0).rotation = 2.0
+    assert JointCommand() == JointCommand(None, None)
+
+
+# --- rejected: the exact message, and nothing returned -----------------------------------
+
+LONG = 'x' * 10000
+
+REJECTIONS = [
+    (js([], []), 'JointState',
+     'empty name list (expected inner_rotation and/or inner_translation)'),
+    (js([], [1.0]), 'JointState',
+     'empty name list (expected inner_rotation and/or inner_translation)'),
+    (js([ROT, TRA], [1.0]), 'JointState', '2 names but 1 position'),
+    (js([ROT], []), 'JointState', '1 name but 0 positions'),
+    (js([ROT], [1.0, 2.0]), 'JointState', '1 name but 2 positions'),
+    (js(['foo'], [1.0]), 'JointState',
+     "unknown joint name 'foo' (expected inner_rotation, inner_translation)"),
+    (js([ROT, 'Inner_Translation'], [1.0, 0.0]), 'JointState',
+     "unknown joint name 'Inner_Translation' (expected inner_rotation, inner_translation)"),
+    (js([''], [1.0]), 'JointState',
+     "unknown joint name '' (expected inner_rotation, inner_translation)"),
+    (js([LONG], [1.0]), 'JointState',
+     "unknown joint name 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx'... (10000 characters) "
+     "(expected inner_rotation, inner_translation)"),
+    (js(['a\nb'], [1.0]), 'JointState',
+     "unknown joint name 'a\\nb' (expected inner_rotation, inner_translation)"),
+    (js([ROT, ROT], [1.0, 2.0]), 'JointState', "duplicate joint name 'inner_rotation'"),
+    (js([TRA, ROT, TRA], [0.0, 1.0, 0.0]), 'JointState',
+     "duplicate joint name 'inner_translation'"),
+    (js([ROT], [math.nan]), ROT, 'position is NaN'),
+    (js([ROT], [math.inf]), ROT, 'position is inf'),
+    (js([ROT], [-math.inf]), ROT, 'position is -inf'),
+    (js([TRA], [math.nan]), TRA, 'position is NaN'),
+    (js([TRA, ROT], [0.0, math.nan]), ROT, 'position is NaN'),
+    (js([TRA], [0.25]), TRA, '0.25 m is outside the limits [-0.1, 0.1] m'),
+    (js([ROT, TRA], [0.0, -0.1000001]), TRA, '-0.1000001 m is outside the limits [-0.1, 0.1] m'),
+    (js([TRA], [1e308]), TRA, '1e+308 m is outside the limits [-0.1, 0.1] m'),
+]
+
+
+@pytest.mark.parametrize('msg, subject, reason', REJECTIONS)
+def test_joint_state_rejected(msg, subject, reason):
+    result = None
+    with pytest.raises(CommandRejected) as info:
+        result = from_joint_state(msg, LIMITS)
+    assert result is None
+    assert str(info.value) == f'{subject}: {reason}'
+    assert (info.value.subject, info.value.reason) == (subject, reason)
+    assert isinstance(info.value, ValueError)
+
+
+def test_joint_state_message_shape_for_examples():
+    with pytest.raises(CommandRejected) as info:
+        from_joint_state(js([TRA], [0.25]), LIMITS)
+    assert str(info.value) == 'inner_translation: 0.25 m is outside the limits [-0.1, 0.1] m'
+
+
+@pytest.mark.parametrize('call, message', [
+    (lambda: from_rotation(Float64(data=math.nan)), 'inner_rotation: position is NaN'),
+    (lambda: from_rotation(math.inf), 'inner_rotation: position is inf'),
+    (lambda: from_translation(Float64(data=-math.inf), LIMITS),
+     'inner_translation: position is -inf'),
+    (lambda: from_translation(0.2, LIMITS),
+     'inner_translation: 0.2 m is outside the limits [-0.1, 0.1] m'),
+    (lambda: from_translation(Float64(data=-0.5), (0.0, 0.05)),
+     'inner_translation: -0.5 m is outside the limits [0.0, 0.05] m'),
+])
+def test_float64_rejected(call, message):
+    result = None
+    with pytest.raises(CommandRejected) as info:
+        result = call()
+    assert result is None
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize('limits, message', [
+    ((0.1, -0.1), 'translation_limits: [0.1, -0.1] m is not a finite interval'),
+    ((0.0, math.inf), 'translation_limits: [0.0, inf] m is not a finite interval'),
+    ((0.0,), 'translation_limits: expected (low, high) in m, got (0.0,)'),
+])
+def test_bad_limits_are_a_programming_error(limits, message):
+    with pytest.raises(ValueError) as info:
+        from_translation(0.0, limits)
+    assert not isinstance(info.value, CommandRejected)
+    assert str(info.value) == message
+
+
+def test_rotation_only_message_ignores_limits():
+    assert from_joint_state(js([ROT], [1.0]), (1.0, -1.0)) == JointCommand(rotation=1.0)
+
+
+@pytest.mark.parametrize('value', ['1.0', None, True, [1.0]])
+def test_non_numbers_are_type_errors(value):
+    with pytest.raises(TypeError):
+        from_rotation(value)
+
+
+def test_quote_name():
+    assert quote_name('abc') == "'abc'"
+    assert quote_name('a' * 40) == "'" + 'a' * 40 + "'"
+    assert quote_name('a' * 41) == "'" + 'a' * 40 + "'... (41 characters)"
+    # escapes (non-printable characters) cannot blow the line up either
+    assert len(quote_name('\U000e0001' * 40)) < 60
+    assert '\n' not in quote_name('\n' * 1000) and '\r' not in quote_name('\r\u2028')
+
+
+def test_rejection_counter():
+    counter = RejectionCounter()
+    for msg in (js([], []), js([ROT], [math.nan]), js(['a'], [0.0])):
+        try:
+            from_joint_state(msg, LIMITS)
+        except CommandRejected as exc:
+            counter.record(exc)
+    assert counter.total == 3
+    assert counter.by_subject == {'JointState': 2, ROT: 1}
+    assert counter.last.startswith("JointState: unknown joint name 'a'")
+
+
+# --- random messages --------------------------------------------------------------------
+
+names = st.one_of(st.sampled_from([ROT, TRA]), st.sampled_from([ROT, TRA]),
+                  st.text(max_size=20), st.text(min_size=2000, max_size=3000),
+                  st.sampled_from(['inner_rotation ', 'INNER_ROTATION', 'disk_reading']))
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.floats(min_value=-0.2, max_value=0.2),
+                   st.sampled_from([-0.0, 0.0, 0.1, -0.1, math.nan, math.inf, -math.inf,
+                                    1e308, -1e308, 5e-324]))
+
+
+@st.composite
+def joint_states(draw):
+    n = draw(st.integers(0, 4))
+    name_list = draw(st.lists(names, min_size=n, max_size=n))
+    # mostly matching lengths, sometimes shorter or longer
+    m = draw(st.one_of(st.just(n), st.integers(0, 5)))
+    positions = draw(st.lists(values, min_size=m, max_size=m))
+    return js(name_list, positions, draw(st.lists(values, max_size=3)))
+
+
+@settings(max_examples=400, deadline=None)
+@given(joint_states())
+def test_random_joint_states(msg):
+    try:
+        command = from_joint_state(msg, LIMITS)
+    except CommandRejected as exc:
+        text = str(exc)
+        assert '\n' not in text and '\r' not in text and len(text) < 300
+        assert text == f'{exc.subject}: {exc.reason}'
+        return
+    # accepted: exactly the named joints, each named once, finite, within limits
+    names_ = list(msg.name)
+    assert names_ and len(names_) == len(set(names_)) == len(msg.position)
+    assert set(names_) <= set(contract.JOINT_NAMES)
+    given_ = dict(zip(names_, msg.position))
+    assert isinstance(command, JointCommand)
+    if ROT in given_:
+        assert math.isfinite(command.rotation) and command.rotation == given_[ROT]
+        assert math.copysign(1.0, command.rotation) == 1.0 or command.rotation != 0.0
+    else:
+        assert command.rotation is None
+    if TRA in given_:
+        assert math.isfinite(command.translation)
+        assert LIMITS[0] <= command.translation <= LIMITS[1]
+        assert command.translation == given_[TRA]
+    else:
+        assert command.translation is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(values)
+def test_random_float64_commands(value):
+    for call, attr in ((lambda: from_rotation(Float64(data=value)), 'rotation'),
+                       (lambda: from_translation(Float64(data=value), LIMITS), 'translation')):
+        try:
+            command = call()
+        except CommandRejected as exc:
+            assert '\n' not in str(exc) and len(str(exc)) < 300
+            continue
+        result = getattr(command, attr)
+        assert math.isfinite(result) and result == value
+        if attr == 'translation':
+            assert LIMITS[0] <= result <= LIMITS[1]
