@@ -69,9 +69,13 @@ class Reference:
     def residual(self, psi, p0):
         return self._shoot(psi, p0)[0][1]
 
-    def equilibria(self, psi, scan=(-60.0, 60.0), points=1201):
-        """Every base slope p0 with alpha'(L) = 0, and the distal twist of each."""
-        grid = np.linspace(*scan, points)
+    def equilibria(self, psi, points=161):
+        """Every base slope p0 with alpha'(L) = 0, and the distal twist of each.
+
+        |alpha'| <= 2 sqrt(c) on a pendulum with a turning point, so the scan covers it."""
+        c_max = max(self.c(0.5 * (a + b)) for a, b in zip(self.cuts[:-1], self.cuts[1:]))
+        half = 3.0 * math.sqrt(c_max) + 5.0
+        grid = np.linspace(-half, half, points)
         values = [self.residual(psi, p) for p in grid]
         roots = []
         for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):

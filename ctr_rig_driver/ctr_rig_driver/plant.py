@@ -22,7 +22,9 @@ Angles are not wrapped: the disk reading counts whole turns (a 0 -> 360 degree s
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
@@ -30,7 +32,7 @@ import numpy as np
 __all__ = [
     'TwistModel', 'PlantParameters', 'PlantReading', 'CommandResult', 'Indexer', 'BallScrew',
     'PrandtlIshlinskii', 'StickSlip', 'Disk', 'CoreTwistModel', 'RigPlant', 'quantize',
-    'paper_tube_set', 'sweep_readings', 'up_down_sweep', 'loop_width',
+    'rig_tube_set', 'rig_config_path', 'scale_shear_modulus', 'sweep_readings', 'up_down_sweep', 'loop_width',
 ]
 
 DEGREE = math.pi / 180.0
@@ -66,7 +68,10 @@ class PlantParameters:
     translation_resolution: m, step of the ball screw's scale (0: reads exactly).
     disk_resolution: rad, step of the graduated disk (0: reads exactly).
     hysteresis_width: rad, the largest forward/reverse difference of the hysteresis operator
-        once the loop is saturated (the paper's 14 degrees; 0: no hysteresis).
+        alone once the loop is saturated (0: no hysteresis). The default, 13 degrees, makes
+        the MEASURED loop of a 0 -> 360 -> 0 sweep in 1 degree steps the paper's 14 degrees:
+        the default friction noise (stick-slip lags in the direction of travel) and the
+        1 degree disk widen it by 1 degree.
     hysteresis_elements: number of play operators (1: a backlash with a parallelogram loop;
         more: thresholds spread evenly up to the largest, a loop with rounded corners).
     friction_noise: rad, largest stick-slip error (breakaway thresholds are drawn uniformly
@@ -83,7 +88,7 @@ class PlantParameters:
     translation_limits: tuple[float, float] = (-0.1, 0.1)
     translation_resolution: float = 1e-5
     disk_resolution: float = DEGREE
-    hysteresis_width: float = 14.0 * DEGREE
+    hysteresis_width: float = 13.0 * DEGREE
     hysteresis_elements: int = 8
     friction_noise: float = 0.5 * DEGREE
     seed: int = 0
@@ -332,17 +337,41 @@ class Disk:
 
 # --------------------------------------------------------------------------- the twist model
 
-def paper_tube_set(shear_modulus_scale: float = 1.0, translation_limits=(-0.1, 0.1)):
-    """The paper's rig (tube #2 outer, #3 inner, Table II), as config/rig.yaml has it, with
-    both shear moduli scaled. Needs ``ctr_model.mechanics``."""
-    from ctr_model.mechanics import Tube, TubeSet
+def rig_config_path() -> Path:
+    """The rig's parameter file: ``config/rig.yaml`` of the working tree when this module runs
+    from it, else the installed ``share/ctr_model/config/rig.yaml`` (ament index)."""
+    here = Path(__file__).resolve()
+    source = here.parents[2] / 'config' / 'rig.yaml'
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('ctr_model')) / 'config' / 'rig.yaml'
+    except Exception as err:  # PackageNotFoundError, or no AMENT_PREFIX_PATH
+        raise RuntimeError(f'rig.yaml: not found next to the sources ({source}) nor in the '
+                           f'ctr_model share folder ({err})') from None
 
-    g = 23e9 * shear_modulus_scale
-    outer = Tube(outer_diameter=2.591e-3, wall_thickness=0.292e-3, youngs_modulus=70e9,
-                 shear_modulus=g, precurvature=1.0 / 0.236, curved_length=0.2)
-    inner = Tube(outer_diameter=1.600e-3, wall_thickness=0.200e-3, youngs_modulus=70e9,
-                 shear_modulus=g, precurvature=1.0 / 0.294, curved_length=0.2)
-    return TubeSet(outer, inner, tuple(translation_limits))
+
+def scale_shear_modulus(tubes, shear_modulus_scale: float):
+    """``tubes`` (a TubeSet) with both tubes' shear modulus multiplied by the scale."""
+    if shear_modulus_scale == 1.0:
+        return tubes
+    return tubes.with_changes(
+        outer={'shear_modulus': tubes.outer.shear_modulus * shear_modulus_scale},
+        inner={'shear_modulus': tubes.inner.shear_modulus * shear_modulus_scale})
+
+
+def rig_tube_set(path: str | os.PathLike | None = None, shear_modulus_scale: float = 1.0,
+                 translation_limits=None):
+    """The tube set of a parameter file (default :func:`rig_config_path`, the paper's rig:
+    tube #2 outer, #3 inner, Table II) with both shear moduli scaled and, if given, other
+    translation limits (m). Needs ``ctr_model``."""
+    from ctr_model.params import load_tube_set
+
+    tubes = load_tube_set(rig_config_path() if path is None else path)
+    if translation_limits is not None:
+        tubes = tubes.with_changes(translation_limits=tuple(translation_limits))
+    return scale_shear_modulus(tubes, shear_modulus_scale)
 
 
 class CoreTwistModel:
@@ -426,8 +455,10 @@ class RigPlant:
     """The simulated rig: indexer and ball screw in, graduated disk out.
 
     ``twist_model(rotation, translation) -> twist`` gives the true distal twist (rad); by
-    default it is built from the mechanics core on the paper's tubes with
-    ``parameters.shear_modulus_scale`` (``tubes=`` replaces the tube set). Starts at rotation
+    default it is built from the mechanics core on the tubes of ``config/rig.yaml``
+    (:func:`rig_tube_set`) with ``parameters.shear_modulus_scale`` and the plant's translation
+    limits; ``tubes=`` replaces that tube set (used as given: apply the scale with
+    :func:`scale_shear_modulus`). Starts at rotation
     0 and the translation in range closest to 0, with relaxed hysteresis.
     """
 
@@ -437,7 +468,7 @@ class RigPlant:
         if twist_model is None:
             if tubes is None:
                 try:
-                    tubes = paper_tube_set(p.shear_modulus_scale, p.translation_limits)
+                    tubes = rig_tube_set(None, p.shear_modulus_scale, p.translation_limits)
                 except ImportError as err:
                     raise RuntimeError(f'twist_model: the mechanics core is not importable '
                                        f'({err}); pass twist_model=') from err
