@@ -14,7 +14,7 @@ from hypothesis import given, settings, strategies as st
 
 from ctr_rig_driver.plant import (
     DEGREE, BallScrew, Indexer, PlantParameters, PrandtlIshlinskii, RigPlant, StickSlip,
-    loop_width, quantize, sweep_readings, up_down_sweep,
+    loop_width, quantize, rig_config_path, rig_tube_set, sweep_readings, up_down_sweep,
 )
 
 
@@ -137,9 +137,12 @@ def test_bad_commands_are_refused():
 # --------------------------------------------------------------------------- hysteresis
 
 def test_default_loop_width_is_the_papers_14_degrees():
+    # hysteresis_width defaults to 13 degrees; the friction noise and the disk widen the
+    # measured loop by 1 degree, to the paper's 14 (the issue allows 14 +- 2).
+    assert PlantParameters().hysteresis_width == pytest.approx(math.radians(13.0))
     readings = sweep_readings(plant(), SWEEP, dt=0.05)
     width = math.degrees(loop_width(SWEEP, readings))
-    assert 12.0 <= width <= 16.0
+    assert width == pytest.approx(14.0, abs=1.0)
     forward, reverse = readings[:361], readings[361:][::-1]
     difference = np.degrees(reverse - forward[:360])
     # The loop is widest mid-range: near the ends the lag is still unwinding.
@@ -248,7 +251,7 @@ def test_parameters_from_ros_values():
                                            'seed': 4, 'hysteresis_elements': 2.0})
     assert params.rotation_rate == 3.0 and isinstance(params.rotation_rate, float)
     assert params.translation_limits == (-0.05, 0.05) and params.seed == 4
-    assert params.hysteresis_elements == 2 and params.hysteresis_width == math.radians(14.0)
+    assert params.hysteresis_elements == 2 and params.hysteresis_width == math.radians(13.0)
     assert PlantParameters.from_mapping(params.as_dict()) == params
     with pytest.raises(ValueError, match=r'^use_sim_time: unknown plant parameter$'):
         PlantParameters.from_mapping({'use_sim_time': False})
@@ -282,7 +285,27 @@ def test_default_model_is_the_mechanics_core():
 @pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_default_loop_width_with_the_mechanics_core():
     readings = sweep_readings(RigPlant(), SWEEP, dt=0.05)
-    assert 12.0 <= math.degrees(loop_width(SWEEP, readings)) <= 16.0
+    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
     exact = sweep_readings(RigPlant(PlantParameters(friction_noise=0.0, disk_resolution=0.0)),
                            SWEEP, dt=0.05)
-    assert loop_width(SWEEP, exact) == pytest.approx(math.radians(14.0), abs=1e-9)
+    assert loop_width(SWEEP, exact) == pytest.approx(math.radians(13.0), abs=1e-9)
+    # hysteresis off: no loop at all, every reading is the model's on the scale
+    off = sweep_readings(RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0)),
+                         SWEEP, dt=0.05)
+    assert loop_width(SWEEP, off) == 0.0
+
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_default_tubes_come_from_the_parameter_file():
+    from ctr_model.params import load_tube_set
+
+    assert rig_config_path().name == 'rig.yaml' and rig_config_path().is_file()
+    file_tubes = load_tube_set(rig_config_path())
+    assert rig_tube_set() == file_tubes
+    soft = rig_tube_set(shear_modulus_scale=0.8, translation_limits=(-0.05, 0.05))
+    assert soft.outer.shear_modulus == pytest.approx(0.8 * file_tubes.outer.shear_modulus)
+    assert soft.inner.shear_modulus == pytest.approx(0.8 * file_tubes.inner.shear_modulus)
+    assert soft.translation_limits == (-0.05, 0.05)
+    assert soft.outer.precurvature == file_tubes.outer.precurvature
+    rig = RigPlant(PlantParameters(shear_modulus_scale=0.8, translation_limits=(-0.05, 0.05)))
+    assert rig.twist_model.tubes == soft

@@ -147,9 +147,10 @@ def parameter_error_line(name: str, exc: Exception) -> str:
     if isinstance(exc, TubeError):
         return str(exc)
     if isinstance(exc, InvalidParameterTypeException):
-        return f'{name}: wrong type ({exc})'.replace('\n', ' ')
+        text = str(exc.args[0]) if exc.args else str(exc)
+        return f'{name}: wrong type ({text})'.replace('\n', ' ')
     if isinstance(exc, InvalidParameterValueException):
-        text = str(exc)
+        text = str(exc.args[0]) if exc.args else str(exc)
         reason = text.split('Reason: ', 1)[-1] if 'Reason: ' in text else text
         return f'{name}: {reason}'.replace('\n', ' ')
     return f'{name}: {exc}'.replace('\n', ' ')

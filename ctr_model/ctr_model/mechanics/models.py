@@ -224,10 +224,12 @@ def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples:
             a, rate = twist_state(ov, a_l, np.minimum(s, ov.overlap_length))
             return (a - ov.phase)[None, ...], rate[None, ...]
 
-        base_rate = float(twist_state(ov, a_l, 0.0)[1])
         # theta1(0) = Lt1 theta1'(0), theta1' = -g2 alpha' / (g1 + g2): the outer tube's
         # transmission turns its material frame at the base plate.
-        base_rotation = -tubes.outer.transmission_length * ov.torque_share_outer * base_rate
+        base_rotation = 0.0
+        if tubes.outer.transmission_length > 0.0:
+            base_rate = float(twist_state(ov, a_l, 0.0)[1])
+            base_rotation = -tubes.outer.transmission_length * ov.torque_share_outer * base_rate
     else:
         ov = branches(tubes, translation).ov
         alpha_l = rotation

@@ -67,30 +67,42 @@ def _se3_exp(omega, v):
 
     R = I + A [w] + B [w]^2 and t = v + B w x v + C w x (w x v), with [w]^2 = w w^T - |w|^2 I.
     """
-    theta2 = np.einsum('...i,...i->...', omega, omega)
+    lead = omega.shape[:-1]
+    omega = omega.reshape(-1, 3)
+    v = np.broadcast_to(v, lead + (3,)).reshape(-1, 3)
+    x, y, z = omega[:, 0], omega[:, 1], omega[:, 2]
+    theta2 = x * x + y * y + z * z
     small = theta2 < 1e-6
-    theta = np.sqrt(np.where(small, 1.0, theta2))
-    sin, cos = np.sin(theta), np.cos(theta)
-    a = np.where(small, 1.0 - theta2 / 6.0 + theta2 ** 2 / 120.0, sin / theta)
-    b = np.where(small, 0.5 - theta2 / 24.0 + theta2 ** 2 / 720.0, (1.0 - cos) / theta ** 2)
-    c = np.where(small, 1.0 / 6.0 - theta2 / 120.0 + theta2 ** 2 / 5040.0, (theta - sin) / theta ** 3)
-    x, y, z = omega[..., 0], omega[..., 1], omega[..., 2]
-    out = np.zeros(omega.shape[:-1] + (4, 4))
+    if np.any(small):
+        safe2 = np.where(small, 1.0, theta2)
+        theta = np.sqrt(safe2)
+        sin, cos = np.sin(theta), np.cos(theta)
+        a = np.where(small, 1.0 - theta2 / 6.0 + theta2 ** 2 / 120.0, sin / theta)
+        b = np.where(small, 0.5 - theta2 / 24.0 + theta2 ** 2 / 720.0, (1.0 - cos) / safe2)
+        c = np.where(small, 1.0 / 6.0 - theta2 / 120.0 + theta2 ** 2 / 5040.0, (theta - sin) / (safe2 * theta))
+    else:
+        theta = np.sqrt(theta2)
+        sin, cos = np.sin(theta), np.cos(theta)
+        a, b, c = sin / theta, (1.0 - cos) / theta2, (theta - sin) / (theta2 * theta)
+    out = np.zeros((omega.shape[0], 16))
     diag = 1.0 - b * theta2
     bx, by, bz = b * x, b * y, b * z
-    out[..., 0, 0] = diag + bx * x
-    out[..., 1, 1] = diag + by * y
-    out[..., 2, 2] = diag + bz * z
-    out[..., 0, 1] = bx * y - a * z
-    out[..., 1, 0] = bx * y + a * z
-    out[..., 0, 2] = bx * z + a * y
-    out[..., 2, 0] = bx * z - a * y
-    out[..., 1, 2] = by * z - a * x
-    out[..., 2, 1] = by * z + a * x
+    ax, ay, az = a * x, a * y, a * z
+    bxy, bxz, byz = bx * y, bx * z, by * z
+    out[:, 0] = diag + bx * x
+    out[:, 5] = diag + by * y
+    out[:, 10] = diag + bz * z
+    out[:, 1] = bxy - az
+    out[:, 4] = bxy + az
+    out[:, 2] = bxz + ay
+    out[:, 8] = bxz - ay
+    out[:, 6] = byz - ax
+    out[:, 9] = byz + ax
     wv = _cross(omega, v)
-    out[..., :3, 3] = v + b[..., None] * wv + c[..., None] * _cross(omega, wv)
-    out[..., 3, 3] = 1.0
-    return out
+    t = v + b[:, None] * wv + c[:, None] * _cross(omega, wv)
+    out[:, 3], out[:, 7], out[:, 11] = t[:, 0], t[:, 1], t[:, 2]
+    out[:, 15] = 1.0
+    return out.reshape(lead + (4, 4))
 
 
 def _prefix_products(steps):
@@ -149,6 +161,17 @@ def integrate(nodes, curvature, base_rotation, tip_only=False):
 def quaternions_from_matrices(rot):
     """Unit quaternions (x, y, z, w), w >= 0, from rotation matrices (..., 3, 3)."""
     r = rot
+    four_w2 = 1.0 + r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]
+    if np.all(four_w2 > 0.25):
+        # Rotations short of about 150 degrees (a robot's frames almost always): w is
+        # large, dividing by it is well conditioned.
+        q = np.empty(r.shape[:-2] + (4,))
+        w4 = 2.0 * np.sqrt(four_w2)
+        q[..., 0] = (r[..., 2, 1] - r[..., 1, 2]) / w4
+        q[..., 1] = (r[..., 0, 2] - r[..., 2, 0]) / w4
+        q[..., 2] = (r[..., 1, 0] - r[..., 0, 1]) / w4
+        q[..., 3] = 0.25 * w4
+        return q / np.linalg.norm(q, axis=-1, keepdims=True)
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
     # Shepperd: build the quaternion from whichever of 4 w^2, 4 x^2, 4 y^2, 4 z^2 is
     # largest, so the division is always well conditioned.

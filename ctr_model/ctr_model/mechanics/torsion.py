@@ -139,7 +139,7 @@ def overlap(tubes: TubeSet, translation: float) -> Overlap:
                    k1, k2, g1, g2, kappa1, kappa2, phi1, phi2, c, tau)
 
 
-def _elliptic(b_distal, x):
+def _elliptic(b_distal, x, with_cos=True):
     """(b, b'/sqrt(c), cos b) at x = sqrt(c)(L - s), for distal values b_distal (arrays broadcast)."""
     b_distal = np.asarray(b_distal, dtype=float)
     turns = np.round(b_distal / TWO_PI)
@@ -152,6 +152,8 @@ def _elliptic(b_distal, x):
     half = np.arctan2(kcn, kp)
     b = 2.0 * half + TWO_PI * turns
     slope = 2.0 * k * kp * sn / dn
+    if not with_cos:
+        return b, slope, None
     dn2 = kp * kp + kcn * kcn
     cos_b = (kp * kp - kcn * kcn) / dn2
     return b, slope, cos_b
@@ -170,7 +172,7 @@ def twist_state(ov: Overlap, a_distal, s):
     rc = ov.sqrt_c
     sc = ov.curved_start
     x = rc * (ov.overlap_length - np.maximum(s, sc))
-    b, slope, _ = _elliptic(a_distal - math.pi, x)
+    b, slope, _ = _elliptic(a_distal - math.pi, x, with_cos=False)
     a = b + math.pi
     da = rc * slope
     # Linear over the straight part [0, s_c): same slope as at s_c.
@@ -184,7 +186,7 @@ def input_for(ov: Overlap, a_distal):
     a_distal = np.asarray(a_distal, dtype=float)
     if ov.c == 0.0:
         return a_distal.copy()
-    b, slope, _ = _elliptic(a_distal - math.pi, ov.stability_number)
+    b, slope, _ = _elliptic(a_distal - math.pi, ov.stability_number, with_cos=False)
     return b + math.pi - ov.sqrt_c * slope * ov.tau_effective
 
 
@@ -266,6 +268,7 @@ class Branches:
         self.offset = values[:n] - grid[:n]              # periodic part, one period
         self.amplitude = float(np.max(np.abs(self.offset)))
         self.rising = np.diff(values) > 0.0              # interval j -> j+1
+        self.period_values = values                      # input_for on one period, n + 1 points
         if np.all(self.rising):
             self.starts = None                           # one run: unique for every input
         else:
@@ -348,6 +351,13 @@ class Branches:
 
     def roots(self, target: float):
         """All roots (ascending) with their interval indices, for one shifted input."""
+        if self.unique:
+            # Monotone everywhere: one root, found by bisection on one period's grid values.
+            turns = math.floor((target - self.period_values[0]) / TWO_PI)
+            local = target - TWO_PI * turns
+            jj = int(np.searchsorted(self.period_values, local, side='right')) - 1 + self.GRID * turns
+            j = np.array([jj])
+            return np.array([self._refine_one(target, jj)]), j
         _, j = self.brackets(target)
         if j.size == 0:
             return np.empty(0), j
