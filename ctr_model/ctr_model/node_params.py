@@ -146,14 +146,19 @@ def parameter_error_line(name: str, exc: Exception) -> str:
     """One line ``name: reason`` for an rclpy parameter exception raised for ``name``."""
     if isinstance(exc, TubeError):
         return str(exc)
+    line = _parameter_exception_text(name, exc)
+    return line.replace('\n', ' ')
+
+
+def _parameter_exception_text(name: str, exc: Exception) -> str:
+    text = str(exc.args[0]) if exc.args else str(exc)
+    if text.endswith(f': {name}'):        # rclpy's ParameterException appends the name
+        text = text[:-len(name) - 2]
     if isinstance(exc, InvalidParameterTypeException):
-        text = str(exc.args[0]) if exc.args else str(exc)
-        return f'{name}: wrong type ({text})'.replace('\n', ' ')
-    if isinstance(exc, InvalidParameterValueException):
-        text = str(exc.args[0]) if exc.args else str(exc)
-        reason = text.split('Reason: ', 1)[-1] if 'Reason: ' in text else text
-        return f'{name}: {reason}'.replace('\n', ' ')
-    return f'{name}: {exc}'.replace('\n', ' ')
+        return f'{name}: wrong type ({text})'
+    if 'Reason: ' in text:
+        text = text.split('Reason: ', 1)[-1]
+    return f'{name}: {text}'
 
 
 def _declare(node, name: str, default: Any, descriptor: ParameterDescriptor,

@@ -178,9 +178,13 @@ def _disk(bag) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _plateaus(t: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, tol: float):
-    """Steps from the rig's own motion: runs of samples at rest at one position."""
+    """Steps from the rig's own motion: runs of samples at rest at one position.
+
+    Returns (start times, end times, positions): a step ends at the first sample after its
+    run (the rig moving again), so the disk reading published with its last still sample
+    belongs to it."""
     still = np.isfinite(rotation) & ~(np.abs(np.nan_to_num(velocity)) > 1e-6)
-    starts, values = [], []
+    starts, ends, values = [], [], []
     i = 0
     while i < t.size:
         if not still[i]:
@@ -189,31 +193,31 @@ def _plateaus(t: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, tol: fl
         j = i
         while j + 1 < t.size and still[j + 1] and abs(rotation[j + 1] - rotation[i]) <= tol:
             j += 1
-        if j > i and (not values or abs(rotation[i] - values[-1]) > tol or not still[i - 1]):
+        end = t[j + 1] if j + 1 < t.size else np.inf
+        if j > i:  # at least two samples at rest: a plateau
             starts.append(t[i])
+            ends.append(end)
             values.append(rotation[i])
         i = j + 1
-    return np.asarray(starts), np.asarray(values)
+    return np.asarray(starts), np.asarray(ends), np.asarray(values)
 
 
 def _directions(inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(direction, repetition) per step: +1 where the input rose to this step, -1 where it
+    fell; a repeated input (and the first step) takes the direction of the next change,
+    forward if none follows. A repetition starts at each reverse -> forward turn."""
     n = inputs.size
-    direction = np.zeros(n, dtype=int)
-    if n == 0:
-        return direction, np.zeros(0, dtype=int)
-    change = np.sign(np.diff(inputs)).astype(int)  # change[i]: from step i to i+1
-    # step i (i >= 1) goes the way it came; a repeated input (or the first step) the way
-    # the next change goes
-    direction[1:] = change
-    nxt = 1
+    change = np.sign(np.diff(inputs)).astype(int)  # change[i]: from step i to step i + 1
+    upcoming = np.zeros(n, dtype=int)  # upcoming[i]: first nonzero change[k], k >= i
+    nxt = 0
     for i in range(n - 1, -1, -1):
-        if direction[i] == 0 or i == 0:
-            direction[i] = nxt if (i == 0 or direction[i] == 0) else direction[i]
-        nxt = direction[i] if direction[i] != 0 else nxt
-    # the first step: the direction of the first change, forward if there is none
-    first = next((c for c in change if c != 0), 1)
-    direction[0] = first
-    direction[direction == 0] = 1
+        if i < n - 1 and change[i] != 0:
+            nxt = change[i]
+        upcoming[i] = nxt
+    direction = np.zeros(n, dtype=int)
+    for i in range(n):
+        came = change[i - 1] if i > 0 else 0
+        direction[i] = came or upcoming[i] or (direction[i - 1] if i > 0 else 1)
     repetition = np.ones(n, dtype=int)
     for i in range(1, n):
         repetition[i] = repetition[i - 1] + (1 if direction[i - 1] < 0 < direction[i] else 0)
@@ -238,8 +242,9 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE,
     t_model, model = bagio.float64_series(bag, contract.MODEL_DISTAL_TWIST)
     tol = 0.5 * resolution + 1e-9
     segmentation = 'commands'
+    ends = np.append(t_cmd[1:], np.inf)
     if t_cmd.size == 0:
-        t_cmd, cmd = _plateaus(t_js, js[:, 0] if t_js.size else np.zeros(0), vel, tol)
+        t_cmd, ends, cmd = _plateaus(t_js, js[:, 0] if t_js.size else np.zeros(0), vel, tol)
         segmentation = 'plateaus'
     if t_cmd.size == 0:
         raise AnalysisError('no steps: the bag has no rotation commands '
@@ -249,7 +254,6 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE,
         raise AnalysisError(f'no disk readings ({contract.RIG_DISK_READING} or '
                             f'{contract.RIG_DISK_READING_STAMPED}) in the bag')
     n = t_cmd.size
-    ends = np.append(t_cmd[1:], np.inf)
     reading = np.full(n, np.nan)
     prediction = np.full(n, np.nan)
     translation = np.full(n, np.nan)

@@ -365,7 +365,11 @@ class RigDriver(Node):
         self._clamp_in_force = True
         self.last_clamp = (f'{contract.INNER_TRANSLATION}: {requested} m is past the {which} '
                            f'end stop {target} m; driving to the stop, not beyond')
-        self.get_logger().warning(self.last_clamp, throttle_duration_sec=1.0)
+        # Throttled per stop (rclpy throttles per call site): each stop warns at most 1/s.
+        if which == 'upper':
+            self.get_logger().warning(self.last_clamp, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().warning(self.last_clamp, throttle_duration_sec=1.0)
 
     def _on_reset(self, request, response):
         plant = self.plant

@@ -1,0 +1,45 @@
+"""Start the model node with the rig's parameter file.
+
+    ros2 launch ctr_model model.launch.py
+    ros2 launch ctr_model model.launch.py params_file:=/path/to/my_rig.yaml model:=rigid
+
+Starts ``model_node`` (node name ``ctr_model``) of package ``ctr_model`` with
+``share/ctr_model/config/rig.yaml`` (the repository's ``config/rig.yaml``, installed by
+setup.py). ``model`` and ``log_level`` are optional overrides.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+PACKAGE = 'ctr_model'
+EXECUTABLE = 'model_node'
+NODE_NAME = 'ctr_model'
+CONFIG_FILE = os.path.join('config', 'rig.yaml')
+
+
+def generate_launch_description():
+    default_params = os.path.join(get_package_share_directory(PACKAGE), CONFIG_FILE)
+    params_file = LaunchConfiguration('params_file')
+    model = LaunchConfiguration('model')
+    log_level = LaunchConfiguration('log_level')
+    return LaunchDescription([
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 parameter file with the tube set and limits'),
+        DeclareLaunchArgument('model', default_value='torsion',
+                              description='mechanics model: torsion, rigid or in_plane'),
+        DeclareLaunchArgument('log_level', default_value='info',
+                              description='logging level of the node'),
+        Node(
+            package=PACKAGE,
+            executable=EXECUTABLE,
+            name=NODE_NAME,
+            output='screen',
+            emulate_tty=True,
+            parameters=[params_file, {'model': model}],
+            arguments=['--ros-args', '--log-level', log_level],
+        ),
+    ])

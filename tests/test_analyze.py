@@ -1,0 +1,271 @@
+"""The analysis (ctr_rig_driver.analyze) on bags written here with rosbags' Writer.
+
+``write_protocol_bag`` plays the protocol against the plain-Python plant on a simulated
+clock, with the timing of the real chain (command, model prediction ~1 ms later, rig
+samples every 10 ms, next command once the rig settled), and writes what a recorder would:
+commands, rig joint states, disk readings, model twist, in a rosbag2 MCAP bag with the
+Jazzy typestore. No ROS processes here.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from ctr_msgs_py import contract
+from ctr_rig_driver import analyze, bagio
+from ctr_rig_driver.calibrate import model_twist
+from ctr_rig_driver.plant import DEGREE, PlantParameters, RigPlant, loop_width, sweep_readings
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'rig.yaml'
+PNG = b'\x89PNG\r\n\x1a\n'
+TS = get_typestore(Stores.ROS2_JAZZY)
+T0 = 1_700_000_000 * 10**9
+
+
+def protocol(step_deg: float, range_deg: float = 360.0, repetitions: int = 1) -> np.ndarray:
+    n = int(round(range_deg / step_deg))
+    up = np.radians(np.arange(n + 1) * step_deg)
+    one = np.concatenate([up, up[-2::-1]])
+    return np.concatenate([one] * repetitions)
+
+
+def _float64(value):
+    return TS.types['std_msgs/msg/Float64'](data=float(value))
+
+
+def _joint_state(t_ns, names, positions, velocities=()):
+    types = TS.types
+    stamp = types['builtin_interfaces/msg/Time'](sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+    header = types['std_msgs/msg/Header'](stamp=stamp, frame_id='')
+    return types['sensor_msgs/msg/JointState'](
+        header=header, name=list(names), position=np.asarray(positions, dtype=np.float64),
+        velocity=np.asarray(velocities, dtype=np.float64), effort=np.zeros(0))
+
+
+def write_protocol_bag(path: Path, inputs, plant: RigPlant | None = None, *,
+                       command_topic: str = contract.ROTATION_COMMAND, with_model: bool = True,
+                       tick_s: float = 0.01, cut_short: set[int] = frozenset(),
+                       translation: float | None = None) -> Path:
+    """Write a bag of the protocol ``inputs`` (rad) played on ``plant`` (default plant if
+    None). Steps in ``cut_short`` get the next command before the rig settled."""
+    plant = plant or RigPlant(PlantParameters())
+    tubes = analyze.load_tubes(CONFIG)
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    conns = {}
+
+    def write(topic, msgtype, t_s, msg):
+        if topic not in conns:
+            conns[topic] = writer.add_connection(topic, msgtype, typestore=TS)
+        writer.write(conns[topic], T0 + int(round(t_s * 1e9)), TS.serialize_cdr(msg, msgtype))
+
+    def tick(t):
+        r = plant.step(tick_s)
+        ns = T0 + int(round(t * 1e9))
+        write(contract.RIG_JOINT_STATES, 'sensor_msgs/msg/JointState', t,
+              _joint_state(ns, contract.JOINT_NAMES, (r.rotation_reading, r.translation_reading),
+                           (r.rotation_velocity, r.translation_velocity)))
+        write(contract.RIG_DISK_READING, 'std_msgs/msg/Float64', t + 1e-5, _float64(r.disk_reading))
+        return r
+
+    t = 0.0
+    for _ in range(3):  # the rig publishes before the protocol starts
+        t += tick_s
+        tick(t)
+    if translation is not None:
+        t += 1e-3
+        write(contract.TRANSLATION_COMMAND, 'std_msgs/msg/Float64', t, _float64(translation))
+        plant.command(translation=translation)
+        while True:
+            t += tick_s
+            r = tick(t)
+            if not r.moving and r.translation_velocity == 0:
+                break
+    model = _core_predictions(tubes, inputs, plant.screw.position) if with_model else None
+    for i, psi in enumerate(inputs):
+        t += 1e-3
+        if command_topic == contract.JOINT_COMMANDS:
+            write(command_topic, 'sensor_msgs/msg/JointState', t,
+                  _joint_state(0, [contract.INNER_ROTATION], [psi]))
+        else:
+            write(command_topic, 'std_msgs/msg/Float64', t, _float64(psi))
+        plant.command(rotation=float(psi))
+        if model is not None:
+            write(contract.MODEL_DISTAL_TWIST, 'std_msgs/msg/Float64', t + 1e-3, _float64(model[i]))
+        if i in cut_short:
+            continue
+        for _ in range(1000):
+            t += tick_s
+            r = tick(t)
+            if not r.moving and r.rotation_velocity == 0.0:
+                break
+        t += tick_s
+        tick(t)  # one more sample: the disk reading unchanged over two samples
+    writer.close()
+    return path
+
+
+def _core_predictions(tubes, inputs, translation):
+    return model_twist(tubes, np.asarray(inputs), translation)
+
+
+@pytest.fixture
+def ideal_plant():
+    """Hysteresis and noise off: the disk reads the core's twist on the 1 degree scale."""
+    return RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0, rotation_rate=20.0))
+
+
+# --------------------------------------------------------------------------- pairing
+
+def test_readings_pair_with_their_inputs(tmp_path, ideal_plant):
+    inputs = protocol(10.0)
+    bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant)
+    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    assert len(steps) == inputs.size and steps.settled.all()
+    np.testing.assert_allclose(steps.input, inputs)
+    truth = model_twist(analyze.load_tubes(CONFIG), inputs)
+    np.testing.assert_allclose(steps.reading, np.round(np.degrees(truth)) * DEGREE, atol=1e-12)
+    np.testing.assert_allclose(steps.model, truth)
+    assert steps.model_source == 'bag'
+    assert np.max(np.abs(steps.error)) <= 0.5 * DEGREE + 1e-12
+    turn = int(np.argmax(inputs))
+    assert (steps.direction[:turn + 1] == 1).all() and (steps.direction[turn + 1:] == -1).all()
+    assert (steps.repetition == 1).all()
+
+
+def test_directions_and_repetitions_from_the_inputs_alone():
+    x = np.radians([0, 1, 2, 1, 0, 0, 1, 2, 1, 0])
+    direction, repetition = analyze._directions(x)
+    assert direction.tolist() == [1, 1, 1, -1, -1, 1, 1, 1, -1, -1]
+    assert repetition.tolist() == [1, 1, 1, 1, 1, 2, 2, 2, 2, 2]
+
+
+def test_loop_width_matches_the_plant_and_repetitions_are_split(tmp_path):
+    params = PlantParameters(rotation_rate=20.0)
+    inputs = protocol(4.0, repetitions=2)
+    bag = write_protocol_bag(tmp_path / 'bag', inputs, RigPlant(params))
+    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    assert steps.repetitions == 2 and steps.settled.all()
+    # the same path read offline: hysteresis and noise depend on the path only
+    offline = sweep_readings(RigPlant(params), inputs)
+    np.testing.assert_allclose(steps.reading, offline, atol=1e-12)
+    summary = analyze.summarize(steps, bagio.topic_counts(bag))
+    half = inputs.size // 2
+    for rep in (1, 2):
+        sl = slice((rep - 1) * half, rep * half)
+        expected = math.degrees(loop_width(inputs[sl], offline[sl]))
+        got = summary['repetitions'][rep - 1]['largest_forward_reverse_difference_deg']
+        assert got == pytest.approx(expected, abs=1e-9)
+    big = summary['largest_forward_reverse_difference']
+    assert 10.0 <= big['value_deg'] <= 18.0  # the paper's 14 degrees, give or take the noise
+    assert big['percent_of_full_scale'] == pytest.approx(100 * big['value_deg'] / 360.0)
+
+
+def test_joint_commands_and_no_model_topic(tmp_path, ideal_plant):
+    inputs = protocol(30.0)
+    bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant,
+                             command_topic=contract.JOINT_COMMANDS, with_model=False)
+    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    np.testing.assert_allclose(steps.input, inputs)
+    assert steps.model_source == 'core' and steps.settled.all()
+    assert np.nanmax(np.abs(steps.error)) <= 0.5 * DEGREE + 1e-12
+
+
+def test_bag_without_commands_is_split_into_plateaus(tmp_path, ideal_plant):
+    inputs = protocol(30.0)
+    full = write_protocol_bag(tmp_path / 'full', inputs, ideal_plant)
+    # the same recording without the command topic (a rig turned by hand)
+    messages = bagio.read_bag(full)
+    writer = Writer(tmp_path / 'nocmd', version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    types = bagio.topic_types(full)
+    for topic, items in messages.items():
+        if topic == contract.ROTATION_COMMAND:
+            continue
+        conn = writer.add_connection(topic, types[topic], typestore=TS)
+        for t_ns, msg in items:
+            writer.write(conn, t_ns, TS.serialize_cdr(msg, types[topic]))
+    writer.close()
+    steps = analyze.extract_steps(analyze.read_experiment_bag(tmp_path / 'nocmd'))
+    assert steps.segmentation == 'plateaus'
+    np.testing.assert_allclose(steps.input, inputs)
+    reference = analyze.extract_steps(analyze.read_experiment_bag(full))
+    np.testing.assert_allclose(steps.reading, reference.reading)
+
+
+def test_unsettled_steps_are_flagged_and_left_out(tmp_path, ideal_plant):
+    inputs = protocol(30.0)
+    bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant, cut_short={3, 7})
+    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    assert np.flatnonzero(~steps.settled).tolist() == [3, 7]
+    summary = analyze.summarize(steps, {})
+    assert summary['protocol']['unsettled_steps'] == 2
+    assert summary['model_error']['all_steps']['samples'] == inputs.size - 2
+
+
+def test_translation_is_taken_from_the_rig(tmp_path, ideal_plant):
+    inputs = protocol(45.0)
+    bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant, translation=0.002)
+    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    np.testing.assert_allclose(steps.translation, 0.002, atol=1e-5)
+    assert steps.settled.all()
+
+
+# --------------------------------------------------------------------------- outputs
+
+def test_analyze_writes_every_output(tmp_path):
+    inputs = protocol(6.0, repetitions=2)
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', inputs,
+                             RigPlant(PlantParameters(rotation_rate=20.0)))
+    summary = analyze.analyze(bag, config=CONFIG)
+    out = tmp_path / 'run'
+    for name in analyze.OUTPUT_FILES.values():
+        assert (out / name).is_file(), name
+        if name.endswith('.png'):
+            data = (out / name).read_bytes()
+            assert data.startswith(PNG) and len(data) > 5000, name
+    written = json.loads((out / 'summary.json').read_text())
+    assert written['message_counts'] == bagio.topic_counts(bag)
+    assert written['message_counts'][contract.ROTATION_COMMAND] == inputs.size
+    assert written['protocol']['repetitions'] == 2
+    assert written['protocol']['step_deg'] == pytest.approx(6.0)
+    assert len(written['model_error']['per_repetition']) == 2
+    for rep in written['model_error']['per_repetition']:
+        assert rep['rms_deg'] > 0 and rep['max_abs_deg'] >= rep['rms_deg']
+    assert written['calibration']['shear_modulus_scale'] == pytest.approx(1.0, abs=0.05)
+    assert summary['outputs']['summary'] == 'summary.json'
+    with open(out / 'twist.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == inputs.size
+    assert {'input_deg', 'direction', 'repetition', 'reading_deg', 'model_deg'} <= set(rows[0])
+    assert rows[0]['direction'] == 'forward' and rows[-1]['direction'] == 'reverse'
+    assert float(rows[61]['input_deg']) == pytest.approx(6.0 * 59)  # reverse leg, step 61
+
+
+def test_existing_outputs_are_not_overwritten(tmp_path, ideal_plant, capsys):
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(45.0), ideal_plant)
+    assert analyze.main([str(bag), '--no-calibrate']) == 0
+    out = capsys.readouterr().out
+    assert 'largest forward/reverse difference' in out and 'summary.json' in out
+    before = (tmp_path / 'run' / 'summary.json').read_bytes()
+    assert analyze.main([str(bag)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('analyze: ') and '\n' not in err and '--force' in err
+    assert (tmp_path / 'run' / 'summary.json').read_bytes() == before
+    assert analyze.main([str(bag), '--force']) == 0
+    other = tmp_path / 'elsewhere'
+    assert analyze.main([str(bag), '--output', str(other)]) == 0
+    assert (other / 'fig8_twist.png').is_file()
+
+
+def test_not_a_bag_is_one_line(tmp_path, capsys):
+    assert analyze.main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('analyze: ') and 'metadata.yaml' in err and '\n' not in err

@@ -1,0 +1,442 @@
+"""The simulated rig driver (node ctr_rig_driver), across processes over Fast DDS.
+
+Every test starts ``python -m ctr_rig_driver.rig_driver`` in its own ROS domain and talks
+to it from the test process: commands on the contract's topics, readings from
+/ctr/rig/joint_states and /ctr/rig/disk_reading(_stamped), counts from /diagnostics,
+parameters through the node's set_parameters service. No fixed sleeps: every wait is on a
+message with a timeout. The 1 degree sweeps are in tests/test_plant.py; here the sweeps are
+coarser (10 degree steps, a fast indexer) so the suite stays quick.
+"""
+from __future__ import annotations
+
+import math
+import signal
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter, parameter_value_to_python
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from conftest import CONFIG
+from ctr_msgs_py import contract
+from ctr_rig_driver.plant import loop_width, up_down_sweep
+
+DEG = math.pi / 180.0
+DRIVER = ('-m', 'ctr_rig_driver.rig_driver')
+
+
+def driver_args(*params: str, config=CONFIG) -> list[str]:
+    args = [*DRIVER, '--ros-args']
+    if config is not None:
+        args += ['--params-file', str(config)]
+    for p in params:
+        args += ['-p', p]
+    return args
+
+
+def start_driver(start_process, *params: str):
+    return start_process(*driver_args(*params))
+
+
+def is_multiple(value: float, step: float, tol: float = 1e-9) -> bool:
+    q = value / step
+    return abs(q - round(q)) < tol
+
+
+class Rig:
+    """The test's view of a running driver: its topics, diagnostics and services."""
+
+    def __init__(self, client, node_name: str = 'ctr_rig_driver'):
+        self.client = client
+        node = client.node
+        self.joints = client.collect(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
+        self.disk = client.collect(Float64, contract.RIG_DISK_READING, contract.STATE_QOS)
+        self.stamped = client.collect(JointState, contract.RIG_DISK_READING_STAMPED,
+                                      contract.STATE_QOS)
+        self.diagnostics = client.collect(DiagnosticArray, contract.DIAGNOSTICS,
+                                          contract.DIAGNOSTICS_QOS)
+        self.rotation_pub = node.create_publisher(Float64, contract.ROTATION_COMMAND,
+                                                  contract.COMMAND_QOS)
+        self.translation_pub = node.create_publisher(Float64, contract.TRANSLATION_COMMAND,
+                                                     contract.COMMAND_QOS)
+        self.joint_pub = node.create_publisher(JointState, contract.JOINT_COMMANDS,
+                                               contract.COMMAND_QOS)
+        self.set_client = node.create_client(SetParameters, f'/{node_name}/set_parameters')
+        self.atomic_client = node.create_client(SetParametersAtomically,
+                                                f'/{node_name}/set_parameters_atomically')
+        self.get_client = node.create_client(GetParameters, f'/{node_name}/get_parameters')
+        self.reset_client = node.create_client(Trigger, f'/{node_name}/reset')
+        self.target = {contract.INNER_ROTATION: 0.0, contract.INNER_TRANSLATION: 0.0}
+        self.resolution = {contract.INNER_ROTATION: DEG, contract.INNER_TRANSLATION: 1e-5}
+
+    def wait_up(self, timeout: float = 20.0) -> None:
+        ok = self.client.wait_for(
+            lambda: self.joints and self.stamped and self.diagnostics
+            and all(p.get_subscription_count() > 0
+                    for p in (self.rotation_pub, self.translation_pub, self.joint_pub)),
+            timeout)
+        assert ok, 'the driver did not come up'
+
+    # -- commands
+
+    def rotate(self, value: float) -> None:
+        self.rotation_pub.publish(Float64(data=float(value)))
+        self.target[contract.INNER_ROTATION] = float(value)
+
+    def translate(self, value: float) -> None:
+        self.translation_pub.publish(Float64(data=float(value)))
+        self.target[contract.INNER_TRANSLATION] = float(value)
+
+    def joint_command(self, names, positions) -> None:
+        self.joint_pub.publish(JointState(name=list(names), position=[float(v) for v in positions]))
+
+    # -- readings
+
+    def at_rest(self, msg: JointState, rotation=None, translation=None) -> bool:
+        values = dict(zip(msg.name, msg.position))
+        speeds = dict(zip(msg.name, msg.velocity))
+        for name, target in ((contract.INNER_ROTATION, rotation),
+                             (contract.INNER_TRANSLATION, translation)):
+            if speeds[name] != 0.0:
+                return False
+            if target is not None:
+                res = self.resolution[name]
+                if abs(values[name] - round(target / res) * res) > 1e-12:
+                    return False
+        return True
+
+    def settle(self, rotation=None, translation=None, timeout: float = 10.0):
+        """Wait for a joint state at rest on the given targets; returns (joint state,
+        disk reading of the same stamp)."""
+        scanned = [len(self.joints)]
+        found = []
+
+        def done():
+            for msg in self.joints[scanned[0]:]:
+                if self.at_rest(msg, rotation, translation):
+                    found.append(msg)
+                    return True
+            scanned[0] = len(self.joints)
+            return False
+
+        assert self.client.wait_for(done, timeout), \
+            f'not at rest on rotation {rotation}, translation {translation} in {timeout} s'
+        msg = found[0]
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        disk = []
+        assert self.client.wait_for(lambda: any(
+            (m.header.stamp.sec, m.header.stamp.nanosec) == stamp and disk.append(m) is None
+            for m in self.stamped[-50:]), 5.0), 'no stamped disk reading for that stamp'
+        return msg, disk[0].position[0]
+
+    def move(self, rotation: float, timeout: float = 10.0) -> float:
+        """Command a rotation and return the disk reading once the rig is at rest on it."""
+        self.rotate(rotation)
+        return self.settle(rotation=rotation, timeout=timeout)[1]
+
+    def sweep(self, rotations) -> list[float]:
+        return [self.move(x) for x in rotations]
+
+    # -- diagnostics
+
+    def status(self) -> dict:
+        status = self.diagnostics[-1].status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        values['_level'] = status.level[0] if isinstance(status.level, bytes) else status.level
+        values['_message'] = status.message
+        return values
+
+    def wait_status(self, predicate, timeout: float = 10.0) -> dict:
+        start = len(self.diagnostics)
+        ok = self.client.wait_for(lambda: len(self.diagnostics) > start and predicate(self.status()),
+                                  timeout)
+        assert ok, f'diagnostics never matched; last: {self.status() if self.diagnostics else None}'
+        return self.status()
+
+    # -- services
+
+    def _call(self, client, request, timeout: float = 10.0):
+        assert self.client.wait_for(client.service_is_ready, timeout), 'service not available'
+        future = client.call_async(request)
+        assert self.client.wait_for(future.done, timeout), 'service call timed out'
+        return future.result()
+
+    def set_parameters(self, atomic: bool = False, **values):
+        """Set parameters (``plant__seed=3`` for ``plant.seed``); a list of results."""
+        parameters = [Parameter(name.replace('__', '.'), value=v).to_parameter_msg()
+                      for name, v in values.items()]
+        if atomic:
+            request = SetParametersAtomically.Request(parameters=parameters)
+            return [self._call(self.atomic_client, request).result]
+        return self._call(self.set_client, SetParameters.Request(parameters=parameters)).results
+
+    def get_parameter(self, name: str):
+        request = GetParameters.Request(names=[name])
+        return parameter_value_to_python(self._call(self.get_client, request).values[0])
+
+    def reset(self) -> str:
+        response = self._call(self.reset_client, Trigger.Request())
+        assert response.success
+        return response.message
+
+
+@pytest.fixture
+def rig(ros_client):
+    return Rig(ros_client)
+
+
+# --------------------------------------------------------------------------- scales, rates and stops
+
+def test_scales_rates_and_end_stops(start_process, rig):
+    driver = start_driver(start_process, 'plant.translation_rate:=0.05',
+                          'translation_limits:=[-0.02, 0.02]', 'diagnostics_period:=0.1')
+    rig.wait_up()
+    # indexer: 1 rad at 2 rad/s takes 0.5 s; the scale reads whole degrees throughout
+    first = len(rig.joints)
+    rig.rotate(1.0)
+    msg, _ = rig.settle(rotation=1.0)
+    moving = rig.joints[first:]
+    names = list(moving[0].name)
+    assert names == [contract.INNER_ROTATION, contract.INNER_TRANSLATION]
+    rotations = [m.position[0] for m in moving]
+    speeds = [m.velocity[0] for m in moving]
+    assert all(is_multiple(x, DEG) for x in rotations)
+    assert max(speeds) <= 2.0 + 1e-9 and max(speeds) == pytest.approx(2.0)
+    assert msg.position[0] == pytest.approx(round(1.0 / DEG) * DEG, abs=1e-12)
+    t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in moving if m.velocity[0] > 0]
+    assert 0.4 <= t[-1] - t[0] + 0.01 <= 0.7  # the moving samples span the 0.5 s travel
+    assert all(is_multiple(m.data, DEG) for m in rig.disk)
+    assert all(is_multiple(m.position[0], DEG) for m in rig.stamped)
+    assert all(m.name == [contract.DISK_READING_JOINT] for m in rig.stamped[-5:])
+
+    # ball screw: rate limited, reads in 1e-5 m steps
+    first = len(rig.joints)
+    rig.translate(0.0123456)
+    msg, _ = rig.settle(translation=0.0123456)
+    moving = rig.joints[first:]
+    assert all(is_multiple(m.position[1], 1e-5, 1e-6) for m in moving)
+    assert max(m.velocity[1] for m in moving) <= 0.05 + 1e-9
+    assert msg.position[1] == pytest.approx(0.01235, abs=1e-12)
+
+    # past the upper stop: drives to the stop, says so, never beyond
+    first = len(rig.joints)
+    rig.translate(0.25)
+    msg, _ = rig.settle(translation=0.02)
+    assert max(m.position[1] for m in rig.joints[first:]) == pytest.approx(0.02, abs=1e-12)
+    status = rig.wait_status(lambda s: s['at_upper_stop'] == 'True' and s['state'] == 'settled')
+    assert status['commands_clamped'] == '1' and status['commands_rejected'] == '0'
+    assert status['_level'] == 1 and 'end stop' in status['_message']
+    assert status['last_clamp'] == ('inner_translation: 0.25 m is past the upper end stop '
+                                    '0.02 m; driving to the stop, not beyond')
+    # a JointState past the lower stop: the rotation applies, the translation stops at -0.02
+    rig.joint_command([contract.INNER_TRANSLATION, contract.INNER_ROTATION], [-1.0, 0.5])
+    msg, _ = rig.settle(rotation=0.5, translation=-0.02)
+    status = rig.wait_status(lambda s: s['at_lower_stop'] == 'True' and s['state'] == 'settled')
+    assert status['commands_clamped'] == '2' and status['translation_target'] == '-0.02'
+    # back inside the range: no warning level any more
+    rig.translate(0.0)
+    rig.settle(translation=0.0)
+    status = rig.wait_status(lambda s: s['state'] == 'settled' and s['at_lower_stop'] == 'False')
+    assert status['_level'] == 0 and status['commands_accepted'] == '5'
+
+    # other scale resolutions, set live: readings are multiples of them
+    results = rig.set_parameters(plant__indexer_resolution=5 * DEG, plant__disk_resolution=2 * DEG)
+    assert all(r.successful for r in results)
+    rig.resolution[contract.INNER_ROTATION] = 5 * DEG
+    first = len(rig.joints)
+    rig.rotate(2.0)
+    rig.settle(rotation=2.0)
+    assert all(is_multiple(m.position[0], 5 * DEG) for m in rig.joints[first:])
+    assert all(is_multiple(m.position[0], 2 * DEG) for m in rig.stamped[-20:])
+
+    assert driver.stop() == 0
+    assert driver.stderr.count('past the upper end stop') == 1
+    assert 'past the lower end stop' in driver.stderr
+    assert 'Traceback' not in driver.stderr
+
+
+# --------------------------------------------------------------------------- hysteresis
+
+def test_hysteresis_loop_width_with_defaults_and_zero_when_off(start_process, rig):
+    start_driver(start_process, 'plant.rotation_rate:=100.0')
+    rig.wait_up()
+    inputs = up_down_sweep(step=10 * DEG)               # 0 -> 360 -> 0 in 10 degree steps
+    readings = rig.sweep(inputs)
+    width = loop_width(inputs, readings) / DEG
+    assert width == pytest.approx(14.0, abs=2.0)
+    assert readings[0] == 0.0 and readings[-1] > 0.0   # the return ends above 0: remanence
+
+    results = rig.set_parameters(plant__hysteresis_width=0.0, plant__friction_noise=0.0)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    rig.wait_status(lambda s: s['plant.hysteresis_width'] == '0.0')
+    readings = rig.sweep(inputs)
+    assert loop_width(inputs, readings) == 0.0
+
+
+def test_agrees_with_the_model_within_the_scale_without_hysteresis_and_noise(
+        start_process, rig):
+    from ctr_model.mechanics import solve
+    from ctr_model.params import load_tube_set
+
+    start_driver(start_process, 'plant.rotation_rate:=100.0', 'plant.translation_rate:=1.0',
+                 'plant.hysteresis_width:=0.0', 'plant.friction_noise:=0.0')
+    rig.wait_up()
+    tubes = load_tube_set(CONFIG)
+    for translation in (0.0, 0.05):
+        rig.translate(translation)
+        rig.settle(translation=translation)
+        for degrees in range(0, 361, 30):
+            x = degrees * DEG
+            reading = rig.move(x)
+            model = solve(tubes, rotation=x, translation=translation, samples=0).distal_twist
+            assert is_multiple(reading, DEG)
+            assert abs(reading - model) <= 0.5 * DEG + 1e-9, (degrees, translation)
+    # a softer "true" rig (shear modulus x 0.8) no longer agrees: a real model error
+    assert all(r.successful for r in rig.set_parameters(plant__shear_modulus_scale=0.8))
+    rig.translate(0.0)
+    rig.settle(translation=0.0)
+    reading = rig.move(90 * DEG)
+    model = solve(tubes, rotation=90 * DEG, translation=0.0, samples=0).distal_twist
+    assert reading < model - 2 * DEG
+
+
+# --------------------------------------------------------------------------- repeatability
+
+def test_a_seed_repeats_across_runs_and_reset(start_process, rig):
+    params = ('plant.rotation_rate:=100.0', 'plant.friction_noise:=0.04', 'plant.seed:=5')
+    inputs = up_down_sweep(full_scale=180 * DEG, step=5 * DEG)
+    runs = []
+    for _ in range(2):
+        driver = start_driver(start_process, *params)
+        rig.wait_up()
+        runs.append(rig.sweep(inputs))
+        assert driver.stop() == 0
+        rig.joints.clear()
+        rig.stamped.clear()
+        rig.diagnostics.clear()
+    assert runs[0] == runs[1]
+    # the same driver, reset: the same readings again; another seed: other readings
+    start_driver(start_process, *params)
+    rig.wait_up()
+    rig.sweep(inputs[:10])
+    assert 'seed 5' in rig.reset()
+    assert rig.sweep(inputs) == runs[0]
+    assert all(r.successful for r in rig.set_parameters(plant__seed=6))
+    rig.reset()
+    assert rig.sweep(inputs) != runs[0]
+
+
+# --------------------------------------------------------------------------- bad input
+
+BAD_COMMANDS = [
+    ('rotation', math.nan, 'inner_rotation: position is NaN'),
+    ('rotation', math.inf, 'inner_rotation: position is inf'),
+    ('translation', -math.inf, 'inner_translation: position is -inf'),
+    ('translation', math.nan, 'inner_translation: position is NaN'),
+    ('joint', ([], []),
+     'JointState: empty name list (expected inner_rotation and/or inner_translation)'),
+    ('joint', (['inner_rotation', 'inner_translation'], [0.1]), 'JointState: 2 names but 1 position'),
+    ('joint', (['inner_rotation'], []), 'JointState: 1 name but 0 positions'),
+    ('joint', (['elbow'], [0.1]),
+     "JointState: unknown joint name 'elbow' (expected inner_rotation, inner_translation)"),
+    ('joint', (['inner_rotation', 'inner_rotation'], [0.1, 0.2]),
+     "JointState: duplicate joint name 'inner_rotation'"),
+    ('joint', (['inner_rotation', 'inner_translation'], [0.3, math.nan]),
+     'inner_translation: position is NaN'),
+    ('joint', (['inner_rotation'], [-math.inf]), 'inner_rotation: position is -inf'),
+]
+
+
+def test_every_bad_command_is_rejected_counted_and_the_target_kept(start_process, rig):
+    driver = start_driver(start_process, 'diagnostics_period:=0.05')
+    rig.wait_up()
+    rig.joint_command([contract.INNER_ROTATION, contract.INNER_TRANSLATION], [0.5, 0.001])
+    rig.settle(rotation=0.5, translation=0.001)
+    for count, (kind, value, message) in enumerate(BAD_COMMANDS, start=1):
+        if kind == 'rotation':
+            rig.rotation_pub.publish(Float64(data=value))
+        elif kind == 'translation':
+            rig.translation_pub.publish(Float64(data=value))
+        else:
+            rig.joint_command(*value)
+        status = rig.wait_status(lambda s: s['commands_rejected'] == str(count))
+        assert status['last_rejection'] == message
+        assert status['_level'] == 1 and message in status['_message']
+    status = rig.status()
+    assert status['commands_accepted'] == '1'
+    assert float(status['rotation_target']) == 0.5 and float(status['translation_target']) == 0.001
+    # still publishing, still on the last valid target, at rest
+    seen = len(rig.joints)
+    assert rig.client.wait_for(lambda: len(rig.joints) >= seen + 20, 5.0)
+    assert all(rig.at_rest(m, 0.5, 0.001) for m in rig.joints[seen:])
+    # the level drops back to OK once no new rejections arrive
+    rig.wait_status(lambda s: s['_level'] == 0)
+    assert driver.stop() == 0
+    assert 'rejected command on /ctr/inner_rotation/command (#1, keeping the last valid target): ' \
+           'inner_rotation: position is NaN' in driver.stderr
+
+
+def test_bad_parameters_are_refused_with_a_reason_and_change_nothing(start_process, rig):
+    start_driver(start_process, 'diagnostics_period:=0.05')
+    rig.wait_up()
+    refused = [
+        ({'plant__friction_noise': 1e-9},
+         'plant.friction_noise: must be 0 or at least 0.0001 rad, got 1e-09'),
+        ({'plant__hysteresis_width': -0.1}, 'plant.hysteresis_width'),
+        ({'plant__hysteresis_elements': 0}, 'plant.hysteresis_elements'),
+        ({'plant__model': 'bouc_wen'}, "plant.model: 'bouc_wen' is not one of torsion, rigid, in_plane"),
+        ({'tubes__inner__outer_diameter': 3e-3}, 'tubes.inner.outer_diameter'),
+        ({'translation_limits': [0.1, -0.1]}, 'translation_limits'),
+        # atomic: a good value does not go through with a bad one
+        ({'plant__hysteresis_width': 0.1, 'plant__friction_noise': -1.0}, 'plant.friction_noise'),
+    ]
+    before = rig.wait_status(lambda s: True)
+    for values, reason in refused:
+        results = rig.set_parameters(atomic=True, **values)
+        assert not all(r.successful for r in results), values
+        reasons = ' '.join(r.reason for r in results)
+        assert reason in reasons and '\n' not in reasons
+    assert rig.get_parameter('plant.hysteresis_width') == pytest.approx(13 * DEG)
+    assert rig.get_parameter('plant.friction_noise') == pytest.approx(0.5 * DEG)
+    after = rig.wait_status(lambda s: True)
+    assert {k: v for k, v in after.items() if k.startswith('plant.')} == \
+        {k: v for k, v in before.items() if k.startswith('plant.')}
+    # a valid change goes through (an integer is accepted for a double)
+    assert all(r.successful for r in rig.set_parameters(plant__hysteresis_width=0.1,
+                                                          plant__rotation_rate=3))
+    status = rig.wait_status(lambda s: s['plant.hysteresis_width'] == '0.1')
+    assert status['plant.rotation_rate'] == '3.0'
+
+
+def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_path):
+    bad_yaml = tmp_path / 'bad.yaml'
+    bad_yaml.write_text('/**:\n  ros__parameters:\n    tubes: [unclosed\n')
+    cases = [
+        (['-p', 'plant.friction_noise:=1e-9'],
+         'plant.friction_noise: must be 0 or at least 0.0001 rad, got 1e-09'),
+        (['-p', 'plant.hysteresis_width:=-0.1'],
+         'plant.hysteresis_width: -0.1 rad is outside the range [0, 1.5708] rad'),
+        (['-p', 'plant.model:=bouc_wen'], "plant.model: 'bouc_wen' is not one of"),
+        (['-p', 'tubes.inner.outer_diameter:=3e-3'], 'tubes.inner.outer_diameter'),
+        (['--params-file', str(bad_yaml)], 'not valid YAML'),
+        (['--params-file', str(tmp_path / 'missing.yaml')], 'no such file'),
+    ]
+    procs = [start_process(*DRIVER, '--ros-args', *args) for args, _ in cases]
+    for proc, (_, expected) in zip(procs, cases):
+        proc.proc.wait(timeout=30)
+        assert proc.stop() == 2
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('ctr_rig_driver: '), proc.stderr
+        assert expected in lines[0]
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signals_stop_cleanly(start_process, rig, sig):
+    driver = start_driver(start_process)
+    rig.wait_up()
+    assert rig.client.wait_for(lambda: rig.reset_client.service_is_ready(), 10.0)
+    assert driver.stop(sig) == 0
+    assert 'Traceback' not in driver.stderr
