@@ -308,8 +308,9 @@ BAD_INPUTS = [
     ('js', (list(contract.JOINT_NAMES), [0.5]), 'JointState: 2 names but 1 position'),
     ('js', ([contract.INNER_TRANSLATION], [0.5]),
      'inner_translation: 0.5 m is outside the limits [-0.1, 0.1] m'),
-    ('rot', -math.inf, 'inner_rotation: position is -inf'),
-    ('trans', math.nan, None),                  # same kind as the first: warning throttled
+    # Same kinds as above within a second: counted, but their warnings are throttled.
+    ('rot', -math.inf, None),
+    ('trans', math.nan, None),
     ('trans', -0.2, None),
 ]
 
@@ -333,9 +334,9 @@ def test_bad_inputs_are_rejected_counted_and_harmless(model_node):
     assert (float(values['rotation']), float(values['translation'])) == (0.7, 0.02)
     assert len(m.joints) == joints_before
     assert values['commands_accepted'] == '1'
-    assert values['rejected.JointState'] == '3'
+    assert values['rejected.JointState'] == '2'
     assert values['rejected.inner_rotation'] == '2'
-    assert values['rejected.inner_translation'] == '3'
+    assert values['rejected.inner_translation'] == '4'
     assert values['rejected_kind.nan'] == '2' and values['rejected_kind.out_of_limits'] == '2'
     assert values['last_rejection'] == 'inner_translation: -0.2 m is outside the limits [-0.1, 0.1] m'
     # Still answering.

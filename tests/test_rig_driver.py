@@ -438,5 +438,5 @@ def test_signals_stop_cleanly(start_process, rig, sig):
     driver = start_driver(start_process)
     rig.wait_up()
     assert rig.client.wait_for(lambda: rig.reset_client.service_is_ready(), 10.0)
-    assert driver.stop(sig) == 0
+    assert driver.stop(sig) == 0, driver.stderr
     assert 'Traceback' not in driver.stderr

@@ -561,9 +561,12 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
                 label=f'input {math.degrees(psi):.0f} deg, twist '
                       f'{math.degrees(sol.distal_twist):.1f} deg')
         ax.scatter(*p[-1], color=f'C{i}', s=12)
-    allp = np.concatenate(allp)
-    span = np.ptp(allp, axis=0)
-    ax.set_box_aspect(np.maximum(span, 0.05 * span.max()))
+    # The inner tube is ~6x less stiff in bending than the outer one, so the out-of-plane
+    # spread is small next to the length: the axes are scaled separately to show it.
+    ax.set_box_aspect((1.0, 1.0, 1.3))
+    ax.view_init(elev=18, azim=-55)
+    ax.text2D(0.99, 0.01, 'axes not to scale', transform=ax.transAxes, ha='right',
+              fontsize=7, color='0.4')
     ax.set_xlabel('x [mm]')
     ax.set_ylabel('y [mm]')
     ax.set_zlabel('z [mm]')

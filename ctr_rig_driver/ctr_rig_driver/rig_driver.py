@@ -455,6 +455,11 @@ def main(args: list[str] | None = None) -> int:
         status = EXIT_BAD_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT/SIGTERM shut the context down from rclpy's signal handler, possibly in the
+        # middle of a callback, whose publish then fails: that is a normal stop.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
