@@ -25,7 +25,7 @@ setup(
     maintainer_email='maintainers@ctr-rig.dev',
     description='Mechanics of a two-tube concentric-tube robot and the model node.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},  # colcon picks pytest from here
     entry_points={
         'console_scripts': [
             'model_node = ctr_model.model_node:main',

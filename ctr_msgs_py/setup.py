@@ -16,5 +16,5 @@ setup(
     maintainer_email='maintainers@ctr-rig.dev',
     description='Topic contract of the concentric-tube rig: names, QoS, validation, conversions.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},  # colcon picks pytest from here
 )

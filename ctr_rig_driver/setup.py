@@ -19,7 +19,7 @@ setup(
     maintainer_email='maintainers@ctr-rig.dev',
     description='Simulated concentric-tube rig, twist controller, recorder and experiment tools.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},  # colcon picks pytest from here
     entry_points={
         'console_scripts': [
             'rig_driver = ctr_rig_driver.rig_driver:main',

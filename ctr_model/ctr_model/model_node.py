@@ -5,8 +5,9 @@ newest command -> ``ctr_model.mechanics.solve`` -> ``ctr_msgs_py.convert`` encod
 publish. Topics, joint names and QoS are those of ``ctr_msgs_py.contract``.
 
 Latest wins. Callbacks only validate and store the newest command; the node's spin loop
-(:meth:`ModelNode.spin`) first runs every callback that is already ready (draining the
-subscriptions without blocking) and then solves once, for the newest command. A flood of
+(:meth:`ModelNode.spin`) waits for a callback, then takes every command already queued on
+the command subscriptions (running their callbacks) and then solves once, for the newest
+command. A flood of
 commands therefore never builds a backlog: commands superseded before they were solved are
 counted (``commands_superseded`` in diagnostics), never queued. Everything runs in one
 thread, so parameter changes, commands and solves never race.
@@ -125,7 +126,6 @@ class ModelNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self._events = 0                      # callbacks run (for the drain loop)
         self._target = (0.0, 0.0)             # newest accepted joint values (rad, m)
         self._pending = None                  # (rotation, translation, (sec, nsec)) to solve
         self._pending_is_command = False
@@ -142,6 +142,8 @@ class ModelNode(Node):
         self._reject_loggers: dict[str, object] = {}
         self._config: Config | None = None
         self._diag_timer = None
+        self._command_subs = []
+        self._can_take = True
 
     # --- setup -----------------------------------------------------------------------------
 
@@ -175,9 +177,12 @@ class ModelNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                contract.DIAGNOSTICS_QOS)
         cq = contract.COMMAND_QOS
-        self.create_subscription(JointState, contract.JOINT_COMMANDS, self._on_joint_state, cq)
-        self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, cq)
-        self.create_subscription(Float64, contract.TRANSLATION_COMMAND, self._on_translation, cq)
+        self._command_subs = [
+            self.create_subscription(JointState, contract.JOINT_COMMANDS, self._on_joint_state, cq),
+            self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, cq),
+            self.create_subscription(Float64, contract.TRANSLATION_COMMAND, self._on_translation,
+                                     cq),
+        ]
         self._make_diag_timer()
 
         self.add_pre_set_parameters_callback(
@@ -250,7 +255,6 @@ class ModelNode(Node):
     # --- parameters -----------------------------------------------------------------------
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        self._events += 1
         try:
             config = self._config_from_parameters(parameters)
             rotation, translation = self._target
@@ -271,7 +275,6 @@ class ModelNode(Node):
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, parameters) -> None:
-        self._events += 1
         names = {p.name for p in parameters}
         try:
             if 'diagnostics_period' in names:
@@ -320,7 +323,6 @@ class ModelNode(Node):
         self._accepted += 1
 
     def _guarded(self, topic: str, parse, msg) -> None:
-        self._events += 1
         try:
             command = parse(msg)
         except CommandRejected as exc:
@@ -390,16 +392,40 @@ class ModelNode(Node):
         self._published += 1
         return True
 
+    def drain_commands(self) -> int:
+        """Run the command callbacks for every command already received; returns how many.
+
+        Takes the messages straight from the subscriptions, as the executor does
+        (``subscription.handle.take_message``), without building a wait set: in rclpy a
+        wait set costs about a millisecond, a take some microseconds. Latest wins: the
+        callbacks only validate and store, so after this the newest command is pending.
+        """
+        count = 0
+        if not self._can_take:
+            return count
+        for sub in self._command_subs:
+            for _ in range(MAX_DRAIN):
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                except AttributeError:        # an rclpy without take_message: spin only
+                    self._can_take = False
+                    return count
+                except Exception:             # e.g. shutting down
+                    return count
+                if taken is None:
+                    break
+                count += 1
+                sub.callback(taken[0])
+        return count
+
     def spin(self, executor) -> None:
-        """Run until shutdown: wait for work, run every ready callback, solve the newest."""
+        """Run until shutdown: wait for one callback, drain the command queues, solve the
+        newest command once, publish; repeat."""
         while self.context.ok():
             if self._pending is None:
                 executor.spin_once(timeout_sec=0.5)
-            for _ in range(MAX_DRAIN):        # drain what is ready, without blocking
-                before = self._events
-                executor.spin_once(timeout_sec=0.0)
-                if self._events == before:
-                    break
+            self.drain_commands()
             self.solve_pending()
 
     # --- diagnostics ----------------------------------------------------------------------
@@ -441,7 +467,6 @@ class ModelNode(Node):
         return values
 
     def _publish_diagnostics(self) -> None:
-        self._events += 1
         try:
             sol = self._solution
             if sol is None:
