@@ -7,7 +7,9 @@ ROS domain, localhost discovery), then, from this process, publishes JointState
 commands on /ctr/joint_commands at each rate for ``--duration`` seconds. The send time
 (CLOCK_REALTIME, ns) is the command's header stamp; the node stamps its predictions with
 a non-zero command stamp, so the Path on /ctr/model/centerline echoes it and pairs with
-its command. Everything here runs in one thread (no GIL contention inside the benchmark).
+its command. The benchmark paces with sleeps and collects the Paths every 20 ms by taking
+them from a deep subscription, with the reception time the middleware recorded, so it
+neither competes with the node for the CPU nor adds its own scheduling to the figures.
 
 Per rate it prints: commands sent; ``predicted``: distinct commands a Path was received
 for; ``superseded``: commands never predicted because a newer one was predicted (latest
@@ -34,6 +36,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from ctr_msgs_py import contract, convert  # noqa: E402
@@ -65,8 +68,10 @@ class Bench:
                                               contract.COMMAND_QOS)
         self.received: list[tuple[int, int]] = []   # (stamp ns, receive ns)
         self.lag: list[int] = []                      # callback time - reception time, ns
-        self.node.create_subscription(PathMsg, contract.MODEL_CENTERLINE, self._on_path,
-                                      contract.PREDICTION_QOS, raw=True)
+        # Deep enough that nothing is overwritten between two takes (reliable, volatile:
+        # matches the node's PREDICTION_QOS).
+        self.sub = self.node.create_subscription(PathMsg, contract.MODEL_CENTERLINE,
+                                                 self._on_path, QoSProfile(depth=5000), raw=True)
 
     def _on_path(self, data: bytes, info) -> None:
         # The time the middleware received the Path (Fast DDS's reception timestamp,
@@ -78,6 +83,16 @@ class Bench:
         now = received or now
         sec, nsec = struct.unpack_from('<iI', data, 4)   # after the CDR encapsulation header
         self.received.append((sec * 1_000_000_000 + nsec, now))
+
+    def take_all(self) -> None:
+        """Take every Path already received, without a wait set (cheap: the benchmark must
+        not compete with the node for the CPU); the reception time comes from the middleware."""
+        while True:
+            with self.sub.handle:
+                taken = self.sub.handle.take_message(self.sub.msg_type, self.sub.raw)
+            if taken is None:
+                return
+            self._on_path(*taken)
 
     def spin_until(self, predicate, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -112,14 +127,17 @@ class Bench:
         count = int(round(rate * duration))
         sent = []
         start = time.monotonic()
+        next_take = start
         for i in range(count):
             deadline = start + i * period
-            while True:   # spin (receiving) until it is time to send
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    break
-                self.executor.spin_once(timeout_sec=min(left, 0.05))
+            left = deadline - time.monotonic()
+            if left > 0:
+                time.sleep(left)
             sent.append(self.send(i))
+            if time.monotonic() >= next_take:   # collect receipts every 20 ms
+                self.take_all()
+                next_take += 0.02
+        self.take_all()
         last = sent[-1]
         self.spin_until(lambda: any(s >= last for s, _ in self.received), 2.0)
         # let stragglers in
@@ -167,6 +185,7 @@ def main(argv=None) -> int:
     parser.add_argument('--rates', type=float, nargs='+', default=[100.0, 1000.0], help='Hz')
     parser.add_argument('--duration', type=float, default=5.0, help='s per rate')
     parser.add_argument('--samples', type=int, default=101, help='centerline samples')
+    parser.add_argument('--warmup', type=float, default=1.0, help='s at 100 Hz, not reported')
     parser.add_argument('--domain', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', os.getpid() % 100 + 1)))
     args = parser.parse_args(argv)
@@ -176,6 +195,8 @@ def main(argv=None) -> int:
     rows = []
     try:
         bench.wait_ready(proc)
+        if args.warmup > 0:
+            bench.run(100.0, args.warmup)      # not reported: first-second transients
         for rate in args.rates:
             rows.append(bench.run(rate, args.duration))
     finally:

@@ -9,8 +9,6 @@ from __future__ import annotations
 import ast
 import math
 import signal
-import sys
-from pathlib import Path
 
 import pytest
 import rclpy
@@ -18,13 +16,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from conftest import CONFIG, ROOT, NodeProcess, node_env
+from conftest import CONFIG, ROOT, NodeProcess
 from ctr_model import node_params
 from ctr_model.mechanics import solve
 from ctr_model.params import load_parameters, load_tube_set, tube_parameter_names
@@ -169,7 +166,9 @@ class ModelHarness:
 @pytest.fixture
 def model_node(start_process, ros_client):
     def start(*extra):
-        proc = start_process(*NODE, '--ros-args', '--params-file', str(CONFIG), *extra)
+        # diagnostics at 5 Hz so waiting on them is quick (the default is 1 Hz)
+        proc = start_process(*NODE, '--ros-args', '--params-file', str(CONFIG),
+                             '-p', 'diagnostics_period:=0.2', *extra)
         return ModelHarness(ros_client, proc).wait_ready()
     return start
 
@@ -379,19 +378,20 @@ def test_flood_latest_wins_and_stays_responsive(model_node):
     stamp = m.send_joint_state(contract.JOINT_NAMES, (0.25, 0.0))
     m.wait_prediction(0.25, 0.0, stamp, timeout=5.0)
     values = m.wait_status(lambda v: int(v.get('commands_accepted', 0)) > 1)
-    assert int(values['commands_accepted']) + 0 <= n + 1
+    assert int(values['commands_accepted']) <= n + 1   # DDS may overwrite a few in a burst
     assert values['commands_rejected'] == '0'
 
 
 # --- process behaviour ----------------------------------------------------------------------
 
 
-def test_sigint_exits_cleanly(model_node):
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_exits_cleanly(model_node, sig):
     m = model_node()
     m.mark()
     stamp = m.send_joint_state(contract.JOINT_NAMES, (0.1, 0.0))
     m.wait_prediction(0.1, 0.0, stamp)
-    assert m.proc.stop(signal.SIGINT) == 0, m.proc.stderr
+    assert m.proc.stop(sig) == 0, m.proc.stderr
     assert 'Traceback' not in m.proc.stderr, m.proc.stderr
 
 

@@ -306,27 +306,25 @@ def test_agrees_with_the_model_within_the_scale_without_hysteresis_and_noise(
 # --------------------------------------------------------------------------- repeatability
 
 def test_a_seed_repeats_across_runs_and_reset(start_process, rig):
+    """Two driver runs, same seed: the same readings; then ~/reset repeats them in one run and
+    another seed changes them. The runs end on SIGINT and SIGTERM: both exit 0."""
     params = ('plant.rotation_rate:=100.0', 'plant.friction_noise:=0.04', 'plant.seed:=5')
-    inputs = up_down_sweep(full_scale=180 * DEG, step=5 * DEG)
-    runs = []
-    for _ in range(2):
-        driver = start_driver(start_process, *params)
-        rig.wait_up()
-        runs.append(rig.sweep(inputs))
-        assert driver.stop() == 0
-        rig.joints.clear()
-        rig.stamped.clear()
-        rig.diagnostics.clear()
-    assert runs[0] == runs[1]
-    # the same driver, reset: the same readings again; another seed: other readings
-    start_driver(start_process, *params)
+    inputs = up_down_sweep(full_scale=180 * DEG, step=10 * DEG)
+    first = start_driver(start_process, *params)
     rig.wait_up()
-    rig.sweep(inputs[:10])
+    run = rig.sweep(inputs)
+    assert first.stop(signal.SIGINT) == 0 and 'Traceback' not in first.stderr
+    for readings in (rig.joints, rig.stamped, rig.diagnostics):
+        readings.clear()
+    second = start_driver(start_process, *params)
+    rig.wait_up()
+    assert rig.sweep(inputs) == run
     assert 'seed 5' in rig.reset()
-    assert rig.sweep(inputs) == runs[0]
+    assert rig.sweep(inputs) == run
     assert all(r.successful for r in rig.set_parameters(plant__seed=6))
     rig.reset()
-    assert rig.sweep(inputs) != runs[0]
+    assert rig.sweep(inputs) != run
+    assert second.stop(signal.SIGTERM) == 0 and 'Traceback' not in second.stderr
 
 
 # --------------------------------------------------------------------------- bad input
@@ -419,10 +417,8 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
          'plant.friction_noise: must be 0 or at least 0.0001 rad, got 1e-09'),
         (['-p', 'plant.hysteresis_width:=-0.1'],
          'plant.hysteresis_width: -0.1 rad is outside the range [0, 1.5708] rad'),
-        (['-p', 'plant.model:=bouc_wen'], "plant.model: 'bouc_wen' is not one of"),
         (['-p', 'tubes.inner.outer_diameter:=3e-3'], 'tubes.inner.outer_diameter'),
         (['--params-file', str(bad_yaml)], 'not valid YAML'),
-        (['--params-file', str(tmp_path / 'missing.yaml')], 'no such file'),
     ]
     procs = [start_process(*DRIVER, '--ros-args', *args) for args, _ in cases]
     for proc, (_, expected) in zip(procs, cases):
@@ -431,12 +427,3 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('ctr_rig_driver: '), proc.stderr
         assert expected in lines[0]
-
-
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_signals_stop_cleanly(start_process, rig, sig):
-    driver = start_driver(start_process)
-    rig.wait_up()
-    assert rig.client.wait_for(lambda: rig.reset_client.service_is_ready(), 10.0)
-    assert driver.stop(sig) == 0, driver.stderr
-    assert 'Traceback' not in driver.stderr

@@ -13,12 +13,15 @@ bag itself, never from the runner's state:
   naming ``inner_rotation``) opens a step that lasts until the next command (the last one
   until the end of the bag). A bag without commands (a rig turned by hand) is split into
   the plateaus of the rig's measured rotation instead.
-* reading: the last disk reading (``RIG_DISK_READING``, else ``RIG_DISK_READING_STAMPED``)
-  of the step received after the rig's joint states (``RIG_JOINT_STATES``) first showed
-  the indexer at the commanded input (within half its resolution) and at rest. A step
-  where that never happened is *unsettled*: kept in twist.csv, left out of the statistics.
-* model prediction: the last ``MODEL_DISTAL_TWIST`` of the step; where the bag has none,
-  the mechanics core's twist for the configured tubes.
+* reading: the disk reading (``RIG_DISK_READING_STAMPED`` paired by stamp, else
+  ``RIG_DISK_READING``) of the last rig sample (``RIG_JOINT_STATES``) that shows the
+  indexer at the commanded input (within half its resolution) and at rest, in the run of
+  such samples after the command (see ``extract_steps``). A step where the rig never got
+  there is *unsettled*: kept in twist.csv, left out of the statistics.
+* model prediction: the ``MODEL_DISTAL_TWIST`` the model made for the step's input (paired
+  in order with ``MODEL_JOINT_STATES``, the joint values of each prediction), else the
+  last twist of the step; where the bag has none (the model node skips superseded
+  commands), the mechanics core's twist for the configured tubes.
 * direction: +1 (forward, counter-clockwise) where the input rises, -1 where it falls; a
   repeated input takes the direction of the next change (so 0 -> 360 is forward including
   both ends, 359 -> 0 reverse). A repetition starts at each reverse -> forward turn.
@@ -67,7 +70,8 @@ OUTPUT_FILES = {
 
 TOPICS = (contract.ROTATION_COMMAND, contract.JOINT_COMMANDS, contract.TRANSLATION_COMMAND,
           contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
-          contract.RIG_DISK_READING_STAMPED, contract.MODEL_DISTAL_TWIST)
+          contract.RIG_DISK_READING_STAMPED, contract.MODEL_DISTAL_TWIST,
+          contract.MODEL_JOINT_STATES)
 
 
 class AnalysisError(Exception):
@@ -153,19 +157,52 @@ def _commands(bag, float_topic: str, joint: str) -> tuple[np.ndarray, np.ndarray
     return t[order], v[order]
 
 
-def _rig_states(bag) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, positions (M, 2) rotation/translation, rotation velocity (M,) NaN if absent)."""
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+
+
+def _rig_ticks(bag) -> dict[str, np.ndarray]:
+    """The rig's samples, one per joint state, in the order the rig published them.
+
+    ``t``: bag log time, s; ``rotation``, ``rotation_velocity`` (NaN if not published),
+    ``translation``; ``disk``: the disk reading of the same sample, rad: from
+    RIG_DISK_READING_STAMPED by header stamp when the bag has it, else the RIG_DISK_READING
+    received next after the joint state (the driver publishes the joint states first), else
+    the latest before it; NaN where there is none."""
     items = bag.get(contract.RIG_JOINT_STATES, [])
     t, pos = bagio.joint_state_series(bag, contract.RIG_JOINT_STATES,
                                       [contract.INNER_ROTATION, contract.INNER_TRANSLATION])
     vel = np.full(len(items), np.nan)
+    stamps = np.zeros(len(items), dtype=np.int64)
     for row, (_, msg) in enumerate(items):
+        stamps[row] = _stamp_ns(msg)
         names = list(msg.name)
         if contract.INNER_ROTATION in names:
             i = names.index(contract.INNER_ROTATION)
             if i < len(msg.velocity):
                 vel[row] = msg.velocity[i]
-    return t, pos, vel
+    disk = np.full(len(items), np.nan)
+    stamped = bag.get(contract.RIG_DISK_READING_STAMPED, [])
+    by_stamp = {}
+    for _, msg in stamped:
+        names = list(msg.name)
+        if contract.DISK_READING_JOINT in names:
+            i = names.index(contract.DISK_READING_JOINT)
+            if i < len(msg.position) and _stamp_ns(msg) != 0:
+                by_stamp[_stamp_ns(msg)] = float(msg.position[i])
+    if by_stamp and stamps.any():
+        disk = np.array([by_stamp.get(int(s), np.nan) for s in stamps])
+    t_disk, v_disk = bagio.float64_series(bag, contract.RIG_DISK_READING)
+    missing = np.isnan(disk)
+    if missing.any() and t_disk.size:
+        nxt = np.searchsorted(t_disk, t, side='left')  # first reading at or after the state
+        bound = np.append(t[1:], np.inf)               # ... and before the next state
+        pick = np.where((nxt < t_disk.size) & (t_disk[np.minimum(nxt, t_disk.size - 1)] < bound),
+                        nxt, nxt - 1)
+        ok = missing & (pick >= 0)
+        disk[ok] = v_disk[pick[ok]]
+    return {'t': t, 'rotation': pos[:, 0], 'translation': pos[:, 1],
+            'rotation_velocity': vel, 'disk': disk}
 
 
 def _disk(bag) -> tuple[np.ndarray, np.ndarray]:
@@ -228,64 +265,89 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE,
                   rest_velocity: float = 1e-6) -> Steps:
     """Pair each protocol step's input with its settled reading and model prediction.
 
+    A step's reading is the disk reading of the last rig sample at rest at the commanded
+    input (within half the indexer's resolution) in the run of such samples that starts
+    after its command. The run may reach past the next command as long as the rig has not
+    moved yet (bag log times are receive times, and the sample the runner settled on can
+    reach the recorder just after the next command does), but not past the command after.
+
     Args:
         bag: ``read_experiment_bag`` result (topic -> [(t_ns, msg)]).
         tubes: TubeSet for the core's predictions where the bag has none (loaded from the
             default config if needed).
-        resolution: the indexer's resolution, rad: "at the commanded input" means within
-            half of it (the scale reads whole degrees).
+        resolution: the indexer's resolution, rad.
         rest_velocity: |velocity| at or below this (rad/s) is at rest.
     """
     t_cmd, cmd = _commands(bag, contract.ROTATION_COMMAND, contract.INNER_ROTATION)
-    t_js, js, vel = _rig_states(bag)
-    t_disk, disk = _disk(bag)
+    ticks = _rig_ticks(bag)
+    t_js, rot, vel = ticks['t'], ticks['rotation'], ticks['rotation_velocity']
     t_model, model = bagio.float64_series(bag, contract.MODEL_DISTAL_TWIST)
     tol = 0.5 * resolution + 1e-9
     segmentation = 'commands'
     ends = np.append(t_cmd[1:], np.inf)
     if t_cmd.size == 0:
-        t_cmd, ends, cmd = _plateaus(t_js, js[:, 0] if t_js.size else np.zeros(0), vel, tol)
+        t_cmd, ends, cmd = _plateaus(t_js, rot, vel, tol)
         segmentation = 'plateaus'
     if t_cmd.size == 0:
         raise AnalysisError('no steps: the bag has no rotation commands '
                             f'({contract.ROTATION_COMMAND}, {contract.JOINT_COMMANDS}) and '
                             f'no rig joint states ({contract.RIG_JOINT_STATES}) to segment')
+    t_disk, disk = _disk(bag)
     if t_disk.size == 0:
         raise AnalysisError(f'no disk readings ({contract.RIG_DISK_READING} or '
                             f'{contract.RIG_DISK_READING_STAMPED}) in the bag')
     n = t_cmd.size
+    hard_ends = np.append(ends[1:], np.inf) if segmentation == 'commands' else ends
     reading = np.full(n, np.nan)
     prediction = np.full(n, np.nan)
     translation = np.full(n, np.nan)
     settled = np.zeros(n, dtype=bool)
-    have_states = t_js.size > 0
+    rest = ~(np.abs(np.nan_to_num(vel)) > rest_velocity)
+    if np.all(np.isnan(vel)) and t_js.size > 1:  # no velocities: at rest = position repeats
+        rest = np.append(False, rot[1:] == rot[:-1])
+    usable = rest & np.isfinite(ticks['disk'])
+    # The model publishes its twist and the joint values it solved for together, once per
+    # solve: pair them in order, so a late prediction still finds its input.
+    _, model_joints = bagio.joint_state_series(bag, contract.MODEL_JOINT_STATES,
+                                               [contract.INNER_ROTATION])
+    model_for = model_joints[:, 0] if model_joints.shape[0] == t_model.size > 0 else None
     for i in range(n):
-        lo, hi = t_cmd[i], ends[i]
-        start = lo
-        if have_states:
-            a, b = np.searchsorted(t_js, [lo, hi], side='left')
-            rows = np.arange(a, b)
-            at = np.abs(js[rows, 0] - cmd[i]) <= tol
-            rest = ~(np.abs(np.nan_to_num(vel[rows])) > rest_velocity)
-            ok = rows[at & rest]
-            if ok.size:
-                start = t_js[ok[0]]
+        if t_js.size:
+            j = int(np.searchsorted(t_js, t_cmd[i], side='left'))
+            first = last = None
+            while j < t_js.size and t_js[j] < hard_ends[i]:
+                at = usable[j] and abs(rot[j] - cmd[i]) <= tol
+                if at:
+                    first = j if first is None else first
+                    last = j
+                elif first is not None or t_js[j] >= ends[i]:
+                    break  # moved on after settling, or the next step has begun
+                j += 1
+            if last is not None:
+                reading[i] = ticks['disk'][last]
+                translation[i] = ticks['translation'][last]
                 settled[i] = True
-                translation[i] = js[ok[-1], 1]
-            elif rows.size:
-                translation[i] = js[rows[-1], 1]
+            else:
+                k = int(np.searchsorted(t_js, ends[i], side='left')) - 1
+                if k >= 0 and np.isfinite(ticks['disk'][k]) and t_js[k] >= t_cmd[i]:
+                    reading[i] = ticks['disk'][k]  # kept for the record, not for statistics
+                    translation[i] = ticks['translation'][k]
+        else:  # no joint states: the last disk reading of the step, taken as settled
+            a, b = np.searchsorted(t_disk, [t_cmd[i], ends[i]], side='left')
+            if b > a:
+                reading[i] = disk[b - 1]
+                settled[i] = True
+        if model_for is not None:  # the prediction made for this input, after the command
+            a, b = np.searchsorted(t_model, [t_cmd[i], hard_ends[i]], side='left')
+            hit = np.flatnonzero(np.abs(model_for[a:b] - cmd[i]) <= 1e-9)
+            if hit.size:
+                prediction[i] = model[a + hit[0]]
         else:
-            settled[i] = True
-        a, b = np.searchsorted(t_disk, [start, hi], side='left')
-        if b > a:
-            reading[i] = disk[b - 1]
-        elif settled[i]:
-            settled[i] = False  # at rest, but no reading came before the next command
-        a, b = np.searchsorted(t_model, [lo, hi], side='left')
-        if b > a:
-            prediction[i] = model[b - 1]
-    if not have_states or np.all(np.isnan(translation)):
-        t_tr, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
+            a, b = np.searchsorted(t_model, [t_cmd[i], ends[i]], side='left')
+            if b > a:
+                prediction[i] = model[b - 1]
+    if np.all(np.isnan(translation)):
+        _, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
         translation[:] = tr[-1] if tr.size else 0.0
     translation = np.where(np.isnan(translation), np.nanmedian(translation), translation)
     model_source = 'bag'

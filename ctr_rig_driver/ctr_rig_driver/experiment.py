@@ -568,8 +568,10 @@ def _teardown(procs: list[Process]) -> dict:
     return status
 
 
-def run(ns: argparse.Namespace, stop=lambda: False) -> int:
-    """The whole experiment; returns the exit status."""
+def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) -> int:
+    """The whole experiment; returns the exit status. ``result`` (if given) receives
+    ``output`` (the run folder), ``record`` (RunRecord) and ``summary`` (the analysis)."""
+    result = result if result is not None else {}
     from . import analyze
 
     protocol = Protocol(step_deg=ns.step, start_deg=ns.range[0], end_deg=ns.range[1],
@@ -587,6 +589,7 @@ def run(ns: argparse.Namespace, stop=lambda: False) -> int:
     if not config.is_file():
         raise UsageError(f'--config: no such file {config}')
     out = _new_output(ns.output)
+    result['output'] = out
     command_topic = (contract.JOINT_COMMANDS if ns.command_topic == 'joint_commands'
                      else contract.ROTATION_COMMAND)
     record = RunRecord(command=sys.argv[:], protocol=asdict(protocol),
@@ -652,11 +655,11 @@ def run(ns: argparse.Namespace, stop=lambda: False) -> int:
                                         f'{"fwd" if direction > 0 else "rev"}')
         record.protocol_s = time.monotonic() - started
         record.mean_step_ms = 1e3 * record.protocol_s / max(len(steps), 1)
-        progress.close(f'experiment: {len(steps)} steps in {record.protocol_s:.1f} s '
-                       f'({record.mean_step_ms:.1f} ms per step), '
-                       f'{len(record.unsettled_steps)} not settled within '
-                       f'{ns.settle_timeout:g} s')
+        progress.close()
         progress = None
+        print(f'experiment: {len(steps)} steps in {record.protocol_s:.1f} s '
+              f'({record.mean_step_ms:.1f} ms per step), {len(record.unsettled_steps)} not '
+              f'settled within {ns.settle_timeout:g} s', flush=True)
     except Interrupted:
         record.interrupted = True
         status = EXIT_INTERRUPTED
@@ -672,6 +675,7 @@ def run(ns: argparse.Namespace, stop=lambda: False) -> int:
         (out / 'experiment.json').write_text(json.dumps(record.__dict__, indent=2,
                                                         default=str) + '\n')
     bag = out / 'bag'
+    result['record'] = record
     if status == EXIT_INTERRUPTED:
         print(f'experiment: interrupted after {record.steps_done} steps; everything stopped, '
               f'the bag is closed: {bag} (analyze it with: analyze {bag})', file=sys.stderr)
@@ -689,6 +693,7 @@ def run(ns: argparse.Namespace, stop=lambda: False) -> int:
         except analyze.AnalysisError as exc:
             print(f'experiment: analysis failed: {exc}', file=sys.stderr)
             return EXIT_FAILED
+        result['summary'] = summary
         print(analyze.headline(summary), flush=True)
         print(f'experiment: wrote {", ".join(summary["outputs"].values())} to {out}', flush=True)
     return 0
@@ -707,12 +712,12 @@ class _Stop:
         return self.count > 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, result: dict | None = None) -> int:
     ns = parse_args(argv)
     stop = _Stop()
     previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return run(ns, stop=lambda: bool(stop))
+        return run(ns, stop=lambda: bool(stop), result=result)
     except UsageError as exc:
         print(f'experiment: {exc}', file=sys.stderr)
         return EXIT_USAGE

@@ -1,0 +1,195 @@
+"""The twist controller: its ROS-free core on the simulated plant, then the node closing the
+loop on the rig driver across processes over Fast DDS."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64
+
+from conftest import CONFIG
+from ctr_msgs_py import contract
+from ctr_rig_driver.plant import PlantParameters, RigPlant, rig_tube_set, sweep_readings
+from ctr_rig_driver.twist_controller import FeedForward, TwistLoop
+from test_rig_driver import DEG, Rig, driver_args
+
+CONTROLLER = ('-m', 'ctr_rig_driver.twist_controller')
+
+
+@pytest.fixture(scope='module')
+def feedforward():
+    return FeedForward(rig_tube_set())
+
+
+# --------------------------------------------------------------------------- the core
+
+def test_feedforward_inverts_the_model(feedforward):
+    from ctr_model.mechanics import solve
+
+    tubes = rig_tube_set()
+    for target in np.radians([-200.0, 0.0, 10.0, 66.4169, 123.4, 180.0, 291.0, 350.0, 725.0]):
+        rotation = feedforward.inverse(target)
+        twist = solve(tubes, rotation=rotation, translation=0.0, samples=0).distal_twist
+        assert twist == pytest.approx(target, abs=2e-5)
+    assert feedforward.inverse(math.pi) == pytest.approx(math.pi)   # coplanar: output = input
+    assert math.degrees(feedforward.inverse(math.radians(66.4169))) == pytest.approx(90.0, abs=1e-3)
+    assert feedforward.monotone
+    slopes = [feedforward.slope(x) for x in np.linspace(0.0, 2 * math.pi, 50)]
+    assert min(slopes) > 0.3 and max(slopes) < 3.0
+    # at another translation the map (and so the inverse) changes
+    assert feedforward.inverse(math.radians(90.0), 0.05) != feedforward.inverse(math.radians(90.0))
+
+
+def close_loop(loop: TwistLoop, rig: RigPlant, target: float) -> TwistLoop:
+    command = loop.start(target)
+    while command is not None:
+        reading = sweep_readings(rig, [command], dt=0.01)[0]
+        command = loop.update(reading)
+    return loop
+
+
+@pytest.mark.parametrize('scale', [1.0, 0.8])
+def test_feedback_reaches_every_target_where_feedforward_alone_misses(feedforward, scale):
+    """Every target in [10, 350] degrees (5 degree grid, shuffled so it is approached from
+    both sides) on the plant with the default hysteresis and noise; scale 0.8: the rig's
+    tubes are softer than the model's, a real model error."""
+    targets = np.radians(np.arange(10.0, 350.1, 5.0))
+    np.random.default_rng(4).shuffle(targets)
+    errors = {}
+    for feedback in (False, True):
+        rig = RigPlant(PlantParameters(shear_modulus_scale=scale))
+        loop = TwistLoop(feedforward, feedback=feedback)
+        errors[feedback] = []
+        for target in targets:
+            close_loop(loop, rig, target)
+            assert loop.state.done
+            # the rig's own disk, not the loop's bookkeeping
+            errors[feedback].append(abs(target - rig.reading().disk_reading))
+            assert all(abs(c / DEG - round(c / DEG)) < 1e-9 for c in [loop.state.command])
+            if feedback:
+                assert loop.state.iterations <= 10
+    assert max(errors[True]) <= DEG + 1e-9
+    assert max(errors[False]) >= 4 * DEG and np.mean(errors[False]) >= 3 * DEG
+
+
+def test_no_feedback_means_one_command_and_max_iterations_is_respected(feedforward):
+    loop = TwistLoop(feedforward, feedback=False)
+    assert loop.start(math.radians(100.0)) == pytest.approx(round(math.degrees(
+        feedforward.inverse(math.radians(100.0)))) * DEG)
+    assert loop.update(math.radians(94.0)) is None and loop.state.done
+    assert loop.state.error == pytest.approx(math.radians(6.0))
+    capped = TwistLoop(feedforward, max_iterations=2)
+    capped.start(math.radians(100.0))
+    assert capped.update(math.radians(90.0)) is not None
+    assert capped.update(math.radians(90.0)) is not None
+    assert capped.update(math.radians(90.0)) is None and capped.state.iterations == 2
+    assert not capped.within_tolerance()
+
+
+# --------------------------------------------------------------------------- across processes
+
+class Controller:
+    def __init__(self, client):
+        self.client = client
+        self.statuses = client.collect(DiagnosticStatus, contract.CONTROLLER_STATUS,
+                                       contract.STATE_QOS)
+        self.target_pub = client.node.create_publisher(Float64, contract.TWIST_TARGET,
+                                                       contract.COMMAND_QOS)
+        self.set_client = client.node.create_client(SetParameters,
+                                                    '/twist_controller/set_parameters')
+
+    @staticmethod
+    def values(status: DiagnosticStatus) -> dict:
+        out = {kv.key: kv.value for kv in status.values}
+        out['_level'] = status.level[0] if isinstance(status.level, bytes) else status.level
+        return out
+
+    def wait_up(self):
+        assert self.client.wait_for(lambda: self.statuses
+                                    and self.target_pub.get_subscription_count() > 0, 20.0)
+
+    def go(self, target: float, timeout: float = 30.0) -> dict:
+        start = len(self.statuses)
+        self.target_pub.publish(Float64(data=float(target)))
+        found = []
+
+        def settled():
+            for status in self.statuses[start:]:
+                v = self.values(status)
+                if v['settled'] == 'True' and float(v['target']) == float(target):
+                    found.append(v)
+                    return True
+            return False
+
+        assert self.client.wait_for(settled, timeout), \
+            f'not settled on {math.degrees(target):.2f} deg: {self.values(self.statuses[-1])}'
+        return found[0]
+
+    def set(self, **values):
+        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                    for k, v in values.items()])
+        assert self.client.wait_for(self.set_client.service_is_ready, 10.0)
+        future = self.set_client.call_async(request)
+        assert self.client.wait_for(future.done, 10.0)
+        assert all(r.successful for r in future.result().results)
+
+
+def test_controller_settles_the_rig_within_one_division(start_process, ros_client):
+    start_process(*driver_args())   # the default rig: 13 deg hysteresis, 0.5 deg noise
+    start_process(*CONTROLLER, '--ros-args', '--params-file', str(CONFIG),
+                  '-p', 'status_period:=0.2')
+    rig = Rig(ros_client)
+    controller = Controller(ros_client)
+    rig.wait_up()
+    controller.wait_up()
+
+    def disk_now() -> float:
+        seen = len(rig.stamped)
+        assert ros_client.wait_for(lambda: len(rig.stamped) > seen + 1, 5.0)
+        return rig.stamped[-1].position[0]
+
+    report = []
+    for degrees in (10.0, 123.4, 350.0, 200.6, 47.3):
+        target = degrees * DEG
+        v = controller.go(target)
+        disk = disk_now()
+        assert abs(disk - target) <= DEG + 1e-9, (degrees, math.degrees(disk))
+        assert float(v['reading']) == disk and v['within_tolerance'] == 'True'
+        assert v['_level'] == 0 and v['feedback'] == 'True'
+        report.append((degrees, math.degrees(disk - target), int(v['iterations']),
+                       float(v['settle_time'])))
+    assert max(r[3] for r in report) < 10.0
+
+    # a bad target is rejected and counted; the controller keeps its last target
+    controller.target_pub.publish(Float64(data=math.nan))
+    assert ros_client.wait_for(lambda: controller.values(controller.statuses[-1])
+                               ['targets_rejected'] == '1', 5.0)
+    assert float(controller.values(controller.statuses[-1])['target']) == 47.3 * DEG
+
+    # feed-forward alone: the hysteresis leaves errors of several degrees
+    controller.set(feedback=False)
+    ff_errors = []
+    for degrees in (100.0, 250.0, 330.0):
+        target = degrees * DEG
+        v = controller.go(target)
+        disk = disk_now()
+        assert v['iterations'] == '0' and v['feedback'] == 'False'
+        ff_errors.append(abs(disk - target))
+        assert (v['_level'] == 1) == (abs(disk - target) > DEG + 1e-9)
+    assert max(ff_errors) >= 4 * DEG and min(ff_errors) >= 2 * DEG
+    print('feedback:', report, 'feed-forward errors (deg):', np.degrees(ff_errors).round(2))
+
+
+def test_bad_controller_configuration_exits_2(start_process):
+    procs = [start_process(*CONTROLLER, '--ros-args', '-p', 'gain:=-1.0'),
+             start_process(*CONTROLLER, '--ros-args', '-p', 'model:=bouc_wen')]
+    for proc, expected in zip(procs, ('gain: -1.0 is outside the range [0.05, 2]',
+                                      "model: 'bouc_wen' is not one of")):
+        proc.proc.wait(timeout=30)
+        assert proc.stop() == 2
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('twist_controller: ') and expected in lines[0]
