@@ -13,7 +13,7 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: all demo test test-fast bench soak clean
+.PHONY: all install demo test bench soak clean
 
 all: test
 
@@ -37,6 +37,11 @@ test: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_mechanics.py
+	$(PY) benchmarks/bench_convert.py
+	$(PY) benchmarks/bench_latency.py
+
+soak: $(VENV)/.installed
+	$(PY) benchmarks/soak.py
 
 clean:
 	rm -rf $(VENV) runs build install log

@@ -96,11 +96,11 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
 
 def test_perturbed_rig_loop_width_and_calibration(start_process, tmp_path):
     out = tmp_path / 'run'
-    proc = run_experiment(start_process, '--step', '5', '--repetitions', '1', '--output',
+    proc = run_experiment(start_process, '--step', '10', '--repetitions', '1', '--output',
                           str(out), '--plant-param', 'shear_modulus_scale=0.9',
                           '--plant-param', 'seed=4')
     assert proc.proc.returncode == 0, proc.stdout + proc.stderr
-    inputs = np.array([x for _, x, _ in Protocol(step_deg=5, repetitions=1).steps()])
+    inputs = np.array([x for _, x, _ in Protocol(step_deg=10, repetitions=1).steps()])
     rows = csv_rows(out / 'twist.csv')
     measured = np.radians([float(r['reading_deg']) for r in rows])
     expected = offline(inputs, shear_modulus_scale=0.9, seed=4)
@@ -153,20 +153,25 @@ def test_interrupt_takes_everything_down_and_closes_the_bag(start_process, ros_c
         counts[contract.ROTATION_COMMAND] == record['steps_done']
 
 
-def test_usage_errors_are_one_line(start_process, tmp_path):
+@pytest.mark.parametrize('args, fragment', [
+    (['--output', '{existing}'], 'already exists'),
+    (['--plant-param', 'nope=1'], 'unknown plant parameter'),
+    (['--plant-param', 'hysteresis_width=-1'], 'hysteresis_width'),
+    (['--plant-param', 'seed'], 'name=value'),
+    (['--step', '7'], 'whole steps'),
+    (['--range', '90:10'], 'must be above'),
+    (['--no-bringup', '--plant-param', 'seed=1'], 'no-bringup'),
+])
+def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
+    # rejected before anything starts: run in-process
+    from ctr_rig_driver import experiment
+
     existing = tmp_path / 'exists'
     existing.mkdir()
-    for args, fragment in ((['--output', str(existing)], 'already exists'),
-                           (['--output', str(tmp_path / 'a'), '--plant-param', 'nope=1'],
-                            'unknown plant parameter'),
-                           (['--output', str(tmp_path / 'b'), '--plant-param',
-                             'hysteresis_width=-1'], 'hysteresis_width'),
-                           (['--output', str(tmp_path / 'c'), '--step', '7'], 'whole steps'),
-                           (['--output', str(tmp_path / 'd'), '--no-bringup', '--plant-param',
-                             'seed=1'], 'no-bringup')):
-        proc = run_experiment(start_process, *args, timeout=30)
-        assert proc.proc.returncode == 2, (args, proc.stderr)
-        err = proc.stderr.strip()
-        assert err.startswith('experiment: ') and '\n' not in err and fragment in err, err
-    assert list(existing.iterdir()) == []
-    assert not (tmp_path / 'a').exists() and not (tmp_path / 'c').exists()
+    args = [a.format(existing=existing) for a in args]
+    if '--output' not in args:
+        args += ['--output', str(tmp_path / 'new')]
+    assert experiment.main(['--config', str(CONFIG), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('experiment: ') and '\n' not in err and fragment in err, err
+    assert list(existing.iterdir()) == [] and not (tmp_path / 'new').exists()

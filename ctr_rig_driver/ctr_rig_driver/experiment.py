@@ -447,7 +447,9 @@ class RunRecord:
     options: dict
     plant_overrides: dict = field(default_factory=dict)
     started_at: str = ''
+    startup_s: float | None = None
     protocol_s: float | None = None
+    teardown_s: float | None = None
     steps_done: int = 0
     unsettled_steps: list[int] = field(default_factory=list)
     mean_step_ms: float | None = None
@@ -603,6 +605,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
     runner = None
     status = 0
     progress = None
+    t_start = time.monotonic()
     try:
         procs = _bringup(out, config, ns, overrides)
         runner = Runner(command_topic)
@@ -624,6 +627,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
 
         progress = Progress(len(steps), protocol.repetitions, mode=ns.progress)
         started = time.monotonic()
+        record.startup_s = started - t_start
         silent = 0
         for i, (rep, rotation, direction) in enumerate(steps):
             if stop():
@@ -671,7 +675,9 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
             progress.close()
         if runner is not None:
             runner.close()
+        t_down = time.monotonic()
         record.processes = _teardown(procs)
+        record.teardown_s = time.monotonic() - t_down
         (out / 'experiment.json').write_text(json.dumps(record.__dict__, indent=2,
                                                         default=str) + '\n')
     bag = out / 'bag'

@@ -404,11 +404,7 @@ class Branches:
 
     def start(self, target: float) -> tuple[float, int]:
         """The equilibrium a rig starts in at this input: stable, with a_L nearest the input."""
-        a, j = self.roots(target)
-        stable = self.is_stable(j)
-        pool = np.flatnonzero(stable) if np.any(stable) else np.arange(a.size)
-        i = pool[np.argmin(np.abs(a[pool] - target))]
-        return float(a[i]), int(j[i])
+        return self.start_near(target, target)
 
     def follow(self, a_from: float, t_from: float, t_to: float, j_from: int | None = None,
                max_snaps: int = 64):
@@ -449,6 +445,7 @@ class Branches:
         return a, j, snaps
 
     def start_near(self, target: float, a_near: float) -> tuple[float, int]:
+        """The stable equilibrium at this input nearest the distal value ``a_near``."""
         a, j = self.roots(target)
         stable = self.is_stable(j)
         pool = np.flatnonzero(stable) if np.any(stable) else np.arange(a.size)
