@@ -20,9 +20,9 @@ import pytest
 from ctr_msgs_py import contract
 from ctr_rig_driver import bagio
 from ctr_rig_driver.experiment import Protocol
-from ctr_rig_driver.plant import DEGREE, PlantParameters, RigPlant, sweep_readings
+from ctr_rig_driver.plant import PlantParameters, RigPlant, sweep_readings
 
-from conftest import CONFIG, node_env
+from conftest import CONFIG
 
 PNG = b'\x89PNG\r\n\x1a\n'
 RUN_TIMEOUT = 120.0
@@ -175,3 +175,50 @@ def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     err = capsys.readouterr().err.strip()
     assert err.startswith('experiment: ') and '\n' not in err and fragment in err, err
     assert list(existing.iterdir()) == [] and not (tmp_path / 'new').exists()
+
+
+def test_protocol_inputs():
+    steps = Protocol().steps()
+    assert len(steps) == 2163  # 721 per repetition: 0..360 forward, 359..0 reverse
+    one = [math.degrees(x) for rep, x, _ in steps if rep == 1]
+    assert one[0] == 0 and one[360] == pytest.approx(360) and one[-1] == 0
+    assert [d for _, _, d in steps[:362]] == [1] * 361 + [-1]
+    assert [x for _, x, _ in Protocol(step_deg=90, start_deg=-90, end_deg=90,
+                                      repetitions=1).steps()] == pytest.approx(
+        [math.radians(v) for v in (-90, 0, 90, 0, -90)])
+
+
+def test_progress_bar_on_a_terminal_and_lines_elsewhere():
+    import io
+
+    from ctr_rig_driver.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    now = [0.0]
+    tty = Tty()
+    bar = Progress(100, 3, stream=tty, clock=lambda: now[0])
+    for i in range(1, 101):
+        now[0] = i * 0.5
+        bar.update(i, 1 + (i - 1) // 34, f'input {i} deg fwd')
+    bar.close()
+    text = tty.getvalue()
+    assert bar.mode == 'bar' and '\r[' in text and text.endswith('\n')
+    assert 'step 100/100' in text and 'rep 3/3' in text and 'elapsed 0:50' in text
+    assert 'remaining 0:00' in text
+    plain = io.StringIO()
+    now[0] = 0.0
+    lines = Progress(10, 1, stream=plain, clock=lambda: now[0], every_s=5.0)
+    now[0] = 0.0
+    lines.update(1)
+    now[0] = 1.0
+    lines.update(2)          # too soon for another line
+    now[0] = 2.0
+    lines.update(4)
+    now[0] = 10.0
+    lines.update(10)         # the last one always
+    out = plain.getvalue().splitlines()
+    assert lines.mode == 'lines' and len(out) == 2 and '\r' not in plain.getvalue()
+    assert out[0].startswith('progress:') and 'remaining 0:00' in out[0] and 'step 10/10' in out[1]

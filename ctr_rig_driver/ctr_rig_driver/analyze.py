@@ -117,6 +117,8 @@ class Steps:
     """'bag': predictions from MODEL_DISTAL_TWIST; 'core': computed here; 'mixed'."""
     segmentation: str = 'commands'
     """'commands' or 'plateaus' (no commands in the bag)."""
+    model_in_bag: np.ndarray | None = None
+    """Per step: whether the prediction came from the bag (else from the core)."""
 
     def __len__(self) -> int:
         return int(self.input.size)
@@ -360,7 +362,8 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE,
     direction, repetition = _directions(cmd)
     return Steps(time=t_cmd, input=cmd, translation=translation, direction=direction,
                  repetition=repetition, reading=reading, model=prediction, settled=settled,
-                 model_source=model_source, segmentation=segmentation)
+                 model_source=model_source, segmentation=segmentation,
+                 model_in_bag=~missing)
 
 
 # --------------------------------------------------------------------------- statistics
@@ -473,12 +476,15 @@ def summarize(steps: Steps, counts: dict[str, int],
             'repetitions': steps.repetitions,
             'input_min_deg': math.degrees(float(np.min(steps.input))),
             'input_max_deg': math.degrees(float(np.max(steps.input))),
-            'step_deg': (math.degrees(float(np.median(np.abs(np.diff(steps.input)[np.diff(steps.input) != 0]))))
-                         if np.any(np.diff(steps.input) != 0) else None),
+            'step_deg': (round(math.degrees(float(np.median(np.abs(
+                np.diff(steps.input)[np.diff(steps.input) != 0])))), 9)
+                if np.any(np.diff(steps.input) != 0) else None),
             'translation_m': float(np.median(steps.translation)),
             'duration_s': float(steps.time[-1] - steps.time[0]) if len(steps) > 1 else 0.0,
             'segmentation': steps.segmentation,
             'model_source': steps.model_source,
+            'model_predictions_from_bag': (int(steps.model_in_bag.sum())
+                                           if steps.model_in_bag is not None else None),
         },
         'message_counts': dict(sorted(counts.items())),
         'calibration': calibration.as_dict() if calibration is not None else None,
@@ -612,13 +618,11 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     fig = plt.figure(figsize=(6.4, 5.6), dpi=120)
     ax = fig.add_subplot(projection='3d')
     d = float(np.median(steps.translation))
-    allp = []
     previous = None
     for i, psi in enumerate(centerline_inputs(steps)):
         sol = solve(tubes, rotation=float(psi), translation=d, samples=101, previous=previous)
         previous = sol
         p = np.asarray(sol.positions) * 1e3
-        allp.append(p)
         ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.8, color=f'C{i}',
                 label=f'input {math.degrees(psi):.0f} deg, twist '
                       f'{math.degrees(sol.distal_twist):.1f} deg')

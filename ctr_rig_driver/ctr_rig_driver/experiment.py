@@ -273,6 +273,7 @@ class Process:
         # then stops the children in order (nodes first, the recorder last).
         self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT,
                                      env=env, process_group=0)
+        self._interrupted = False
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -284,15 +285,26 @@ class Process:
             return ''
         return ' | '.join(text[-lines:])
 
+    def interrupt(self) -> None:
+        """Send SIGINT once (a second one would cut a node's own clean shutdown short)."""
+        if not self._interrupted and self.proc.poll() is None:
+            self._interrupted = True
+            try:
+                self.proc.send_signal(signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
     def stop(self, timeout: float = 10.0) -> int | None:
-        """SIGINT, wait; then SIGTERM, wait; then SIGKILL. Returns the exit status."""
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        """SIGINT (once), wait; then SIGTERM, wait; then SIGKILL. Returns the exit status."""
+        self.interrupt()
+        for sig, wait in ((None, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
             if self.proc.poll() is not None:
                 break
-            try:
-                self.proc.send_signal(sig)
-            except ProcessLookupError:
-                break
+            if sig is not None:
+                try:
+                    self.proc.send_signal(sig)
+                except ProcessLookupError:
+                    break
             try:
                 self.proc.wait(wait)
             except subprocess.TimeoutExpired:
@@ -560,8 +572,7 @@ def _teardown(procs: list[Process]) -> dict:
     status = {}
     nodes = [p for p in procs if p.name != 'recorder']
     for p in nodes:
-        if p.alive():
-            p.proc.send_signal(signal.SIGINT)
+        p.interrupt()
     for p in nodes:
         status[p.name] = p.stop(timeout=10.0)
     for p in procs:
