@@ -27,9 +27,10 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.parameter import Parameter
@@ -41,7 +42,8 @@ from .params import (TUBE_PREFIXES, ParameterFileError, load_parameters, tube_pa
 __all__ = ['TUBE_DEFAULTS', 'TRANSLATION_LIMITS_DEFAULT', 'TUBE_FIELD_INFO', 'EXIT_BAD_CONFIG',
            'tube_descriptor', 'declare_tube_parameters', 'tube_values', 'tube_set_from_node',
            'check_tube_change', 'coerce_numeric_parameters', 'params_files', 'params_file_problem',
-           'check_params_file_at_start', 'parameter_error_line', 'TubeError']
+           'check_params_file_at_start', 'parameter_error_line', 'TubeError', 'ParameterSpec',
+           'spec_descriptor', 'declare_spec']
 
 EXIT_BAD_CONFIG = 2
 """Exit status of a node whose configuration cannot be used (bad file, impossible tubes)."""
@@ -327,3 +329,51 @@ def check_params_file_at_start(node_name: str, argv: Sequence[str] | None = None
     if problem:
         print(f'{node_name}: {problem}', file=sys.stderr, flush=True)
         raise SystemExit(EXIT_BAD_CONFIG)
+
+
+# --- node-specific parameters, declared the same way by every node ---------------------
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter: default, description, units and an inclusive range (or none)."""
+
+    default: Any
+    description: str
+    units: str = ''
+    low: float | None = None
+    high: float | None = None
+
+
+def spec_descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
+    """ParameterDescriptor with the description, the units and the range of ``spec``."""
+    d = ParameterDescriptor(name=name, description=spec.description,
+                            additional_constraints=f'units: {spec.units}' if spec.units else '')
+    if spec.low is not None and not isinstance(spec.default, bool):
+        if isinstance(spec.default, int):
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                         to_value=float(spec.high), step=0.0)]
+    return d
+
+
+def declare_spec(node, name: str, spec: ParameterSpec) -> None:
+    """Declare ``name``; an integer given for a double is read as a double, and a start-up
+    value outside the range raises TubeError ``name: value is outside the range [lo, hi]``
+    (rcl would otherwise fail with a long multi-line exception)."""
+    overrides = getattr(node, '_parameter_overrides', None)
+    given = overrides.get(name) if isinstance(overrides, dict) else None
+    if given is not None and isinstance(spec.default, float) and given.type_ == Parameter.Type.INTEGER:
+        overrides[name] = given = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
+    if (given is not None and spec.low is not None and not isinstance(spec.default, bool)
+            and isinstance(given.value, (int, float)) and not isinstance(given.value, bool)
+            and not spec.low <= given.value <= spec.high):
+        units = '' if spec.units in ('', '1') else ' ' + spec.units
+        raise TubeError(name, f'{given.value}{units} is outside the range '
+                              f'[{spec.low:g}, {spec.high:g}]{units}')
+    try:
+        node.declare_parameter(name, spec.default, spec_descriptor(name, spec))
+    except (ParameterException, InvalidParameterTypeException, InvalidParameterValueException,
+            TypeError, ValueError) as exc:
+        line = parameter_error_line(name, exc)
+        raise TubeError(name, line[len(name) + 2:] if line.startswith(name + ': ') else line) from None

@@ -310,9 +310,17 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE,
     usable = rest & np.isfinite(ticks['disk'])
     # The model publishes its twist and the joint values it solved for together, once per
     # solve: pair them in order, so a late prediction still finds its input.
-    _, model_joints = bagio.joint_state_series(bag, contract.MODEL_JOINT_STATES,
-                                               [contract.INNER_ROTATION])
-    model_for = model_joints[:, 0] if model_joints.shape[0] == t_model.size > 0 else None
+    t_mj, model_joints = bagio.joint_state_series(bag, contract.MODEL_JOINT_STATES,
+                                                  [contract.INNER_ROTATION])
+    model_for = None
+    if t_mj.size and t_model.size:
+        if t_mj.size == t_model.size:
+            model_for = model_joints[:, 0]
+        else:  # some missing (recording started late): the next one before the next twist
+            k = np.searchsorted(t_mj, t_model, side='left')
+            bound = np.append(t_model[1:], np.inf)
+            ok = (k < t_mj.size) & (t_mj[np.minimum(k, t_mj.size - 1)] < bound)
+            model_for = np.where(ok, model_joints[np.minimum(k, t_mj.size - 1), 0], np.nan)
     for i in range(n):
         if t_js.size:
             j = int(np.searchsorted(t_js, t_cmd[i], side='left'))

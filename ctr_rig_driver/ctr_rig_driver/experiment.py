@@ -528,20 +528,28 @@ def _wait_ready(runner: Runner, bringup: bool, timeout: float, procs, stop) -> l
                            f'{contract.RIG_JOINT_STATES} / {runner.command_topic}); '
                            'is the rig driver running in this ROS_DOMAIN_ID?')
     warnings = []
-    wanted = command_topics + [contract.RIG_JOINT_STATES, contract.RIG_DISK_READING]
+    required = command_topics + [contract.RIG_JOINT_STATES, contract.RIG_DISK_READING]
     if bringup or runner.publishers(contract.MODEL_DISTAL_TWIST):
-        wanted.append(contract.MODEL_DISTAL_TWIST)
+        required += [contract.MODEL_DISTAL_TWIST, contract.MODEL_JOINT_STATES]
     else:
         warnings.append(f'no model node publishes {contract.MODEL_DISTAL_TWIST}: the analysis '
                         'will use the mechanics core for the predictions')
+    wanted = list(required)
 
     def recorder_ready() -> bool:
+        # also every other contract topic that has a publisher by now (the recorder takes
+        # them all), so the bag is complete from the first command on
+        for row in contract.TOPICS:
+            if row.name not in wanted and runner.publishers(row.name) - {'ctr_experiment'}:
+                wanted.append(row.name)
         return all(RECORDER_NODE in runner.subscribers(t) for t in wanted)
 
     if not _wait(runner, recorder_ready, timeout, procs, stop):
         missing = [t for t in wanted if RECORDER_NODE not in runner.subscribers(t)]
-        raise SystemError_(f'the recorder did not subscribe to {", ".join(missing)} within '
-                           f'{timeout:g} s')
+        text = f'the recorder did not subscribe to {", ".join(missing)} within {timeout:g} s'
+        if any(t in required for t in missing):
+            raise SystemError_(text)
+        warnings.append(text + f' (see {RECORDER_NODE}\'s log); recording the rest')
     # the recorder's subscriptions are in the graph; give discovery two rig samples to
     # match them with the publishers before the first command
     mark = runner.seq

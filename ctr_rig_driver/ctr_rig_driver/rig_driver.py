@@ -57,15 +57,10 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
-from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -73,10 +68,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ctr_model.mechanics import MODELS, TubeError
-from ctr_model.node_params import (EXIT_BAD_CONFIG, check_params_file_at_start,
-                                   check_tube_change, coerce_numeric_parameters,
-                                   declare_tube_parameters, parameter_error_line,
-                                   tube_set_from_node)
+from ctr_model.node_params import (EXIT_BAD_CONFIG, ParameterSpec, check_params_file_at_start,
+                                   check_tube_change, coerce_numeric_parameters, declare_spec,
+                                   declare_tube_parameters, tube_set_from_node)
 from ctr_msgs_py import contract, convert, validate
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
@@ -91,76 +85,54 @@ PLANT_PREFIX = 'plant.'
 _NO_LIMITS = (-sys.float_info.max, sys.float_info.max)
 
 
-@dataclass(frozen=True)
-class Spec:
-    """One plant parameter: default, description, units and range (inclusive)."""
-
-    default: Any
-    description: str
-    units: str
-    low: float | None = None
-    high: float | None = None
 
 
 _DEFAULTS = PlantParameters()
-PLANT_PARAMETERS: dict[str, Spec] = {
-    'rotation_rate': Spec(_DEFAULTS.rotation_rate, 'speed of the indexer (inner tube rotation)',
+PLANT_PARAMETERS: dict[str, ParameterSpec] = {
+    'rotation_rate': ParameterSpec(_DEFAULTS.rotation_rate, 'speed of the indexer (inner tube rotation)',
                           'rad/s', 1e-3, 1000.0),
-    'indexer_resolution': Spec(_DEFAULTS.indexer_resolution,
+    'indexer_resolution': ParameterSpec(_DEFAULTS.indexer_resolution,
                                "step of the indexer's scale (0: reads exactly)", 'rad', 0.0,
                                math.pi / 2),
-    'translation_rate': Spec(_DEFAULTS.translation_rate, 'speed of the ball screw', 'm/s',
+    'translation_rate': ParameterSpec(_DEFAULTS.translation_rate, 'speed of the ball screw', 'm/s',
                              1e-6, 1.0),
-    'translation_resolution': Spec(_DEFAULTS.translation_resolution,
+    'translation_resolution': ParameterSpec(_DEFAULTS.translation_resolution,
                                    "step of the ball screw's scale (0: reads exactly)", 'm',
                                    0.0, 0.01),
-    'disk_resolution': Spec(_DEFAULTS.disk_resolution,
+    'disk_resolution': ParameterSpec(_DEFAULTS.disk_resolution,
                             'step of the graduated distal disk (0: reads exactly)', 'rad',
                             0.0, math.pi / 2),
-    'hysteresis_width': Spec(_DEFAULTS.hysteresis_width,
+    'hysteresis_width': ParameterSpec(_DEFAULTS.hysteresis_width,
                              'width of the saturated NiTi/friction hysteresis loop of the '
                              'twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures '
                              '14 deg with the default noise and disk', 'rad', 0.0, math.pi / 2),
-    'hysteresis_elements': Spec(_DEFAULTS.hysteresis_elements,
+    'hysteresis_elements': ParameterSpec(_DEFAULTS.hysteresis_elements,
                                 'play operators of the hysteresis (1: backlash, more: '
                                 'rounded loop)', '1', 1, 1000),
-    'friction_noise': Spec(_DEFAULTS.friction_noise,
+    'friction_noise': ParameterSpec(_DEFAULTS.friction_noise,
                            'largest stick-slip error of the twist (0: off, else at least '
                            '1e-4 rad)', 'rad', 0.0, 0.5),
-    'seed': Spec(_DEFAULTS.seed, 'seed of the stick-slip noise (same seed, same readings)',
+    'seed': ParameterSpec(_DEFAULTS.seed, 'seed of the stick-slip noise (same seed, same readings)',
                  '1', 0, 2**31 - 1),
-    'shear_modulus_scale': Spec(_DEFAULTS.shear_modulus_scale,
+    'shear_modulus_scale': ParameterSpec(_DEFAULTS.shear_modulus_scale,
                                 "factor on both tubes' shear modulus in the rig's own "
                                 '("true") tubes, so the rig can differ from the model',
                                 '1', 0.1, 10.0),
-    'model': Spec('torsion', 'mechanics model of the true distal twist: '
+    'model': ParameterSpec('torsion', 'mechanics model of the true distal twist: '
                   + ', '.join(MODELS), ''),
 }
 _LIVE = {'rotation_rate', 'indexer_resolution', 'translation_rate', 'translation_resolution',
          'disk_resolution'}  # applied in place; anything else rebuilds the plant
 
-NODE_PARAMETERS: dict[str, Spec] = {
-    'publish_rate': Spec(100.0, 'rate of the plant steps and of joint states and disk readings',
+NODE_PARAMETERS: dict[str, ParameterSpec] = {
+    'publish_rate': ParameterSpec(100.0, 'rate of the plant steps and of joint states and disk readings',
                          'Hz', 1.0, 1000.0),
-    'diagnostics_period': Spec(0.5, 'period of /diagnostics', 's', 0.02, 60.0),
+    'diagnostics_period': ParameterSpec(0.5, 'period of /diagnostics', 's', 0.02, 60.0),
 }
 
 
 class ConfigError(ValueError):
     """A configuration the driver cannot start with; ``str()`` is one line."""
-
-
-def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, description=spec.description,
-                            additional_constraints=f'units: {spec.units}' if spec.units else '')
-    if spec.low is not None:
-        if isinstance(spec.default, int):
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                            step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                         to_value=float(spec.high), step=0.0)]
-    return d
 
 
 class RigDriver(Node):
@@ -226,24 +198,11 @@ class RigDriver(Node):
 
     # ------------------------------------------------------------------ parameters
 
-    def _declare(self, name: str, spec: Spec) -> None:
-        overrides = getattr(self, '_parameter_overrides', None)
-        if isinstance(spec.default, float) and isinstance(overrides, dict) and name in overrides:
-            given = overrides[name]
-            if given.type_ == Parameter.Type.INTEGER:  # `-p plant.rotation_rate:=50`
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
-        given = overrides.get(name) if isinstance(overrides, dict) else None
-        if (given is not None and spec.low is not None
-                and isinstance(given.value, (int, float)) and not isinstance(given.value, bool)
-                and not spec.low <= given.value <= spec.high):
-            units = '' if spec.units in ('', '1') else ' ' + spec.units
-            raise ConfigError(f'{name}: {given.value}{units} is outside the range '
-                              f'[{spec.low:g}, {spec.high:g}]{units}')
+    def _declare(self, name: str, spec: ParameterSpec) -> None:
         try:
-            self.declare_parameter(name, spec.default, descriptor(name, spec))
-        except (ParameterException, InvalidParameterTypeException,
-                InvalidParameterValueException, TypeError, ValueError) as exc:
-            raise ConfigError(parameter_error_line(name, exc)) from None
+            declare_spec(self, name, spec)
+        except TubeError as exc:
+            raise ConfigError(str(exc)) from None
 
     def _plant_values(self, changes=()) -> tuple[PlantParameters, str]:
         """PlantParameters (and model name) from the node's parameters with ``changes``;

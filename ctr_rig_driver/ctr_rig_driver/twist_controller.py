@@ -42,10 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,10 +50,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ctr_model.mechanics import MODELS, TubeError, sweep
-from ctr_model.node_params import (EXIT_BAD_CONFIG, check_params_file_at_start,
-                                   check_tube_change, coerce_numeric_parameters,
-                                   declare_tube_parameters, parameter_error_line,
-                                   tube_set_from_node)
+from ctr_model.node_params import (EXIT_BAD_CONFIG, ParameterSpec, check_params_file_at_start,
+                                   check_tube_change, coerce_numeric_parameters, declare_spec,
+                                   declare_tube_parameters, tube_set_from_node)
 from ctr_msgs_py import contract, convert
 
 from .plant import DEGREE, quantize
@@ -183,50 +179,28 @@ class TwistLoop:
 
 # --------------------------------------------------------------------------- the node
 
-@dataclass(frozen=True)
-class Spec:
-    default: object
-    description: str
-    units: str = ''
-    low: float | None = None
-    high: float | None = None
 
 
-PARAMETERS: dict[str, Spec] = {
-    'feedback': Spec(True, 'integral feedback on the disk reading (false: feed-forward alone)'),
-    'gain': Spec(1.0, 'integral gain: command += gain * error / model slope, per correction',
+PARAMETERS: dict[str, ParameterSpec] = {
+    'feedback': ParameterSpec(True, 'integral feedback on the disk reading (false: feed-forward alone)'),
+    'gain': ParameterSpec(1.0, 'integral gain: command += gain * error / model slope, per correction',
                  '1', 0.05, 2.0),
-    'tolerance': Spec(DEGREE, 'settled when |target - disk reading| is at most this (default '
+    'tolerance': ParameterSpec(DEGREE, 'settled when |target - disk reading| is at most this (default '
                       'one disk division)', 'rad', 0.0, math.pi),
-    'max_iterations': Spec(30, 'most feedback corrections per target', '1', 0, 1000),
-    'indexer_resolution': Spec(DEGREE, "step of the indexer's scale: commands are multiples of "
+    'max_iterations': ParameterSpec(30, 'most feedback corrections per target', '1', 0, 1000),
+    'indexer_resolution': ParameterSpec(DEGREE, "step of the indexer's scale: commands are multiples of "
                                'it (0: any angle)', 'rad', 0.0, math.pi / 2),
-    'settle_samples': Spec(5, 'consecutive rig joint states at rest on the command before the '
+    'settle_samples': ParameterSpec(5, 'consecutive rig joint states at rest on the command before the '
                            'disk is read', '1', 1, 1000),
-    'settle_timeout': Spec(10.0, 'the rig must reach each command within this (else ERROR)',
+    'settle_timeout': ParameterSpec(10.0, 'the rig must reach each command within this (else ERROR)',
                            's', 0.1, 600.0),
-    'status_period': Spec(0.5, 'period of the status heartbeat', 's', 0.02, 60.0),
-    'model': Spec('torsion', 'mechanics model of the feed-forward: ' + ', '.join(MODELS)),
+    'status_period': ParameterSpec(0.5, 'period of the status heartbeat', 's', 0.02, 60.0),
+    'model': ParameterSpec('torsion', 'mechanics model of the feed-forward: ' + ', '.join(MODELS)),
 }
 
 
 class ConfigError(ValueError):
     """A configuration the controller cannot start with; ``str()`` is one line."""
-
-
-def _descriptor(name: str, spec: Spec) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, description=spec.description,
-                            additional_constraints=f'units: {spec.units}' if spec.units else '')
-    if spec.low is not None:
-        if isinstance(spec.default, bool):
-            pass
-        elif isinstance(spec.default, int):
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                            step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                         to_value=float(spec.high), step=0.0)]
-    return d
 
 
 class TwistController(Node):
@@ -281,23 +255,11 @@ class TwistController(Node):
 
     # ------------------------------------------------------------------ parameters
 
-    def _declare(self, name: str, spec: Spec) -> None:
-        overrides = getattr(self, '_parameter_overrides', None)
-        given = overrides.get(name) if isinstance(overrides, dict) else None
-        if given is not None and isinstance(spec.default, float) \
-                and given.type_ == Parameter.Type.INTEGER:
-            overrides[name] = given = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
-        if (given is not None and spec.low is not None and not isinstance(spec.default, bool)
-                and isinstance(given.value, (int, float)) and not isinstance(given.value, bool)
-                and not spec.low <= given.value <= spec.high):
-            units = '' if spec.units in ('', '1') else ' ' + spec.units
-            raise ConfigError(f'{name}: {given.value}{units} is outside the range '
-                              f'[{spec.low:g}, {spec.high:g}]{units}')
+    def _declare(self, name: str, spec: ParameterSpec) -> None:
         try:
-            self.declare_parameter(name, spec.default, _descriptor(name, spec))
-        except (ParameterException, InvalidParameterTypeException,
-                InvalidParameterValueException, TypeError, ValueError) as exc:
-            raise ConfigError(parameter_error_line(name, exc)) from None
+            declare_spec(self, name, spec)
+        except TubeError as exc:
+            raise ConfigError(str(exc)) from None
 
     def _configure_loop(self) -> None:
         get = lambda name: self.get_parameter(name).value  # noqa: E731
