@@ -27,6 +27,8 @@ setup(
             'recorder = ctr_rig_driver.recorder:main',
             'experiment = ctr_rig_driver.experiment:main',
             'analyze = ctr_rig_driver.analyze:main',
+            'calibrate = ctr_rig_driver.calibrate:main',
+            'demo = ctr_rig_driver.demo:main',
         ],
     },
 )
