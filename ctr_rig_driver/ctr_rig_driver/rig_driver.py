@@ -90,43 +90,43 @@ _NO_LIMITS = (-sys.float_info.max, sys.float_info.max)
 _DEFAULTS = PlantParameters()
 PLANT_PARAMETERS: dict[str, ParameterSpec] = {
     'rotation_rate': ParameterSpec(_DEFAULTS.rotation_rate, 'speed of the indexer (inner tube rotation)',
-                          'rad/s', 1e-3, 1000.0),
+                                   'rad/s', 1e-3, 1000.0),
     'indexer_resolution': ParameterSpec(_DEFAULTS.indexer_resolution,
-                               "step of the indexer's scale (0: reads exactly)", 'rad', 0.0,
-                               math.pi / 2),
+                                        "step of the indexer's scale (0: reads exactly)", 'rad', 0.0,
+                                        math.pi / 2),
     'translation_rate': ParameterSpec(_DEFAULTS.translation_rate, 'speed of the ball screw', 'm/s',
-                             1e-6, 1.0),
+                                      1e-6, 1.0),
     'translation_resolution': ParameterSpec(_DEFAULTS.translation_resolution,
-                                   "step of the ball screw's scale (0: reads exactly)", 'm',
-                                   0.0, 0.01),
+                                            "step of the ball screw's scale (0: reads exactly)", 'm',
+                                            0.0, 0.01),
     'disk_resolution': ParameterSpec(_DEFAULTS.disk_resolution,
-                            'step of the graduated distal disk (0: reads exactly)', 'rad',
-                            0.0, math.pi / 2),
+                                     'step of the graduated distal disk (0: reads exactly)', 'rad',
+                                     0.0, math.pi / 2),
     'hysteresis_width': ParameterSpec(_DEFAULTS.hysteresis_width,
-                             'width of the saturated NiTi/friction hysteresis loop of the '
-                             'twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures '
-                             '14 deg with the default noise and disk', 'rad', 0.0, math.pi / 2),
+                                      'width of the saturated NiTi/friction hysteresis loop of the '
+                                      'twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures '
+                                      '14 deg with the default noise and disk', 'rad', 0.0, math.pi / 2),
     'hysteresis_elements': ParameterSpec(_DEFAULTS.hysteresis_elements,
-                                'play operators of the hysteresis (1: backlash, more: '
-                                'rounded loop)', '1', 1, 1000),
+                                         'play operators of the hysteresis (1: backlash, more: '
+                                         'rounded loop)', '1', 1, 1000),
     'friction_noise': ParameterSpec(_DEFAULTS.friction_noise,
-                           'largest stick-slip error of the twist (0: off, else at least '
-                           '1e-4 rad)', 'rad', 0.0, 0.5),
+                                    'largest stick-slip error of the twist (0: off, else at least '
+                                    '1e-4 rad)', 'rad', 0.0, 0.5),
     'seed': ParameterSpec(_DEFAULTS.seed, 'seed of the stick-slip noise (same seed, same readings)',
-                 '1', 0, 2**31 - 1),
+                          '1', 0, 2**31 - 1),
     'shear_modulus_scale': ParameterSpec(_DEFAULTS.shear_modulus_scale,
-                                "factor on both tubes' shear modulus in the rig's own "
-                                '("true") tubes, so the rig can differ from the model',
-                                '1', 0.1, 10.0),
+                                         "factor on both tubes' shear modulus in the rig's own "
+                                         '("true") tubes, so the rig can differ from the model',
+                                         '1', 0.1, 10.0),
     'model': ParameterSpec('torsion', 'mechanics model of the true distal twist: '
-                  + ', '.join(MODELS), ''),
+                           + ', '.join(MODELS), ''),
 }
 _LIVE = {'rotation_rate', 'indexer_resolution', 'translation_rate', 'translation_resolution',
          'disk_resolution'}  # applied in place; anything else rebuilds the plant
 
 NODE_PARAMETERS: dict[str, ParameterSpec] = {
     'publish_rate': ParameterSpec(100.0, 'rate of the plant steps and of joint states and disk readings',
-                         'Hz', 1.0, 1000.0),
+                                  'Hz', 1.0, 1000.0),
     'diagnostics_period': ParameterSpec(0.5, 'period of /diagnostics', 's', 0.02, 60.0),
 }
 

@@ -184,16 +184,16 @@ class TwistLoop:
 PARAMETERS: dict[str, ParameterSpec] = {
     'feedback': ParameterSpec(True, 'integral feedback on the disk reading (false: feed-forward alone)'),
     'gain': ParameterSpec(1.0, 'integral gain: command += gain * error / model slope, per correction',
-                 '1', 0.05, 2.0),
+                          '1', 0.05, 2.0),
     'tolerance': ParameterSpec(DEGREE, 'settled when |target - disk reading| is at most this (default '
-                      'one disk division)', 'rad', 0.0, math.pi),
+                               'one disk division)', 'rad', 0.0, math.pi),
     'max_iterations': ParameterSpec(30, 'most feedback corrections per target', '1', 0, 1000),
     'indexer_resolution': ParameterSpec(DEGREE, "step of the indexer's scale: commands are multiples of "
-                               'it (0: any angle)', 'rad', 0.0, math.pi / 2),
+                                        'it (0: any angle)', 'rad', 0.0, math.pi / 2),
     'settle_samples': ParameterSpec(5, 'consecutive rig joint states at rest on the command before the '
-                           'disk is read', '1', 1, 1000),
+                                    'disk is read', '1', 1, 1000),
     'settle_timeout': ParameterSpec(10.0, 'the rig must reach each command within this (else ERROR)',
-                           's', 0.1, 600.0),
+                                    's', 0.1, 600.0),
     'status_period': ParameterSpec(0.5, 'period of the status heartbeat', 's', 0.02, 60.0),
     'model': ParameterSpec('torsion', 'mechanics model of the feed-forward: ' + ', '.join(MODELS)),
 }

@@ -1,0 +1,268 @@
+"""Faults: nodes killed with SIGKILL (an unplugged rig, an OOM kill) and restarted.
+
+Promises:
+- the rig driver killed and restarted: the model node is unaffected (still answers), the
+  restarted driver rejoins the graph without manual steps (the test client's existing
+  subscription gets readings again, its existing publisher's commands are obeyed);
+- the model node killed and restarted rejoins the same way;
+- the experiment runner reports a dead rig driver in words, stops, takes the system down
+  and leaves a closed, readable bag holding every command up to the fault;
+- the recorder killed with SIGKILL leaves a bag readable up to its last flushed chunk
+  (``bagio.read_mcap_tolerant``): per topic a gap-free prefix; the loss is bounded by the
+  flush period.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from conftest import CONFIG
+from ctr_model.mechanics import solve
+from ctr_msgs_py import contract
+from ctr_rig_driver import bagio
+from test_model_node import NODE as MODEL, TUBES, ModelHarness, assert_matches
+
+RIG = ('-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file', str(CONFIG),
+       '-p', 'diagnostics_period:=0.1', '-p', 'plant.rotation_rate:=20.0')
+MODEL_ARGS = (*MODEL, '--ros-args', '--params-file', str(CONFIG), '-p', 'diagnostics_period:=0.2')
+RIG_STATUS = 'ctr_rig_driver: rig'
+
+
+def rig_values(diagnostics):
+    for array in reversed(diagnostics):
+        for status in array.status:
+            if status.name == RIG_STATUS:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def predict_with_retry(m, rotation, translation, timeout=20.0):
+    """Publish a stamped command every 0.5 s until its prediction arrives (a client that
+    does not know the node restarted just repeats its command); returns the time taken."""
+    start = time.monotonic()
+    deadline = start + timeout
+    while time.monotonic() < deadline:
+        m.mark()
+        stamp = m.send_joint_state(contract.JOINT_NAMES, (rotation, translation))
+        try:
+            _, path, frames = m.wait_prediction(rotation, translation, stamp, timeout=0.5)
+        except AssertionError:
+            continue
+        assert_matches(solve(TUBES, rotation, translation), path, frames)
+        return time.monotonic() - start
+    raise AssertionError(f'no prediction for ({rotation}, {translation}) within {timeout} s')
+
+
+def test_rig_driver_killed_model_unaffected_and_driver_rejoins(start_process, ros_client):
+    model = start_process(*MODEL_ARGS)
+    rig = start_process(*RIG)
+    m = ModelHarness(ros_client, model).wait_ready()
+    joints = ros_client.collect(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
+    diagnostics = m.diagnostics         # the same /diagnostics subscription carries both
+    assert ros_client.wait_for(lambda: len(joints) > 5 and rig_values(diagnostics), 20.0), \
+        rig.stderr
+    predict_with_retry(m, 1.0, 0.02, timeout=5.0)
+    assert ros_client.wait_for(
+        lambda: rig_values(diagnostics).get('rotation_target') == '1.0', 10.0)
+
+    assert rig.stop(signal.SIGKILL) == -signal.SIGKILL
+    # the model node is unaffected: it answers at once, correctly
+    predict_with_retry(m, -0.5, 0.0, timeout=5.0)
+    assert model.alive()
+
+    killed_at = time.monotonic()
+    seen = len(joints)
+    rig2 = start_process(*RIG)
+    # the same subscription receives the new driver's readings; no re-subscription
+    assert ros_client.wait_for(lambda: len(joints) > seen + 5, 20.0), rig2.stderr
+    rejoin_s = time.monotonic() - killed_at
+    # and the same publisher's commands reach it
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        m.pub_rot.publish(Float64(data=2.0))
+        if ros_client.wait_for(
+                lambda: rig_values(diagnostics).get('rotation_target') == '2.0', 0.5):
+            break
+    assert rig_values(diagnostics).get('rotation_target') == '2.0'
+    assert ros_client.wait_for(lambda: abs(joints[-1].position[0] - 2.0) < 0.02, 10.0)
+    predict_with_retry(m, 2.0, -0.05, timeout=5.0)
+    values = m.wait_status(lambda v: v.get('predictions_published', '0') != '0')
+    assert values['solve_failures'] == '0' and values['commands_rejected'] == '0'
+    assert model.stop() == 0 and rig2.stop() == 0
+    assert 'Traceback' not in model.stderr + rig2.stderr
+    print(f'rig driver rejoined {rejoin_s:.1f} s after SIGKILL + restart')
+
+
+def test_model_node_killed_and_restarted_rejoins(start_process, ros_client):
+    proc = start_process(*MODEL_ARGS)
+    m = ModelHarness(ros_client, proc).wait_ready()
+    predict_with_retry(m, 0.3, 0.01, timeout=5.0)
+    assert proc.stop(signal.SIGKILL) == -signal.SIGKILL
+    killed_at = time.monotonic()
+    proc2 = start_process(*MODEL_ARGS)
+    m.proc = proc2
+    # same harness: same subscriptions and publishers as before the kill
+    took = predict_with_retry(m, -1.5, 0.04, timeout=30.0)
+    print(f'model node answered {time.monotonic() - killed_at:.1f} s after SIGKILL + restart '
+          f'(first command after restart answered within {took:.1f} s)')
+    values = m.wait_status(lambda v: v.get('commands_accepted', '0') != '0')
+    assert values['commands_rejected'] == '0'
+    assert proc2.stop() == 0 and 'Traceback' not in proc2.stderr
+
+
+# --- the experiment runner ------------------------------------------------------------------
+
+
+def child_pid(parent: int, module: str, timeout=30.0) -> int:
+    """PID of the child of ``parent`` running ``python -m module``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for entry in Path('/proc').iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / 'stat').read_text()
+                cmdline = (entry / 'cmdline').read_bytes().split(b'\0')
+            except OSError:
+                continue
+            ppid = int(stat.rsplit(')', 1)[1].split()[1])
+            if ppid == parent and module.encode() in cmdline:
+                return int(entry.name)
+        time.sleep(0.1)
+    raise AssertionError(f'no child {module} of {parent}')
+
+
+def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, ros_client,
+                                                                 tmp_path):
+    out = tmp_path / 'run'
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
+                         '--progress', 'lines', '--no-analyze', '--step', '10',
+                         '--repetitions', '2', '--output', str(out),
+                         '--plant-param', 'hysteresis_width=0', '--plant-param',
+                         'friction_noise=0')
+    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.rig_driver')
+    total_steps = 2 * (2 * 36 + 1)
+    # mid-experiment: after some steps of the sweep
+    assert ros_client.wait_for(lambda: len(commands) >= 10 or not proc.alive(), 60.0)
+    assert proc.alive(), proc.stop()
+    os.kill(rig_pid, signal.SIGKILL)
+    killed = len(commands)
+    try:
+        proc.proc.wait(timeout=60.0)
+    except subprocess.TimeoutExpired:
+        pass
+    status = proc.stop()
+    # give the test client the commands still in flight (DDS, reliable)
+    ros_client.wait_for(lambda: False, 0.3)
+    assert status == 1, (status, proc.stdout, proc.stderr)
+    assert 'experiment: rig driver exited with status -9' in proc.stderr, proc.stderr
+    assert 'Traceback' not in proc.stdout + proc.stderr
+
+    record = json.loads((out / 'experiment.json').read_text())
+    assert killed - 1 <= record['steps_done'] < total_steps
+    assert record['processes'] == {'model node': 0, 'rig driver': -9, 'recorder': 0}
+    assert 'Traceback' not in (out / 'logs' / 'model_node.log').read_text()
+
+    # the bag is closed (metadata.yaml) and readable by a strict reader, up to the fault
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    bag = bagio.read_bag(out / 'bag')
+    recorded = [msg.data for _, msg in bag[contract.ROTATION_COMMAND]]
+    sent = [msg.data for msg in commands]
+    assert recorded == sent, (len(recorded), len(sent))   # every command up to the fault
+    assert len(bag[contract.RIG_JOINT_STATES]) > 10
+    assert len(bag[contract.MODEL_DISTAL_TWIST]) >= len(recorded) // 2
+    print(f'experiment: rig driver killed after {killed} commands; runner stopped after '
+          f'{record["steps_done"]} of {total_steps} steps; bag holds {len(recorded)} commands')
+
+
+def test_experiment_without_bringup_reports_silent_rig_and_stops(start_process, ros_client,
+                                                                 tmp_path):
+    """--no-bringup (the nodes are the user's): a dead driver is noticed by its silence."""
+    out = tmp_path / 'run'
+    model = start_process(*MODEL_ARGS)
+    rig = start_process(*RIG)
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
+                         '--progress', 'off', '--no-analyze', '--no-bringup', '--step', '10',
+                         '--repetitions', '3', '--settle-timeout', '0.5', '--output', str(out))
+    assert ros_client.wait_for(lambda: len(commands) >= 5 or not proc.alive(), 60.0), \
+        proc.stop()
+    assert proc.alive(), (proc.stop(), proc.stderr)
+    assert rig.stop(signal.SIGKILL) == -signal.SIGKILL
+    try:
+        proc.proc.wait(timeout=30.0)
+    except subprocess.TimeoutExpired:
+        pass
+    status = proc.stop()
+    assert status == 1, (status, proc.stderr)
+    assert f'no rig joint states on {contract.RIG_JOINT_STATES}' in proc.stderr, proc.stderr
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    bag = bagio.read_bag(out / 'bag')
+    assert [m.data for _, m in bag[contract.ROTATION_COMMAND]][:5] == \
+        [m.data for m in commands][:5]
+    assert model.alive()                               # the user's model node is untouched
+    predict_with_retry(ModelHarness(ros_client, model).wait_ready(), 0.7, 0.0, timeout=5.0)
+
+
+# --- the recorder ---------------------------------------------------------------------------
+
+
+def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
+        start_process, ros_client, tmp_path):
+    out = tmp_path / 'bag'
+    flush = 0.25
+    recorder = start_process('-m', 'ctr_rig_driver.recorder', '--ros-args', '-p',
+                             f'output:={out}', '-p', 'status_period:=0.0', '-p',
+                             f'flush_period:={flush}')
+    qos = QoSProfile(depth=1000)
+    topics = ['/ctr/soak/a', '/ctr/soak/b', '/ctr/soak/c']
+    pubs = [ros_client.node.create_publisher(Float64, t, qos) for t in topics]
+    assert ros_client.wait_for(lambda: all(p.get_subscription_count() for p in pubs)
+                               or not recorder.alive(), 15.0), recorder.stderr
+
+    def burst(first, n, rate):
+        start = time.monotonic()
+        for i in range(first, first + n):
+            for p in pubs:
+                p.publish(Float64(data=float(i)))
+            delay = start + (i - first + 1) / rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+
+    first, more, rate = 500, 300, 1000.0
+    burst(0, first, rate)
+    assert all(p.wait_for_all_acked(Duration(seconds=5.0)) for p in pubs)
+    deadline = time.monotonic() + 5.0       # flushed within a flush period or two
+    while time.monotonic() < deadline:
+        scan = bagio.scan_mcap(out)
+        if all(len(scan.messages.get(t, [])) >= first for t in topics):
+            break
+        time.sleep(0.05)
+    burst(first, more, rate)
+    assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
+
+    scan = bagio.scan_mcap(out)
+    assert not scan.complete and not (out / 'metadata.yaml').exists()
+    messages = bagio.read_mcap_tolerant(out)
+    lost = {}
+    for t in topics:
+        values = np.array([m.data for _, m in messages[t]])
+        np.testing.assert_array_equal(values, np.arange(len(values)))   # gap-free prefix
+        assert len(values) >= first, (t, len(values))                    # flushed: kept
+        lost[t] = first + more - len(values)
+        # at most one flush period of messages (+ what was queued in DDS/rclpy)
+        assert lost[t] <= flush * rate + 150, lost
+    print(f'recorder SIGKILL (flush_period {flush} s, 3 topics at 1 kHz): lost {lost}, '
+          f'{scan.unread_bytes} B unread tail')
