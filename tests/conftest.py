@@ -150,3 +150,12 @@ def ros_client(ros_domain):
     client = RosClient(ros_domain)
     yield client
     client.close()
+
+
+# Hypothesis runs the same examples on every machine and every run, so a CI failure is
+# reproducible; set HYPOTHESIS_PROFILE=explore for fresh random examples.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile('ci', derandomize=True, deadline=None)
+_hypothesis_settings.register_profile('explore', deadline=None)
+_hypothesis_settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci'))

@@ -388,3 +388,13 @@ def test_solve_errors():
         solve(PAPER, 0.0, samples=1)
     with pytest.raises(TubeError, match=r'^rotations: must be finite$'):
         sweep(PAPER, [0.0, float('nan')])
+
+
+def test_rotations_beyond_what_a_float_resolves_are_refused():
+    big = 2 * math.pi * 150000 + 90 * DEG
+    assert solve(PAPER, big, samples=0).distal_twist - 2 * math.pi * 150000 == pytest.approx(
+        solve(PAPER, 90 * DEG).distal_twist, abs=1e-8)
+    with pytest.raises(TubeError, match=r'^rotation: 1.7e\+308 rad is beyond \+-1e\+09 rad'):
+        solve(PAPER, 1.7e308)
+    with pytest.raises(TubeError, match=r'^rotations: beyond'):
+        sweep(PAPER, [0.0, 1e10])

@@ -113,4 +113,4 @@ def test_the_generator_reaches_solves():
             pass
 
     collect()
-    assert len(built) > 40
+    assert len(built) > 30

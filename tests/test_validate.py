@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 
 import pytest
+
+from ctr_msgs_py.validate import MAX_ABS_ROTATION
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
@@ -34,7 +36,7 @@ def js(names, positions, velocities=(), efforts=()) -> JointState:
     ([ROT], [-7.0], JointCommand(rotation=-7.0)),
     ([TRA], [-0.1], JointCommand(translation=-0.1)),  # limits are inclusive
     ([TRA], [0.1], JointCommand(translation=0.1)),
-    ([ROT], [1e300], JointCommand(rotation=1e300)),  # rotation is not wrapped
+    ([ROT], [1e5], JointCommand(rotation=1e5)),  # rotation is not wrapped
 ])
 def test_joint_state_accepted(names, positions, expected):
     assert from_joint_state(js(names, positions), LIMITS) == expected
@@ -222,6 +224,7 @@ def test_random_joint_states(msg):
     assert isinstance(command, JointCommand)
     if ROT in given_:
         assert math.isfinite(command.rotation) and command.rotation == given_[ROT]
+        assert abs(command.rotation) <= MAX_ABS_ROTATION
         assert math.copysign(1.0, command.rotation) == 1.0 or command.rotation != 0.0
     else:
         assert command.rotation is None
@@ -247,3 +250,30 @@ def test_random_float64_commands(value):
         assert math.isfinite(result) and result == value
         if attr == 'translation':
             assert LIMITS[0] <= result <= LIMITS[1]
+
+
+@pytest.mark.parametrize('names, positions, kind', [
+    ([], [], 'no_names'),
+    (['inner_rotation'], [], 'length_mismatch'),
+    (['foo'], [1.0], 'unknown_joint'),
+    (['inner_rotation', 'inner_rotation'], [1.0, 2.0], 'duplicate_joint'),
+    (['inner_rotation'], [float('nan')], 'nan'),
+    (['inner_rotation'], [float('inf')], 'infinite'),
+    (['inner_translation'], [0.5], 'out_of_limits'),
+])
+def test_every_rejection_has_a_kind(names, positions, kind):
+    from sensor_msgs.msg import JointState
+    from ctr_msgs_py.validate import CommandRejected, from_joint_state
+    msg = JointState(name=names, position=positions)
+    with pytest.raises(CommandRejected) as err:
+        from_joint_state(msg, (-0.1, 0.1))
+    assert err.value.kind == kind
+
+
+def test_huge_rotation_is_rejected_with_its_reason():
+    from ctr_msgs_py.validate import CommandRejected, from_rotation
+    assert from_rotation(1e6).rotation == 1e6
+    with pytest.raises(CommandRejected) as err:
+        from_rotation(1.7e308)
+    assert str(err.value) == 'inner_rotation: 1.7e+308 rad is beyond +-1e+06 rad (159155 turns)'
+    assert err.value.kind == 'out_of_limits'

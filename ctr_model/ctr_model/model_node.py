@@ -79,28 +79,6 @@ class ConfigurationError(ValueError):
     """A configuration the node cannot start with; ``str()`` is ``parameter: reason``."""
 
 
-def _reason_kind(exc: CommandRejected) -> str:
-    """A short key for the kind of problem, for diagnostics and per-kind throttling."""
-    reason = exc.reason
-    if 'NaN' in reason:
-        return 'nan'
-    if reason.startswith('position is ') and 'inf' in reason:
-        return 'infinite'
-    if 'unknown joint name' in reason:
-        return 'unknown_joint'
-    if 'duplicate joint name' in reason:
-        return 'duplicate_joint'
-    if 'empty name list' in reason:
-        return 'no_names'
-    if ' but ' in reason and 'position' in reason:
-        return 'length_mismatch'
-    if 'outside the limits' in reason:
-        return 'out_of_limits'
-    if 'not a number' in reason:
-        return 'not_a_number'
-    return 'other'
-
-
 def _check_frame_id(frame_id) -> str:
     if not isinstance(frame_id, str) or not frame_id.strip():
         raise TubeError('frame_id', f'expected a non-empty frame name, got {frame_id!r}')
@@ -300,7 +278,7 @@ class ModelNode(Node):
 
     def _reject(self, topic: str, exc: CommandRejected) -> None:
         self._rejected.record(exc)
-        kind = _reason_kind(exc)
+        kind = exc.kind
         self._rejected_kinds[kind] = self._rejected_kinds.get(kind, 0) + 1
         logger = self._reject_loggers.get(kind)
         if logger is None:

@@ -23,19 +23,30 @@ _MAX_NAME = 40  # characters of a name echoed into a message
 class JointCommand:
     """Validated joint values; None for a joint the command does not set.
 
-    rotation: rad, finite, not wrapped. translation: m, finite, within the limits.
+    rotation: rad, finite, not wrapped, at most MAX_ABS_ROTATION in magnitude. translation: m, finite, within the limits.
     """
 
     rotation: float | None = None
     translation: float | None = None
 
 
-class CommandRejected(ValueError):
-    """A command that cannot be executed; ``str()`` is one line ``subject: reason``."""
+MAX_ABS_ROTATION = 1.0e6
+"""rad: a rotation command beyond this (159155 turns) is refused. No rig winds that far, and
+far beyond it a float no longer resolves a degree (at 1e13 rad its step is 2e-3 rad)."""
 
-    def __init__(self, subject: str, reason: str):
+
+class CommandRejected(ValueError):
+    """A command that cannot be executed; ``str()`` is one line ``subject: reason``.
+
+    ``kind`` is a short key for the kind of problem (``nan``, ``infinite``, ``not_a_number``,
+    ``out_of_limits``, ``no_names``, ``length_mismatch``, ``unknown_joint``,
+    ``duplicate_joint``), for counters and per-kind throttling of warnings.
+    """
+
+    def __init__(self, subject: str, reason: str, kind: str = 'other'):
         self.subject = subject
         self.reason = reason
+        self.kind = kind
         super().__init__(f'{subject}: {reason}')
 
 
@@ -59,11 +70,12 @@ def _finite(subject: str, value: Any) -> float:
     try:
         value = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise CommandRejected(subject, f'position {quote_name(value)} is not a number') from None
+        raise CommandRejected(subject, f'position {quote_name(value)} is not a number',
+                              'not_a_number') from None
     if math.isnan(value):
-        raise CommandRejected(subject, 'position is NaN')
+        raise CommandRejected(subject, 'position is NaN', 'nan')
     if math.isinf(value):
-        raise CommandRejected(subject, f'position is {value}')
+        raise CommandRejected(subject, f'position is {value}', 'infinite')
     return value + 0.0  # -0.0 + 0.0 == +0.0
 
 
@@ -83,7 +95,7 @@ def _translation(value: Any, limits: tuple[float, float]) -> float:
     value = _finite(INNER_TRANSLATION, value)
     if not low <= value <= high:
         raise CommandRejected(INNER_TRANSLATION,
-                              f'{value} m is outside the limits [{low}, {high}] m')
+                              f'{value} m is outside the limits [{low}, {high}] m', 'out_of_limits')
     return value
 
 
@@ -94,9 +106,17 @@ def _scalar(msg_or_float: Any) -> Any:
     return value
 
 
+def _rotation(value: Any) -> float:
+    value = _finite(INNER_ROTATION, value)
+    if abs(value) > MAX_ABS_ROTATION:
+        raise CommandRejected(INNER_ROTATION, f'{value:g} rad is beyond +-{MAX_ABS_ROTATION:g} rad '
+                              f'({MAX_ABS_ROTATION / (2 * math.pi):.0f} turns)', 'out_of_limits')
+    return value
+
+
 def from_rotation(msg_or_float: Any) -> JointCommand:
     """std_msgs/Float64 (or a number), rad, from ROTATION_COMMAND -> JointCommand(rotation=x)."""
-    return JointCommand(rotation=_finite(INNER_ROTATION, _scalar(msg_or_float)))
+    return JointCommand(rotation=_rotation(_scalar(msg_or_float)))
 
 
 def from_translation(msg_or_float: Any, translation_limits: tuple[float, float]) -> JointCommand:
@@ -119,22 +139,23 @@ def from_joint_state(msg: Any, translation_limits: tuple[float, float]) -> Joint
     positions = list(msg.position)
     if not names:
         raise CommandRejected('JointState', 'empty name list (expected '
-                              + ' and/or '.join(JOINT_NAMES) + ')')
+                              + ' and/or '.join(JOINT_NAMES) + ')', 'no_names')
     if len(positions) != len(names):
         raise CommandRejected('JointState', f'{_plural(len(names), "name")} but '
-                              f'{_plural(len(positions), "position")}')
+                              f'{_plural(len(positions), "position")}', 'length_mismatch')
     seen: set[str] = set()
     for name in names:
         if name not in JOINT_NAMES:
             raise CommandRejected('JointState', f'unknown joint name {quote_name(name)} '
-                                  f'(expected {", ".join(JOINT_NAMES)})')
+                                  f'(expected {", ".join(JOINT_NAMES)})', 'unknown_joint')
         if name in seen:
-            raise CommandRejected('JointState', f'duplicate joint name {quote_name(name)}')
+            raise CommandRejected('JointState', f'duplicate joint name {quote_name(name)}',
+                                  'duplicate_joint')
         seen.add(name)
     values = dict(zip(names, positions))
     rotation = translation = None
     if INNER_ROTATION in values:
-        rotation = _finite(INNER_ROTATION, values[INNER_ROTATION])
+        rotation = _rotation(values[INNER_ROTATION])
     if INNER_TRANSLATION in values:
         translation = _translation(values[INNER_TRANSLATION], translation_limits)
     return JointCommand(rotation=rotation, translation=translation)

@@ -6,13 +6,12 @@ it is on while that run has a root, and snaps where the run ends, as a rig does.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import shape
-from .models import MAX_STEP_FRACTION, Solution, _check_model, curvature_field
+from .models import MAX_ABS_ROTATION, Solution, _check_model, curvature_field
 from .torsion import branches, twist_state
 from .tubes import TubeError, TubeSet
 
@@ -67,6 +66,8 @@ def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = '
         raise TubeError('rotations', 'no inputs to sweep')
     if not np.all(np.isfinite(psi)):
         raise TubeError('rotations', 'must be finite')
+    if np.max(np.abs(psi)) > MAX_ABS_ROTATION:
+        raise TubeError('rotations', f'beyond +-{MAX_ABS_ROTATION:g} rad')
     br = branches(tubes, d)
     ov = br.ov
     count = psi.size

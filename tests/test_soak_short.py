@@ -1,0 +1,48 @@
+"""The soak in its short mode (benchmarks/soak.py --short), as CI runs it.
+
+Promises (docs/guarantees.md, "Load" and "Faults"): the model node under a 5 kHz command
+flood stays up, answers with bounded latency (latest wins) and does not grow in memory; the
+recorder under 1 kHz on 3 topics loses no message; nodes killed with SIGKILL and restarted
+rejoin; the recorder's SIGKILL loss stays within one flush period; hostile commands are all
+counted as rejected and leave the model node correct. The long soak (one command:
+``python benchmarks/soak.py``) runs the same phases for 30 s / 60 s / 3 rounds / 3000 inputs.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import ROOT, node_env
+
+SOAK = ROOT / 'benchmarks' / 'soak.py'
+
+
+def test_soak_short_holds(ros_domain, tmp_path):
+    results = tmp_path / 'soak.json'
+    proc = subprocess.run([sys.executable, str(SOAK), '--short', '--json', str(results)],
+                          env=node_env(), cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    print(proc.stdout)
+    assert f'ROS_DOMAIN_ID {ros_domain}' in proc.stdout       # the test's own domain
+    assert results.is_file(), proc.stdout + proc.stderr
+    report = json.loads(results.read_text())
+    rows = {row['phase']: row for row in report['rows']}
+    assert set(rows) == {'flood', 'record', 'faults', 'bad input'}, rows
+    failed = {name: row['details'] for name, row in rows.items() if not row['ok']}
+    assert not failed, failed
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'Traceback' not in proc.stderr, proc.stderr
+
+    flood = rows['flood']['details']
+    assert flood['rate_hz'] >= 4000                      # the flood really was ~5 kHz
+    assert flood['age_max_ms'] <= flood['max_age_ms']
+    assert flood['rss_growth_mib'] <= flood['rss_slack_mib']
+    record = rows['record']['details']
+    assert record['lost'] == 0 and record['published'] == record['recorded'] >= 3 * 4500
+    assert rows['faults']['faults'] == '3 of 3'
+    bad = rows['bad input']['details']
+    assert bad['tried'] >= 300 and bad['rejected'] > 0 and bad['still_correct']
+    # the table the README quotes
+    for column in ('load held', 'faults survived', 'bad inputs tried', 'messages lost'):
+        assert column in proc.stdout
