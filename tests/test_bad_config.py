@@ -69,14 +69,12 @@ CASES = [
     ('impossible-tubes-arg', ['-p', 'tubes.inner.outer_diameter:=0.003'],
      'tubes.inner.outer_diameter: '),
     ('string-for-double-arg', ['-p', 'tubes.inner.precurvature:=abc'],
-     'tubes.inner.precurvature: wrong type'),
+     "tubes.inner.precurvature: expected a number, got 'abc' (-p tubes.inner.precurvature)"),
     ('string-for-node-double', ['-p', 'diagnostics_period:=fast'], 'diagnostics_period: '),
-    pytest.param('string-for-double-arg-over-file',
-                 ['--params-file', str(CONFIG), '-p', 'tubes.inner.precurvature:=abc'],
-                 'tubes.inner.precurvature: ', marks=pytest.mark.xfail(strict=True, reason=(
-                     'rcl silently drops a -p override whose type differs from the value the '
-                     'params file gives (the node starts with the file\'s 3.40 1/m); '
-                     'node_params.check_params_file_at_start does not look at -p values'))),
+    # rcl would silently drop a -p whose type differs from the file's value: checked first
+    ('string-for-double-arg-over-file',
+     ['--params-file', str(CONFIG), '-p', 'tubes.inner.precurvature:=abc'],
+     "tubes.inner.precurvature: expected a number, got 'abc' (-p tubes.inner.precurvature)"),
 ]
 
 
@@ -123,8 +121,7 @@ def test_bad_configuration_at_start_exits_2_with_one_line(node, args, text, star
                                                           tmp_path, request):
     paths = _files(tmp_path)
     args = [a.format(**paths) for a in args]
-    # the known-failing case starts the node: do not wait long for an exit that never comes
-    timeout = 6.0 if 'over-file' in request.node.name else 20.0
+    timeout = 20.0
     status, lines, proc = run_to_exit(start_process, node, args, timeout=timeout)
     assert status == 2, (status, proc.stderr)
     assert len(lines) == 1, proc.stderr
@@ -132,13 +129,7 @@ def test_bad_configuration_at_start_exits_2_with_one_line(node, args, text, star
     assert 'Traceback' not in proc.stdout + proc.stderr
 
 
-@pytest.mark.parametrize('node', [
-    pytest.param('ctr_model', marks=pytest.mark.xfail(strict=True, reason=(
-        "exit 2, but rcl logs its own '[ERROR] ... Failed to parse global arguments' line "
-        'first: node_params accepts [-0.1, 0], rcl does not'))),
-    pytest.param('ctr_rig_driver', marks=pytest.mark.xfail(strict=True, reason=(
-        'BUG: rig_driver.main calls rclpy.init unguarded: RCLError traceback, exit 1'))),
-])
+@pytest.mark.parametrize('node', ['ctr_model', 'ctr_rig_driver'])
 def test_mixed_int_double_array_in_file_is_refused_in_one_line(node, start_process, tmp_path):
     """rcl's own YAML parser refuses `[-0.1, 0]` (a sequence of mixed types): the node must
     still exit 2 with one line, not a traceback from rclpy.init."""

@@ -96,3 +96,12 @@ def test_wall_thicker_than_radius(tmp_path):
     out = run('solve', '--params-file', str(path), '--rotation', '1')
     assert out.returncode == 2
     assert out.stderr.strip() == 'ctr_model: tubes.inner.wall_thickness: 0.0009 m is thicker than the radius 0.0008 m'
+
+
+def test_mixed_integer_float_array_is_refused_like_rcl_does(tmp_path):
+    path = tmp_path / 'mixed.yaml'
+    path.write_text(CONFIG.read_text().replace('translation_limits: [-0.1, 0.1]', 'translation_limits: [-0.1, 0]'))
+    out = run('solve', '--params-file', str(path), '--rotation', '1')
+    assert out.returncode == 2
+    assert out.stderr.strip() == (f'ctr_model: params-file {path}: translation_limits: [-0.1, 0] mixes '
+                                  'integers and floats (write 0 as 0.0: ROS arrays hold one type)')

@@ -469,14 +469,7 @@ class ModelNode(Node):
 
 
 def main(args=None) -> int:
-    argv = list(sys.argv if args is None else args)
-    node_params.check_params_file_at_start(NODE_NAME, argv)   # exits 2 with one line
-    try:
-        rclpy.init(args=argv)
-    except Exception as exc:
-        print(f'{NODE_NAME}: cannot start ROS: {str(exc).splitlines()[0] if str(exc) else exc!r}',
-              file=sys.stderr, flush=True)
-        return EXIT_BAD_CONFIG
+    node_params.init_ros(NODE_NAME, args)   # a bad configuration exits 2 with one line
     node = None
     status = 0
     try:

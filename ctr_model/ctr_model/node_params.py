@@ -30,20 +30,22 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.parameter import Parameter
 
 from .mechanics.tubes import TUBE_FIELDS, TubeError, TubeSet
-from .params import (TUBE_PREFIXES, ParameterFileError, load_parameters, tube_parameter_names,
-                     tube_set_from_parameters)
+from .params import (TUBE_PREFIXES, ParameterFileError, array_problem, load_parameters,
+                     tube_parameter_names, tube_set_from_parameters)
+from .params import RosYamlLoader
 
 __all__ = ['TUBE_DEFAULTS', 'TRANSLATION_LIMITS_DEFAULT', 'TUBE_FIELD_INFO', 'EXIT_BAD_CONFIG',
            'tube_descriptor', 'declare_tube_parameters', 'tube_values', 'tube_set_from_node',
            'check_tube_change', 'coerce_numeric_parameters', 'params_files', 'params_file_problem',
            'check_params_file_at_start', 'parameter_error_line', 'TubeError', 'ParameterSpec',
-           'spec_descriptor', 'declare_spec']
+           'spec_descriptor', 'declare_spec', 'init_ros']
 
 EXIT_BAD_CONFIG = 2
 """Exit status of a node whose configuration cannot be used (bad file, impossible tubes)."""
@@ -262,6 +264,21 @@ def _ros_arguments(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def parameter_overrides(argv: Sequence[str]) -> dict[str, Any]:
+    """``-p name:=value`` arguments, values read as YAML as rcl reads them."""
+    args = _ros_arguments(argv)
+    out: dict[str, Any] = {}
+    for flag, text in zip(args, args[1:]):
+        if flag in ('-p', '--param') and ':=' in text:
+            name, _, value = text.partition(':=')
+            name = name.rsplit(':', 1)[-1]   # [node_name:]param:=value
+            try:
+                out[name] = yaml.load(value, Loader=RosYamlLoader)
+            except yaml.YAMLError:
+                out[name] = value
+    return out
+
+
 def params_files(argv: Sequence[str]) -> tuple[list[str], str | None, str | None, str | None]:
     """(params files, node name remap, namespace remap, problem) from the ROS arguments."""
     args = _ros_arguments(argv)
@@ -306,15 +323,26 @@ def params_file_problem(node_name: str, argv: Sequence[str]) -> str | None:
             merged.update(load_parameters(path, name, namespace or '/'))
         except ParameterFileError as exc:
             return str(exc)
-    if not files:
+    # rcl applies -p after the files, and silently drops a -p whose type differs from the
+    # file's value: check the tube parameters as the node will see them.
+    overrides = parameter_overrides(argv)
+    for name, value in overrides.items():
+        problem = array_problem(name, value)
+        if problem:
+            return problem
+    if not files and not overrides:
         return None
+    tube_names = tuple(p + '.' for p in TUBE_PREFIXES)
     values: dict[str, Any] = dict(TUBE_DEFAULTS)
     values['translation_limits'] = list(TRANSLATION_LIMITS_DEFAULT)
-    values.update({k: v for k, v in merged.items()
-                   if k == 'translation_limits' or k.startswith(tuple(p + '.' for p in TUBE_PREFIXES))})
+    for source in (merged, overrides):
+        values.update({k: v for k, v in source.items()
+                       if k == 'translation_limits' or k.startswith(tube_names)})
     try:
         tube_set_from_parameters(values)
     except TubeError as exc:
+        if exc.parameter in overrides or not files:
+            return f'{exc} (-p {exc.parameter})'
         where = files[0] if len(files) == 1 else ', '.join(files)
         return f'{exc} (params-file {where})'
     return None
@@ -377,3 +405,20 @@ def declare_spec(node, name: str, spec: ParameterSpec) -> None:
             TypeError, ValueError) as exc:
         line = parameter_error_line(name, exc)
         raise TubeError(name, line[len(name) + 2:] if line.startswith(name + ': ') else line) from None
+
+
+def init_ros(node_name: str, args: Sequence[str] | None = None) -> None:
+    """Start ROS for a node's ``main()``: the parameter files and ``-p`` values are checked
+    first (:func:`check_params_file_at_start`), then ``rclpy.init``; if either fails the
+    process prints one line and exits with status 2 instead of a traceback."""
+    import rclpy
+
+    argv = list(sys.argv if args is None else args)
+    check_params_file_at_start(node_name, argv)
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # rcl's own parse errors are multi-line RCLErrors
+        text = str(exc).strip()
+        first = text.splitlines()[0] if text else repr(exc)
+        print(f'{node_name}: cannot start ROS: {first}', file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_BAD_CONFIG) from None

@@ -16,19 +16,19 @@ import yaml
 
 from .mechanics.tubes import TUBE_FIELDS, Tube, TubeError, TubeSet
 
-__all__ = ['ParameterFileError', 'load_parameters', 'tube_set_from_parameters', 'load_tube_set',
+__all__ = ['ParameterFileError', 'load_parameters', 'array_problem', 'tube_set_from_parameters', 'load_tube_set',
            'tube_parameter_names', 'TUBE_PREFIXES', 'flatten', 'node_matches']
 
 TUBE_PREFIXES = ('tubes.outer', 'tubes.inner')
 WILDCARDS = ('/**', '**')
 
 
-class _Loader(yaml.SafeLoader):
+class RosYamlLoader(yaml.SafeLoader):
     """SafeLoader that reads 7.0e10 as a float, as ROS's parameter parser does
     (YAML 1.1 wants a sign in the exponent and would give a string)."""
 
 
-_Loader.add_implicit_resolver(
+RosYamlLoader.add_implicit_resolver(
     'tag:yaml.org,2002:float',
     re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
@@ -58,6 +58,21 @@ def flatten(values: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return out
 
 
+def array_problem(name: str, value: Any) -> str | None:
+    """Why rcl would refuse this array parameter, or None: rcl's parser wants every item of
+    one type (so ``[-0.1, 0]`` fails in rcl with a multi-line error; write ``0.0``)."""
+    if not isinstance(value, list):
+        return None
+    kinds = {bool if isinstance(v, bool) else type(v) for v in value}
+    if not kinds <= {bool, int, float, str}:
+        return f'{name}: an array may hold only numbers, booleans or strings, got {value!r}'
+    if kinds == {int, float}:
+        return f'{name}: {value!r} mixes integers and floats (write 0 as 0.0: ROS arrays hold one type)'
+    if len(kinds) > 1:
+        return f'{name}: {value!r} mixes types (ROS arrays hold one type)'
+    return None
+
+
 def node_matches(section: str, node_name: str | None, namespace: str = '/') -> bool:
     """Whether a file section (``/**``, ``/name``, ``name``, ``/ns/name``, ``/**/name``) applies."""
     if section in WILDCARDS:
@@ -82,7 +97,7 @@ def load_parameters(path, node_name: str | None = None, namespace: str = '/') ->
     except OSError as err:
         raise ParameterFileError(f'params-file {path}: cannot read ({err.strerror})') from None
     try:
-        document = yaml.load(text, Loader=_Loader)  # a SafeLoader: never constructs objects
+        document = yaml.load(text, Loader=RosYamlLoader)  # a SafeLoader: never constructs objects
     except yaml.YAMLError as err:
         mark = getattr(err, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''
@@ -100,7 +115,12 @@ def load_parameters(path, node_name: str | None = None, namespace: str = '/') ->
                 continue
             if not isinstance(params, Mapping):
                 raise ParameterFileError(f'params-file {path}: ros__parameters of {section!r} is not a mapping')
-            merged.update(flatten(params))
+            flat = flatten(params)
+            for name, value in flat.items():
+                problem = array_problem(name, value)
+                if problem:
+                    raise ParameterFileError(f'params-file {path}: {problem}')
+            merged.update(flat)
             matched.append(section)
     if not matched:
         names = ', '.join(repr(str(s)) for s in document)

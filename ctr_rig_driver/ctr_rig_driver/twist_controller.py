@@ -50,9 +50,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ctr_model.mechanics import MODELS, TubeError, sweep
-from ctr_model.node_params import (EXIT_BAD_CONFIG, ParameterSpec, check_params_file_at_start,
-                                   check_tube_change, coerce_numeric_parameters, declare_spec,
-                                   declare_tube_parameters, tube_set_from_node)
+from ctr_model.node_params import (EXIT_BAD_CONFIG, ParameterSpec, check_tube_change,
+                                   coerce_numeric_parameters, declare_spec,
+                                   declare_tube_parameters, init_ros, tube_set_from_node)
 from ctr_msgs_py import contract, convert
 
 from .plant import DEGREE, quantize
@@ -417,8 +417,7 @@ class TwistController(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the controller until SIGINT or shutdown; 0, or 2 for a bad configuration."""
-    check_params_file_at_start(NODE_NAME, sys.argv if args is None else args)
-    rclpy.init(args=args)
+    init_ros(NODE_NAME, args)   # a bad configuration exits 2 with one line
     node = None
     status = 0
     try:
