@@ -6,8 +6,11 @@ Usage (from the repository root, in the venv)::
     python benchmarks/soak.py --short    # what tests/test_soak_short.py runs: ~40 s
     python benchmarks/soak.py --json results.json
 
-Phases, each against real node processes over DDS in one ROS domain (``ROS_DOMAIN_ID``
-if set, else one chosen from the process id; discovery is always localhost-only):
+The soak runs in its own ROS domain (``--domain``, default 101; an inherited
+``ROS_DOMAIN_ID`` is ignored, so it never floods a live rig's command topics; other
+processes in that domain would disturb the counts), with localhost-only discovery.
+
+Phases, each against real node processes over DDS:
 
 1. flood: the model node under a 5 kHz JointState command flood (long 30 s, short 5 s).
    Held if the node stays up, every prediction it publishes is at most ``--max-age`` s
@@ -53,7 +56,15 @@ for _path in reversed(SOURCES):
         sys.path.insert(0, _path)
 CONFIG = ROOT / 'config' / 'rig.yaml'
 
-os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+# The soak floods the command topics: never in the rig's domain. It ignores an inherited
+# ROS_DOMAIN_ID and uses --domain (default 101: outside the 1..100 the test suites use).
+DEFAULT_DOMAIN = 101
+os.environ['ROS_DOMAIN_ID'] = str(DEFAULT_DOMAIN)
+for _i, _arg in enumerate(sys.argv):
+    if _arg == '--domain' and _i + 1 < len(sys.argv):
+        os.environ['ROS_DOMAIN_ID'] = sys.argv[_i + 1]
+    elif _arg.startswith('--domain='):
+        os.environ['ROS_DOMAIN_ID'] = _arg.split('=', 1)[1]
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 _venv = Path(sys.executable).resolve().parents[1]
 if str(_venv) not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
@@ -446,6 +457,7 @@ def _recorder_kill(client: Client, logs: Path, k: int, rate=1000.0) -> tuple:
         warm = 10
         for i in range(warm):
             pub.publish(Float64(data=float(i)))
+
         def flushed():
             try:
                 return len(bagio.scan_mcap(out).messages.get(topic, [])) >= warm
@@ -564,6 +576,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--short', action='store_true', help='the CI mode (~40 s)')
     p.add_argument('--json', metavar='FILE', help='also write the results as JSON')
+    p.add_argument('--domain', type=int, default=DEFAULT_DOMAIN,
+                   help='ROS domain id of the soak (default %(default)s; an inherited '
+                        'ROS_DOMAIN_ID is ignored so a soak never floods a live rig)')
     p.add_argument('--phases', default='flood,record,faults,bad',
                    help='comma-separated subset of flood,record,faults,bad')
     p.add_argument('--max-age', type=float, default=1.0,
@@ -571,6 +586,8 @@ def main(argv=None) -> int:
     p.add_argument('--rss-slack-mib', type=float, default=16.0,
                    help='allowed growth of the model node RSS under the flood, MiB')
     ns = p.parse_args(argv)
+    if not 0 <= ns.domain <= 232 or str(ns.domain) != os.environ['ROS_DOMAIN_ID']:
+        p.error(f'--domain: expected an integer 0..232, got {ns.domain}')
     short = ns.short
     phases = set(ns.phases.split(','))
     print(f'soak ({"short" if short else "long"}) in ROS_DOMAIN_ID '

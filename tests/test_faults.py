@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -31,6 +30,7 @@ from conftest import CONFIG
 from ctr_model.mechanics import solve
 from ctr_msgs_py import contract
 from ctr_rig_driver import bagio
+from ctr_rig_driver.experiment import Protocol
 from test_model_node import NODE as MODEL, TUBES, ModelHarness, assert_matches
 
 RIG = ('-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file', str(CONFIG),
@@ -143,6 +143,16 @@ def child_pid(parent: int, module: str, timeout=30.0) -> int:
     raise AssertionError(f'no child {module} of {parent}')
 
 
+def protocol_inputs(step_deg, repetitions) -> list[float]:
+    return [x for _, x, _ in Protocol(step_deg=step_deg, repetitions=repetitions).steps()]
+
+
+def is_sublist(part, whole) -> bool:
+    """Whether ``part`` occurs in ``whole`` as a contiguous run."""
+    n = len(part)
+    return any(whole[i:i + n] == part for i in range(len(whole) - n + 1))
+
+
 def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, ros_client,
                                                                  tmp_path):
     out = tmp_path / 'run'
@@ -179,8 +189,11 @@ def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, 
     assert (out / 'bag' / 'metadata.yaml').is_file()
     bag = bagio.read_bag(out / 'bag')
     recorded = [msg.data for _, msg in bag[contract.ROTATION_COMMAND]]
-    sent = [msg.data for msg in commands]
-    assert recorded == sent, (len(recorded), len(sent))   # every command up to the fault
+    # every command up to the fault, in order: a prefix of the protocol's inputs (the
+    # runner waits for the recorder, not for this test's subscription, which may have
+    # matched after the first commands)
+    assert len(recorded) >= killed and recorded == protocol_inputs(10, 2)[:len(recorded)]
+    assert is_sublist([msg.data for msg in commands], recorded)
     assert len(bag[contract.RIG_JOINT_STATES]) > 10
     assert len(bag[contract.MODEL_DISTAL_TWIST]) >= len(recorded) // 2
     print(f'experiment: rig driver killed after {killed} commands; runner stopped after '
@@ -210,8 +223,9 @@ def test_experiment_without_bringup_reports_silent_rig_and_stops(start_process, 
     assert f'no rig joint states on {contract.RIG_JOINT_STATES}' in proc.stderr, proc.stderr
     assert (out / 'bag' / 'metadata.yaml').is_file()
     bag = bagio.read_bag(out / 'bag')
-    assert [m.data for _, m in bag[contract.ROTATION_COMMAND]][:5] == \
-        [m.data for m in commands][:5]
+    recorded = [m.data for _, m in bag[contract.ROTATION_COMMAND]]
+    assert len(recorded) >= 5 and recorded == protocol_inputs(10, 3)[:len(recorded)]
+    assert is_sublist([m.data for m in commands], recorded)
     assert model.alive()                               # the user's model node is untouched
     predict_with_retry(ModelHarness(ros_client, model).wait_ready(), 0.7, 0.0, timeout=5.0)
 

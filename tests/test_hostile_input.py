@@ -195,22 +195,23 @@ def test_model_node_survives_hostile_commands(model):
     print(f'model node: {expected.tried} hostile messages, {expected.rejected_total} rejected')
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'BUG: validate accepts any finite rotation, but solve() raises OverflowError for '
-    '|rotation| >~ 1e308 (mechanics/torsion.py _refine_one); the model node counts the '
-    'command as accepted, publishes nothing for it, keeps it as its target and reports '
-    'ERROR ("solves failed") for the rest of its life'))
-def test_model_node_huge_finite_rotation_is_rejected_or_solved(model):
+def test_model_node_refuses_huge_finite_rotations_and_keeps_answering(model):
+    """A finite but huge rotation (here 2e6 rad and 1.7e308 rad) is refused as out of
+    limits, never accepted: it used to reach the core, which raised OverflowError, left the
+    node with a target it could not solve and an ERROR status for the rest of its life."""
     m = model
-    m.pub_rot.publish(Float64(data=1.7e308))
-    values = m.wait_status(lambda v: int(v.get('commands_accepted', 0))
-                           + int(v.get('commands_rejected', 0)) >= 1)
+    for value in (2.0e6, 1.7e308, -1.7e308):
+        m.pub_rot.publish(Float64(data=value))
+    m.send_joint_state(contract.JOINT_NAMES, (1.0e300, 0.0))
+    values = m.wait_status(lambda v: v.get('commands_rejected') == '4')
+    assert values['commands_accepted'] == '0' and values['solve_failures'] == '0', values
+    assert values.get('rejected_kind.out_of_limits') == '4', values
     m.mark()
-    m.pub_trans.publish(Float64(data=0.01))        # a valid command: must be answered
-    values = m.wait_status(lambda v: int(v.get('commands_accepted', 0))
-                           + int(v.get('commands_rejected', 0)) >= 2)
+    m.pub_trans.publish(Float64(data=0.01))           # the target rotation is still 0
+    _, path, frames = m.wait_prediction(0.0, 0.01)
+    assert_matches(solve(TUBES, 0.0, 0.01), path, frames)
+    values = m.wait_status(lambda v: v.get('commands_accepted') == '1')
     assert values['solve_failures'] == '0', values
-    assert values['commands_rejected'] == '1', values
 
 
 # --- the rig driver -------------------------------------------------------------------------

@@ -67,6 +67,14 @@ def _findings(path: Path) -> list[str]:
         if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
             for inner in ast.walk(fn):
                 functions.setdefault(id(inner), fn.name)
+    # classes of this file derived (directly or not) from yaml.SafeLoader
+    safe_classes: set[str] = set()
+    classes = [c for c in ast.walk(tree) if isinstance(c, ast.ClassDef)]
+    for _ in classes:
+        for c in classes:
+            bases = {_dotted(b) for b in c.bases}
+            if bases & ({'yaml.SafeLoader', 'yaml.CSafeLoader', 'SafeLoader'} | safe_classes):
+                safe_classes.add(c.name)
     for node in ast.walk(tree):
         where = f'{rel}:{getattr(node, "lineno", "?")}'
         if isinstance(node, (ast.Import, ast.ImportFrom)):
@@ -97,13 +105,14 @@ def _findings(path: Path) -> list[str]:
                           node.args[1] if len(node.args) > 1 else None)
             module = _module_of(path)
             cls = None
-            if isinstance(loader, ast.Name) and module is not None:
+            if isinstance(loader, ast.Name) and loader.id in safe_classes:
+                cls = yaml.SafeLoader
+            elif isinstance(loader, ast.Name) and module is not None:
                 cls = getattr(module, loader.id, None)
             elif loader is not None and _dotted(loader) in ('yaml.SafeLoader', 'yaml.CSafeLoader'):
                 cls = yaml.SafeLoader
-            if not (isinstance(cls, type) and issubclass(cls, (yaml.SafeLoader,
-                                                                getattr(yaml, 'CSafeLoader',
-                                                                        yaml.SafeLoader)))):
+            safe = (yaml.SafeLoader, getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+            if not (isinstance(cls, type) and issubclass(cls, safe)):
                 found.append(f'{where}: {name}() without a SafeLoader')
     return found
 

@@ -20,7 +20,8 @@ SOAK = ROOT / 'benchmarks' / 'soak.py'
 
 def test_soak_short_holds(ros_domain, tmp_path):
     results = tmp_path / 'soak.json'
-    proc = subprocess.run([sys.executable, str(SOAK), '--short', '--json', str(results)],
+    proc = subprocess.run([sys.executable, str(SOAK), '--short', '--domain', str(ros_domain),
+                           '--json', str(results)],
                           env=node_env(), cwd=ROOT, capture_output=True, text=True,
                           timeout=300)
     print(proc.stdout)
