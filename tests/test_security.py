@@ -210,12 +210,8 @@ def test_a_hostile_joint_name_is_one_escaped_line(name):
         assert name in ('inner_rotation', 'inner_translation')
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'recorder.import_message_class imports any module a DDS peer names in a topic type '
-    "('this/msg/X' imports the stdlib module 'this', which prints on import; a module in "
-    'the working directory would run): it should accept only pkg/msg/Name of an installed '
-    'interface package'))
 def test_recorder_message_type_import_is_restricted():
+    """A type name comes from any DDS peer: only an installed pkg/msg/Name is imported."""
     code = ('import sys; sys.path[:0] = ' + repr([str(ROOT / p) for p in PACKAGES]) + '\n'
             'from ctr_rig_driver.recorder import import_message_class\n'
             'for t in ("this/msg/Zen", "os/path", "antigravity/msg/X"):\n'
@@ -225,6 +221,9 @@ def test_recorder_message_type_import_is_restricted():
     proc = subprocess.run([sys.executable, '-c', code], env=node_env(BROWSER='true'),
                           capture_output=True, text=True, timeout=60)
     assert 'imported: []' in proc.stdout, proc.stdout
+    from ctr_rig_driver.recorder import import_message_class
+    from std_msgs.msg import Float64
+    assert import_message_class('std_msgs/msg/Float64') is Float64
 
 
 # --- output paths ---------------------------------------------------------------------------

@@ -174,11 +174,24 @@ def subscription_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProf
     )
 
 
+_MSG_TYPE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*/msg/[A-Z][A-Za-z0-9]*$')
+
+
 def import_message_class(msgtype: str) -> type:
-    """``'std_msgs/msg/Float64'`` -> the generated rclpy message class."""
+    """``'std_msgs/msg/Float64'`` -> the generated rclpy message class.
+
+    The type name comes from the graph, i.e. from any program in the domain: only a
+    well-formed ``pkg/msg/Name`` whose ``.msg`` definition is installed in the ament index
+    is imported, so a made-up type can never import (and run) an arbitrary module.
+    """
+    if not _MSG_TYPE.match(msgtype) or _find_msg_file(msgtype) is None:
+        raise ValueError(f'{msgtype!r} is not an installed message type')
     package, _, name = msgtype.rpartition('/')
     module = importlib.import_module(package.replace('/', '.'))
-    return getattr(module, name)
+    cls = getattr(module, name, None)
+    if not isinstance(cls, type):
+        raise ValueError(f'{msgtype!r} is not an installed message type')
+    return cls
 
 
 def _find_msg_file(msgtype: str) -> Path | None:
