@@ -280,3 +280,62 @@ def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
         assert lost[t] <= flush * rate + 150, lost
     print(f'recorder SIGKILL (flush_period {flush} s, 3 topics at 1 kHz): lost {lost}, '
           f'{scan.unread_bytes} B unread tail')
+
+
+def test_experiment_resumes_after_a_dead_rig_driver_when_asked(start_process, ros_client, tmp_path):
+    """--on-fault resume: the runner says what happened, restarts the driver and finishes."""
+    out = tmp_path / 'run'
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
+                         '--progress', 'off', '--no-analyze', '--step', '10',
+                         '--repetitions', '1', '--output', str(out), '--on-fault', 'resume',
+                         '--plant-param', 'hysteresis_width=0', '--plant-param',
+                         'friction_noise=0')
+    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.rig_driver')
+    assert ros_client.wait_for(lambda: len(commands) >= 10 or not proc.alive(), 60.0)
+    assert proc.alive(), proc.stop()
+    os.kill(rig_pid, signal.SIGKILL)
+    proc.proc.wait(timeout=120.0)
+    status = proc.stop()
+    assert status == 0, (status, proc.stdout, proc.stderr)
+    assert 'experiment: fault: rig driver exited with status -9' in proc.stderr, proc.stderr
+    assert 'restarting it and resuming at that step (--on-fault resume)' in proc.stderr
+    assert 'experiment: resumed at step' in proc.stderr
+    assert 'Traceback' not in proc.stdout + proc.stderr
+    record = json.loads((out / 'experiment.json').read_text())
+    total_steps = 2 * 36 + 1
+    assert record['steps_done'] == total_steps
+    assert len(record['faults']) == 1 and record['faults'][0]['action'] == 'resumed'
+    assert record['faults'][0]['process'] == 'rig driver'
+    assert record['processes'] == {'model node': 0, 'rig driver': 0, 'recorder': 0}
+    bag = bagio.read_bag(out / 'bag')
+    recorded = [m.data for _, m in bag[contract.ROTATION_COMMAND]]
+    # every input of the protocol was commanded; the faulted step twice
+    assert sorted(set(recorded)) == sorted(set(protocol_inputs(10, 1)))
+    assert len(recorded) in (total_steps, total_steps + 1)
+
+
+def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_path):
+    """A SIGKILL of the runner leaves no node running (children get SIGTERM from the kernel)."""
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
+                         '--progress', 'off', '--no-analyze', '--step', '10',
+                         '--output', str(tmp_path / 'run'))
+    children = [child_pid(proc.proc.pid, m) for m in
+                ('ctr_model.model_node', 'ctr_rig_driver.rig_driver', 'ctr_rig_driver.recorder')]
+    assert ros_client.wait_for(lambda: len(commands) >= 3 or not proc.alive(), 60.0)   # running
+    proc.stop(signal.SIGKILL)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and any(Path(f'/proc/{pid}').exists() and
+                                               'Z' not in _state(pid) for pid in children):
+        time.sleep(0.1)
+    assert not [pid for pid in children if Path(f'/proc/{pid}').exists() and 'Z' not in _state(pid)]
+    # the recorder closed its bag on the SIGTERM
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return 'Z'

@@ -248,6 +248,15 @@ def build_parser() -> argparse.ArgumentParser:
                         'hysteresis_width=0, friction_noise=0, seed=3, shear_modulus_scale=0.9')
     s.add_argument('--publish-rate', type=float, default=DEFAULT_PUBLISH_RATE, metavar='HZ',
                    help=f'simulated rig publish rate, Hz (default {DEFAULT_PUBLISH_RATE:g})')
+    s.add_argument('--on-fault', choices=('stop', 'resume'), default='stop',
+                   help='when a node the runner started dies (or, with --no-bringup, the rig '
+                        'goes silent): stop, keeping the bag up to the fault (default), or '
+                        'restart it (wait for the rig) and resume at the step it was on')
+    s.add_argument('--fault-timeout', type=float, default=60.0, metavar='S',
+                   help='with --on-fault resume: how long to wait for a restarted node or a '
+                        'silent rig to come back, s (default 60)')
+    s.add_argument('--max-restarts', type=int, default=3, metavar='N',
+                   help='with --on-fault resume: restarts per node before giving up (default 3)')
     s.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
                    help='how long to wait for the nodes and the recorder (default 30)')
     return p
@@ -259,6 +268,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 # --------------------------------------------------------------------------- processes
 
+def _terminate_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: children are stopped by the runner only
+        pass
+
+
 class Process:
     """One child node, its output in a log file."""
 
@@ -269,11 +287,25 @@ class Process:
         env = dict(os.environ)  # inherited: ROS_DOMAIN_ID, PYTHONPATH, AMENT_PREFIX_PATH
         env.setdefault('PYTHONUNBUFFERED', '1')
         self.args = [sys.executable, '-m', *args]
+        self._env = env
+        self.restarts = 0
+        self._start()
+
+    def _start(self) -> None:
         # Its own process group: a Ctrl-C at the terminal reaches the runner only, which
-        # then stops the children in order (nodes first, the recorder last).
+        # then stops the children in order (nodes first, the recorder last). And a
+        # SIGTERM when the runner dies, even by SIGKILL, so no child outlives it.
         self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env, process_group=0)
+                                     env=self._env, process_group=0,
+                                     preexec_fn=_terminate_with_parent)
         self._interrupted = False
+
+    def restart(self) -> None:
+        """Start the same command again (after a fault), appending to the same log."""
+        self.restarts += 1
+        self._log.write(f'\n--- experiment: restart {self.restarts} of {self.name} ---\n')
+        self._log.flush()
+        self._start()
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -466,6 +498,7 @@ class RunRecord:
     unsettled_steps: list[int] = field(default_factory=list)
     mean_step_ms: float | None = None
     interrupted: bool = False
+    faults: list[dict] = field(default_factory=list)
     processes: dict = field(default_factory=dict)
 
 
@@ -631,27 +664,85 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
         for warning in _wait_ready(runner, ns.bringup, ns.startup_timeout, procs, stop):
             print(f'experiment: warning: {warning}', file=sys.stderr, flush=True)
 
-        def check_alive():
-            for p in procs:
-                if not p.alive():
-                    raise SystemError_(f'{p.name} exited with status {p.proc.returncode}: '
-                                       f'{p.tail() or "(no output)"} (log: {p.log_path})')
+        def reach_translation() -> None:
+            # the ball screw is slow: a generous timeout
+            mark = runner.command_translation(protocol.translation)
+            if not _wait(runner, lambda: runner.settled(mark, None, protocol.translation,
+                                                        ns.settle_samples),
+                         max(60.0, ns.settle_timeout), procs, stop):
+                raise SystemError_(f'the rig did not reach translation {protocol.translation} m')
 
-        # translation first (the ball screw is slow: a generous timeout)
-        mark = runner.command_translation(protocol.translation)
-        if not _wait(runner, lambda: runner.settled(mark, None, protocol.translation,
-                                                    ns.settle_samples),
-                     max(60.0, ns.settle_timeout), procs, stop):
-            raise SystemError_(f'the rig did not reach translation {protocol.translation} m')
+        def fault(step: int, rotation: float, what: str, process: Process | None) -> None:
+            """Report a fault in words; stop (raise), or with --on-fault resume bring the rig
+            back and return, so that the step is commanded again."""
+            where = f'at step {step + 1} of {len(steps)} (input {math.degrees(rotation):.0f} deg)'
+            entry = {'step': step, 'input_deg': math.degrees(rotation), 'what': what,
+                     'process': process.name if process else None,
+                     'time_s': round(time.monotonic() - t_start, 3)}
+            record.faults.append(entry)
+            resumable = (ns.on_fault == 'resume' and
+                         (process is None or (process.name != 'recorder'
+                                              and process.restarts < ns.max_restarts)))
+            if not resumable:
+                entry['action'] = 'stopped'
+                why = '' if ns.on_fault == 'stop' else (
+                    ' (the recorder cannot be resumed into the same bag)'
+                    if process is not None and process.name == 'recorder'
+                    else f' ({ns.max_restarts} restarts already)')
+                raise SystemError_(f'{what} {where}; stopping{why}: the bag holds everything '
+                                   'up to the fault')
+            if progress is not None:
+                progress.clear()
+            mark = runner.seq
+            if process is not None:
+                print(f'experiment: fault: {what} {where}; restarting it and resuming at '
+                      f'that step (--on-fault resume)', file=sys.stderr, flush=True)
+                process.restart()
+                name = MODEL_NODE if process.name == 'model node' else RIG_NODE
 
+                def back() -> bool:
+                    subscribed = name in runner.subscribers(runner.command_topic)
+                    return subscribed and (name != RIG_NODE or runner.heard_from_rig(mark))
+            else:
+                print(f'experiment: fault: {what} {where}; waiting up to {ns.fault_timeout:g} s '
+                      'for the rig to come back (--on-fault resume)', file=sys.stderr, flush=True)
+
+                def back() -> bool:
+                    return runner.heard_from_rig(mark)
+            if not _wait(runner, back, ns.fault_timeout, procs, stop):
+                entry['action'] = 'stopped'
+                raise SystemError_(f'{what} {where}; it did not come back within '
+                                   f'{ns.fault_timeout:g} s; stopping: the bag holds everything '
+                                   'up to the fault')
+            entry['action'] = 'resumed'
+            entry['resumed_after_s'] = round(time.monotonic() - t_start - entry['time_s'], 3)
+            reach_translation()
+            print(f'experiment: resumed at step {step + 1} after {entry["resumed_after_s"]:.1f} s '
+                  '(a restarted rig starts with fresh hysteresis)', file=sys.stderr, flush=True)
+
+        def dead_process() -> Process | None:
+            return next((p for p in procs if not p.alive()), None)
+
+        def process_fault(step: int, rotation: float) -> bool:
+            dead = dead_process()
+            if dead is None:
+                return False
+            fault(step, rotation, f'{dead.name} exited with status {dead.proc.returncode}: '
+                  f'{dead.tail() or "(no output)"} (log: {dead.log_path})', dead)
+            return True
+
+        reach_translation()
         progress = Progress(len(steps), protocol.repetitions, mode=ns.progress)
         started = time.monotonic()
         record.startup_s = started - t_start
         silent = 0
-        for i, (rep, rotation, direction) in enumerate(steps):
+        i = 0
+        while i < len(steps):
+            rep, rotation, direction = steps[i]
             if stop():
                 raise Interrupted()
-            check_alive()
+            if process_fault(i, rotation):
+                continue                                 # resumed: this step again
             mark = runner.command_rotation(rotation)
             deadline = time.monotonic() + ns.settle_timeout
             ok = False
@@ -663,12 +754,15 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
                 if stop():
                     raise Interrupted()
             if not ok:
-                record.unsettled_steps.append(i)
+                if process_fault(i, rotation):
+                    continue
                 silent = 0 if runner.heard_from_rig(mark) else silent + 1
                 if silent >= 3:
-                    raise SystemError_(f'no rig joint states on {contract.RIG_JOINT_STATES} '
-                                       f'for {3 * ns.settle_timeout:g} s')
-                check_alive()
+                    silent = 0
+                    fault(i, rotation, f'no rig joint states on {contract.RIG_JOINT_STATES} '
+                          f'for {3 * ns.settle_timeout:g} s', None)
+                    continue
+                record.unsettled_steps.append(i)
             if protocol.dwell > 0:
                 end = time.monotonic() + protocol.dwell
                 while time.monotonic() < end:
@@ -676,6 +770,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
             record.steps_done = i + 1
             progress.update(i + 1, rep, f'input {math.degrees(rotation):5.0f} deg '
                                         f'{"fwd" if direction > 0 else "rev"}')
+            i += 1
         record.protocol_s = time.monotonic() - started
         record.mean_step_ms = 1e3 * record.protocol_s / max(len(steps), 1)
         progress.close()

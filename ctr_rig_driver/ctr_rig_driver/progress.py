@@ -98,6 +98,14 @@ class Progress:
             self.stream.write(f'progress: {text}\n')
         self.stream.flush()
 
+    def clear(self) -> None:
+        """Erase the bar so a message can be printed on a clean line (redrawn on the next update)."""
+        if self.mode == 'bar' and self._line_len:
+            self.stream.write('\r' + ' ' * self._line_len + '\r')
+            self.stream.flush()
+            self._line_len = 0
+            self._last_draw = -1e9
+
     def close(self, message: str = '') -> None:
         """End the display (a newline after the bar), optionally with a last line."""
         if self.mode == 'bar' and self._line_len:
