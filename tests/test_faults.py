@@ -339,3 +339,44 @@ def _state(pid: int) -> str:
         return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
     except OSError:
         return 'Z'
+
+
+def test_experiment_without_bringup_waits_for_a_restarted_rig_when_asked(start_process, ros_client,
+                                                                          tmp_path):
+    out = tmp_path / 'run'
+    start_process(*MODEL_ARGS)
+    rig = start_process(*RIG)
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
+                         '--progress', 'off', '--no-analyze', '--no-bringup', '--step', '30',
+                         '--repetitions', '1', '--settle-timeout', '0.5', '--output', str(out),
+                         '--on-fault', 'resume', '--fault-timeout', '60')
+    assert ros_client.wait_for(lambda: len(commands) >= 4 or not proc.alive(), 60.0), proc.stop()
+    assert rig.stop(signal.SIGKILL) == -signal.SIGKILL
+    assert ros_client.wait_for(lambda: 'waiting up to 60 s for the rig to come back' in
+                               _read_stderr_so_far(proc), 30.0)
+    start_process(*RIG)                                  # the lab restarts the driver
+    proc.proc.wait(timeout=120.0)
+    assert proc.stop() == 0, proc.stderr
+    assert 'experiment: resumed at step' in proc.stderr
+    record = json.loads((out / 'experiment.json').read_text())
+    assert record['steps_done'] == 2 * 12 + 1
+    assert [f['action'] for f in record['faults']] == ['resumed']
+    assert record['faults'][0]['process'] is None
+
+
+def _read_stderr_so_far(node) -> str:
+    """What a running process has written to stderr so far (non-blocking)."""
+    import fcntl
+    stream = node.proc.stderr
+    flags = fcntl.fcntl(stream, fcntl.F_GETFL)
+    fcntl.fcntl(stream, fcntl.F_SETFL, flags | os.O_NONBLOCK)
+    try:
+        chunk = stream.read()
+    except (BlockingIOError, TypeError):
+        chunk = None
+    finally:
+        fcntl.fcntl(stream, fcntl.F_SETFL, flags)
+    if chunk:
+        node.stderr += chunk
+    return node.stderr
