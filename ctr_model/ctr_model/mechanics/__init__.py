@@ -1,6 +1,6 @@
 """The mechanics of a two-tube concentric-tube robot: plain numpy/scipy, no ROS.
 
-See ../shared/MODEL.md for the equations and conventions, docs/core_api.md for the API.
+See ../shared/MODEL.md for the equations and conventions and README.md (Python API) for the calls.
 """
 from .models import MODELS, Solution, in_plane_curvature, rigid_curvature, solve
 from .sweep import Sweep, sweep
