@@ -45,11 +45,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -64,7 +62,26 @@ EXIT_BAD_CONFIG = node_params.EXIT_BAD_CONFIG
 WARN_THROTTLE_SEC = 1.0
 MAX_DRAIN = 200          # callbacks run per solve at most (bounds the latency of one loop)
 
-_NODE_PARAMETERS = ('model', 'samples', 'frame_id', 'diagnostics_period')
+NODE_PARAMETERS: dict[str, node_params.ParameterSpec] = {
+    'model': node_params.ParameterSpec(
+        'torsion', "mechanics model: torsion (torsional compliance, the paper's boundary-value "
+        'problem), rigid (torsionally rigid) or in_plane', constraints='one of: ' + ', '.join(MODELS)),
+    'samples': node_params.ParameterSpec(
+        101, 'centerline samples, base to tip, in the Path and PoseArray', '', 2, 100000,
+        constraints='integer >= 2'),
+    'frame_id': node_params.ParameterSpec(
+        contract.DEFAULT_FRAME_ID, 'frame of the predicted centerline (the robot base: z along '
+        'the tubes at the base)', constraints='non-empty frame name'),
+    'initial_rotation': node_params.ParameterSpec(
+        0.0, 'inner tube rotation of the prediction published at start', 'rad',
+        constraints='finite', read_only=True),
+    'initial_translation': node_params.ParameterSpec(
+        0.0, 'inner tube translation of the prediction published at start', 'm',
+        constraints='within translation_limits', read_only=True),
+    'diagnostics_period': node_params.ParameterSpec(
+        1.0, 'period of the status published on /diagnostics', 's', 0.05, 60.0),
+}
+_NODE_PARAMETERS = ('model', 'samples', 'frame_id', 'diagnostics_period')   # changeable at runtime
 
 
 @dataclass(frozen=True)
@@ -176,43 +193,8 @@ class ModelNode(Node):
             f'{list(config.tubes.translation_limits)} m')
 
     def _declare_node_parameters(self) -> None:
-        declare = [
-            ('model', 'torsion', ParameterDescriptor(
-                description='mechanics model: torsion (torsional compliance, the paper\'s '
-                            'boundary-value problem), rigid (torsionally rigid) or in_plane',
-                additional_constraints='one of: ' + ', '.join(MODELS))),
-            ('samples', 101, ParameterDescriptor(
-                description='centerline samples, base to tip, in the Path and PoseArray',
-                additional_constraints='integer >= 2',
-                integer_range=[IntegerRange(from_value=2, to_value=100000, step=1)])),
-            ('frame_id', contract.DEFAULT_FRAME_ID, ParameterDescriptor(
-                description='frame of the predicted centerline (the robot base: z along the '
-                            'tubes at the base)',
-                additional_constraints='non-empty frame name')),
-            ('initial_rotation', 0.0, ParameterDescriptor(
-                description='inner tube rotation of the prediction published at start',
-                additional_constraints='units: rad; finite', read_only=True)),
-            ('initial_translation', 0.0, ParameterDescriptor(
-                description='inner tube translation of the prediction published at start',
-                additional_constraints='units: m; within translation_limits', read_only=True)),
-            ('diagnostics_period', 1.0, ParameterDescriptor(
-                description='period of the status published on /diagnostics',
-                additional_constraints='units: s',
-                floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0,
-                                                         step=0.0)])),
-        ]
-        for name, default, descriptor in declare:
-            descriptor.name = name
-            expected = Parameter.Type.from_parameter_value(default)
-            overrides = getattr(self, '_parameter_overrides', None)
-            if (isinstance(overrides, dict) and name in overrides
-                    and expected == Parameter.Type.DOUBLE):
-                overrides[name] = node_params._as_double(overrides[name], expected)
-            try:
-                self.declare_parameter(name, default, descriptor)
-            except Exception as exc:  # wrong type or out of range in a file or -p
-                raise TubeError(name, node_params.parameter_error_line(name, exc)
-                                .split(': ', 1)[-1]) from None
+        for name, spec in NODE_PARAMETERS.items():
+            node_params.declare_spec(self, name, spec)
 
     def _config_from_parameters(self, changes=()) -> Config:
         """The configuration of the node's parameters with ``changes`` applied; raises TubeError."""

@@ -370,12 +370,16 @@ class ParameterSpec:
     units: str = ''
     low: float | None = None
     high: float | None = None
+    constraints: str = ''      # more for `ros2 param describe`, e.g. 'one of: a, b'
+    read_only: bool = False
 
 
 def spec_descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
-    """ParameterDescriptor with the description, the units and the range of ``spec``."""
+    """ParameterDescriptor with the description, units, constraints and range of ``spec``."""
+    notes = [f'units: {spec.units}'] if spec.units and spec.units != '1' else []
+    notes += [spec.constraints] if spec.constraints else []
     d = ParameterDescriptor(name=name, description=spec.description,
-                            additional_constraints=f'units: {spec.units}' if spec.units else '')
+                            additional_constraints='; '.join(notes), read_only=spec.read_only)
     if spec.low is not None and not isinstance(spec.default, bool):
         if isinstance(spec.default, int):
             d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
