@@ -13,7 +13,7 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: all install demo test bench soak clean
+.PHONY: all install demo test lint bench soak clean
 
 all: test
 
@@ -32,8 +32,11 @@ install: $(VENV)/.installed
 demo: $(VENV)/.installed
 	$(PY) -m ctr_rig_driver.demo
 
-test: $(VENV)/.installed
+test: lint $(VENV)/.installed
 	$(PY) -m pytest -q tests
+
+lint: $(VENV)/.deps
+	$(VENV)/bin/ruff check .
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_mechanics.py

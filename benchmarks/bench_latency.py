@@ -114,7 +114,8 @@ class Bench:
             self.pub.get_subscription_count() > 0
             and self.node.count_publishers(contract.MODEL_CENTERLINE) > 0), timeout)
         if not ok or proc.poll() is not None:
-            raise SystemExit(f'model node did not start: {proc.stderr.read() if proc.poll() is not None else "timeout"}')
+            why = proc.stderr.read() if proc.poll() is not None else 'timeout'
+            raise SystemExit(f'model node did not start: {why}')
         for i in range(5):   # warm up: a few answered commands
             stamp = self.send(i)
             if not self.spin_until(lambda: any(s == stamp for s, _ in self.received), 10.0):

@@ -83,10 +83,12 @@ from ctr_model.mechanics import solve  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 from ctr_msgs_py import contract, convert, validate  # noqa: E402
 from ctr_msgs_py.validate import CommandRejected  # noqa: E402
-from ctr_rig_driver import bagio  # noqa: E402
+from ctr_rig_driver.bag import read as bagio  # noqa: E402
 
 TUBES = load_tube_set(CONFIG, 'ctr_model')
 LIMITS = TUBES.translation_limits
+COMMAND_TOPIC = {'js': contract.JOINT_COMMANDS, 'rot': contract.ROTATION_COMMAND,
+                 'trans': contract.TRANSLATION_COMMAND}
 MODEL_STATUS = 'ctr_model: prediction'
 TOL = 1e-9
 
@@ -137,12 +139,12 @@ class Proc:
 
 MODEL = ['-m', 'ctr_model.model_node', '--ros-args', '--params-file', str(CONFIG),
          '-p', 'diagnostics_period:=0.05']
-RIG = ['-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file', str(CONFIG),
+RIG = ['-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(CONFIG),
        '-p', 'diagnostics_period:=0.2']
 
 
 def recorder_args(output: Path, **params) -> list[str]:
-    args = ['-m', 'ctr_rig_driver.recorder', '--ros-args', '-p', f'output:={output}',
+    args = ['-m', 'ctr_rig_driver.nodes.recorder', '--ros-args', '-p', f'output:={output}',
             '-p', 'status_period:=0.0']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
@@ -531,12 +533,7 @@ def phase_bad_input(client: Client, logs: Path, count: int) -> dict:
                 per_topic[kind] += 1
                 tried += 1
                 try:
-                    if kind == 'js':
-                        validate.from_joint_state(msg, LIMITS)
-                    elif kind == 'rot':
-                        validate.from_rotation(msg)
-                    else:
-                        validate.from_translation(msg, LIMITS)
+                    validate.from_command(COMMAND_TOPIC[kind], msg, LIMITS)
                     accepted += 1
                 except CommandRejected:
                     rejected += 1

@@ -18,7 +18,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <!-- rosbags (the recorder's MCAP writer) has no rosdep key: pip install rosbags==0.11.9 -->
+  <!-- no rosdep keys for rosbags (the recorder's MCAP writer) and mcap (reading a killed
+       recorder's bag): pip install rosbags==0.11.9 mcap==1.6.0 -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

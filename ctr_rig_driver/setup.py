@@ -22,12 +22,12 @@ setup(
     extras_require={'test': ['pytest']},  # colcon picks pytest from here
     entry_points={
         'console_scripts': [
-            'rig_driver = ctr_rig_driver.rig_driver:main',
-            'twist_controller = ctr_rig_driver.twist_controller:main',
-            'recorder = ctr_rig_driver.recorder:main',
-            'experiment = ctr_rig_driver.experiment:main',
-            'analyze = ctr_rig_driver.analyze:main',
-            'calibrate = ctr_rig_driver.calibrate:main',
+            'rig_driver = ctr_rig_driver.nodes.rig_driver:main',
+            'twist_controller = ctr_rig_driver.nodes.twist_controller:main',
+            'recorder = ctr_rig_driver.nodes.recorder:main',
+            'experiment = ctr_rig_driver.experiment.cli:main',
+            'analyze = ctr_rig_driver.analysis.cli:analyze_main',
+            'calibrate = ctr_rig_driver.analysis.cli:calibrate_main',
             'demo = ctr_rig_driver.demo:main',
         ],
     },

@@ -7,52 +7,25 @@ never see each other's traffic or send discovery off the machine.
 """
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SOURCES = [str(ROOT / name) for name in ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver')]
-for path in reversed(SOURCES):
-    if path not in sys.path:
-        sys.path.insert(0, path)
-
-CONFIG = ROOT / 'config' / 'rig.yaml'
-
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-venv = Path(sys.executable).resolve().parents[1]
-if str(venv) not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (str(venv), os.environ.get('AMENT_PREFIX_PATH', '')) if p)
-
-# Domain ids 1..100 are valid on every platform; start from an offset per pytest process
-# so two suites run side by side (e.g. a developer's and CI's) rarely share one.
-_domains = itertools.cycle(range(1, 101))
-for _ in range(os.getpid() % 100):
-    next(_domains)
+from worktree import CONFIG, ROOT, SOURCES, claim_domain, node_env  # noqa: F401
 
 
 @pytest.fixture
 def ros_domain(monkeypatch) -> int:
-    """A fresh ROS_DOMAIN_ID for this test, exported to the processes it starts."""
-    domain = next(_domains)
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    return domain
-
-
-def node_env(**extra) -> dict:
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join(SOURCES + [env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
-    env['PYTHONUNBUFFERED'] = '1'
-    env.update({k: str(v) for k, v in extra.items()})
-    return env
+    """A ROS_DOMAIN_ID of this test's own (no other test or suite on the machine uses it
+    meanwhile), exported to the processes it starts."""
+    with claim_domain() as domain:
+        monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+        monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        yield domain
 
 
 class NodeProcess:

@@ -1,4 +1,4 @@
-"""The analysis (ctr_rig_driver.analyze) on bags written here with rosbags' Writer.
+"""The analysis (ctr_rig_driver.analysis) on bags written here with rosbags' Writer.
 
 ``write_protocol_bag`` plays the protocol against the plain-Python plant on a simulated
 clock, with the timing of the real chain (command, model prediction ~1 ms later, rig
@@ -19,9 +19,14 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ctr_msgs_py import contract
-from ctr_rig_driver import analyze, bagio
-from ctr_rig_driver.calibrate import model_twist
-from ctr_rig_driver.plant import DEGREE, PlantParameters, RigPlant, loop_width, sweep_readings
+from ctr_model.params import load_tube_set
+from ctr_rig_driver.analysis import cli, report, statistics
+from ctr_rig_driver.analysis import steps as analysis_steps
+from ctr_rig_driver.bag import read as bagio
+from ctr_rig_driver.analysis.calibration import model_twist
+from ctr_rig_driver.rig import DEGREE
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, loop_width, sweep_readings
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'rig.yaml'
 PNG = b'\x89PNG\r\n\x1a\n'
@@ -56,7 +61,7 @@ def write_protocol_bag(path: Path, inputs, plant: RigPlant | None = None, *,
     """Write a bag of the protocol ``inputs`` (rad) played on ``plant`` (default plant if
     None). Steps in ``cut_short`` get the next command before the rig settled."""
     plant = plant or RigPlant(PlantParameters())
-    tubes = analyze.load_tubes(CONFIG)
+    tubes = load_tube_set(CONFIG)
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conns = {}
@@ -127,10 +132,10 @@ def ideal_plant():
 def test_readings_pair_with_their_inputs(tmp_path, ideal_plant):
     inputs = protocol(10.0)
     bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant)
-    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
     assert len(steps) == inputs.size and steps.settled.all()
     np.testing.assert_allclose(steps.input, inputs)
-    truth = model_twist(analyze.load_tubes(CONFIG), inputs)
+    truth = model_twist(load_tube_set(CONFIG), inputs)
     np.testing.assert_allclose(steps.reading, np.round(np.degrees(truth)) * DEGREE, atol=1e-12)
     np.testing.assert_allclose(steps.model, truth)
     assert steps.model_source == 'bag'
@@ -142,7 +147,7 @@ def test_readings_pair_with_their_inputs(tmp_path, ideal_plant):
 
 def test_directions_and_repetitions_from_the_inputs_alone():
     x = np.radians([0, 1, 2, 1, 0, 0, 1, 2, 1, 0])
-    direction, repetition = analyze._directions(x)
+    direction, repetition = analysis_steps._directions(x)
     assert direction.tolist() == [1, 1, 1, -1, -1, 1, 1, 1, -1, -1]
     assert repetition.tolist() == [1, 1, 1, 1, 1, 2, 2, 2, 2, 2]
 
@@ -151,12 +156,12 @@ def test_loop_width_matches_the_plant_and_repetitions_are_split(tmp_path):
     params = PlantParameters(rotation_rate=20.0)
     inputs = protocol(4.0, repetitions=2)
     bag = write_protocol_bag(tmp_path / 'bag', inputs, RigPlant(params))
-    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
     assert steps.repetitions == 2 and steps.settled.all()
     # the same path read offline: hysteresis and noise depend on the path only
     offline = sweep_readings(RigPlant(params), inputs)
     np.testing.assert_allclose(steps.reading, offline, atol=1e-12)
-    summary = analyze.summarize(steps, bagio.topic_counts(bag))
+    summary = statistics.summarize(steps, bagio.topic_counts(bag))
     half = inputs.size // 2
     for rep in (1, 2):
         sl = slice((rep - 1) * half, rep * half)
@@ -172,7 +177,7 @@ def test_joint_commands_and_no_model_topic(tmp_path, ideal_plant):
     inputs = protocol(30.0)
     bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant,
                              command_topic=contract.JOINT_COMMANDS, with_model=False)
-    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
     np.testing.assert_allclose(steps.input, inputs)
     assert steps.model_source == 'core' and steps.settled.all()
     assert np.nanmax(np.abs(steps.error)) <= 0.5 * DEGREE + 1e-12
@@ -193,19 +198,19 @@ def test_bag_without_commands_is_split_into_plateaus(tmp_path, ideal_plant):
         for t_ns, msg in items:
             writer.write(conn, t_ns, TS.serialize_cdr(msg, types[topic]))
     writer.close()
-    steps = analyze.extract_steps(analyze.read_experiment_bag(tmp_path / 'nocmd'))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(tmp_path / 'nocmd'))
     assert steps.segmentation == 'plateaus'
     np.testing.assert_allclose(steps.input, inputs)
-    reference = analyze.extract_steps(analyze.read_experiment_bag(full))
+    reference = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(full))
     np.testing.assert_allclose(steps.reading, reference.reading)
 
 
 def test_unsettled_steps_are_flagged_and_left_out(tmp_path, ideal_plant):
     inputs = protocol(30.0)
     bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant, cut_short={3, 7})
-    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
     assert np.flatnonzero(~steps.settled).tolist() == [3, 7]
-    summary = analyze.summarize(steps, {})
+    summary = statistics.summarize(steps, {})
     assert summary['protocol']['unsettled_steps'] == 2
     assert summary['model_error']['all_steps']['samples'] == inputs.size - 2
 
@@ -213,7 +218,7 @@ def test_unsettled_steps_are_flagged_and_left_out(tmp_path, ideal_plant):
 def test_translation_is_taken_from_the_rig(tmp_path, ideal_plant):
     inputs = protocol(45.0)
     bag = write_protocol_bag(tmp_path / 'bag', inputs, ideal_plant, translation=0.002)
-    steps = analyze.extract_steps(analyze.read_experiment_bag(bag))
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
     np.testing.assert_allclose(steps.translation, 0.002, atol=1e-5)
     assert steps.settled.all()
 
@@ -224,9 +229,9 @@ def test_analyze_writes_every_output(tmp_path):
     inputs = protocol(6.0, repetitions=2)
     bag = write_protocol_bag(tmp_path / 'run' / 'bag', inputs,
                              RigPlant(PlantParameters(rotation_rate=20.0)))
-    summary = analyze.analyze(bag, config=CONFIG)
+    summary = report.analyze(bag, config=CONFIG)
     out = tmp_path / 'run'
-    for name in analyze.OUTPUT_FILES.values():
+    for name in report.OUTPUT_FILES.values():
         assert (out / name).is_file(), name
         if name.endswith('.png'):
             data = (out / name).read_bytes()
@@ -251,21 +256,21 @@ def test_analyze_writes_every_output(tmp_path):
 
 def test_existing_outputs_are_not_overwritten(tmp_path, ideal_plant, capsys):
     bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(45.0), ideal_plant)
-    assert analyze.main([str(bag), '--no-calibrate']) == 0
+    assert cli.analyze_main([str(bag), '--no-calibrate']) == 0
     out = capsys.readouterr().out
     assert 'largest forward/reverse difference' in out and 'summary.json' in out
     before = (tmp_path / 'run' / 'summary.json').read_bytes()
-    assert analyze.main([str(bag)]) == 2
+    assert cli.analyze_main([str(bag)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith('analyze: ') and '\n' not in err and '--force' in err
     assert (tmp_path / 'run' / 'summary.json').read_bytes() == before
-    assert analyze.main([str(bag), '--force']) == 0
+    assert cli.analyze_main([str(bag), '--force']) == 0
     other = tmp_path / 'elsewhere'
-    assert analyze.main([str(bag), '--output', str(other)]) == 0
+    assert cli.analyze_main([str(bag), '--output', str(other)]) == 0
     assert (other / 'fig8_twist.png').is_file()
 
 
 def test_not_a_bag_is_one_line(tmp_path, capsys):
-    assert analyze.main([str(tmp_path)]) == 2
+    assert cli.analyze_main([str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith('analyze: ') and 'metadata.yaml' in err and '\n' not in err

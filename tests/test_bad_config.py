@@ -18,11 +18,15 @@ from rclpy.parameter import Parameter
 
 from conftest import CONFIG
 from ctr_model.mechanics import solve
+from ctr_model.model_node import startup_check as model_startup_check
 from ctr_msgs_py import contract
+from ctr_msgs_py.node import startup_problem
+from ctr_rig_driver.nodes.rig_driver import startup_check as rig_startup_check
 from test_model_node import NODE as MODEL, TUBES, ModelHarness, assert_matches
 
-RIG = ('-m', 'ctr_rig_driver.rig_driver')
+RIG = ('-m', 'ctr_rig_driver.nodes.rig_driver')
 NODES = {'ctr_model': MODEL, 'ctr_rig_driver': RIG}
+STARTUP_CHECKS = {'ctr_model': model_startup_check, 'ctr_rig_driver': rig_startup_check}
 
 FILES = {
     # a string where a double is expected
@@ -46,7 +50,7 @@ FILES = {
     'empty': '',
 }
 
-# Refused by the parameter-file check before rclpy.init (node_params.params_file_problem):
+# Refused by the start-up check before rclpy.init (ctr_msgs_py.node.startup_problem):
 # checked in process for both node names (fast), and across processes for a few below.
 FILE_PROBLEMS = [
     ('string_double', "tubes.inner.precurvature: expected a number, got 'abc'"),
@@ -108,10 +112,9 @@ def _case(c):
 @pytest.mark.parametrize('node', sorted(NODES))
 @pytest.mark.parametrize('name, text', FILE_PROBLEMS, ids=[f[0] for f in FILE_PROBLEMS])
 def test_params_file_problems_are_one_line(node, name, text, tmp_path):
-    from ctr_model import node_params
     path = _files(tmp_path)[name]
-    problem = node_params.params_file_problem(node, ['x', '--ros-args', '--params-file',
-                                                     str(path)])
+    problem = startup_problem(node, ['x', '--ros-args', '--params-file', str(path)],
+                              STARTUP_CHECKS[node])
     assert problem is not None and text in problem and '\n' not in problem, problem
 
 

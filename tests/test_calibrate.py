@@ -1,4 +1,4 @@
-"""Calibration (ctr_rig_driver.calibrate): least squares of the G scale and hysteresis
+"""Calibration (ctr_rig_driver.analysis.calibration): least squares of the G scale and hysteresis
 half-width, offline on the plant's own sweeps (precise, no processes) and on a bag."""
 from __future__ import annotations
 
@@ -7,9 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from ctr_rig_driver import analyze, calibrate
-from ctr_rig_driver.calibrate import fit, model_twist
-from ctr_rig_driver.plant import DEGREE, PlantParameters, RigPlant, sweep_readings, up_down_sweep
+from ctr_model.params import load_tube_set
+from ctr_rig_driver.analysis import cli
+from ctr_rig_driver.analysis.calibration import fit, model_twist
+from ctr_rig_driver.rig import DEGREE
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, sweep_readings, up_down_sweep
 
 from test_analyze import CONFIG, protocol, write_protocol_bag
 
@@ -19,7 +22,7 @@ DIRECTION = np.where(np.arange(SWEEP.size) <= np.argmax(SWEEP), 1, -1)
 
 @pytest.fixture(scope='module')
 def tubes():
-    return analyze.load_tubes(CONFIG)
+    return load_tube_set(CONFIG)
 
 
 def sweep(**params):
@@ -74,10 +77,10 @@ def test_bad_input_is_one_line(tubes):
 def test_calibrate_command_on_a_bag(tmp_path, capsys):
     plant = RigPlant(PlantParameters(rotation_rate=20.0, shear_modulus_scale=0.9))
     bag = write_protocol_bag(tmp_path / 'bag', protocol(3.0), plant)
-    assert calibrate.main([str(bag), '--config', str(CONFIG)]) == 0
+    assert cli.calibrate_main([str(bag), '--config', str(CONFIG)]) == 0
     out = capsys.readouterr().out
     value, uncertainty = (float(v) for v in out.split('shear modulus scale ')[1].split(',')[0].split(' +/- '))
     assert abs(value - 0.9) <= 2 * uncertainty
     assert 'RMS error' in out
-    assert calibrate.main([str(tmp_path)]) == 2
+    assert cli.calibrate_main([str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith('calibrate: ')

@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 from ctr_msgs_py import contract
-from ctr_rig_driver import bagio
-from ctr_rig_driver.experiment import Protocol
-from ctr_rig_driver.plant import PlantParameters, RigPlant, sweep_readings
+from ctr_rig_driver.bag import read as bagio
+from ctr_rig_driver.experiment.protocol import Protocol
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, sweep_readings
 
 from conftest import CONFIG
 
@@ -116,7 +117,7 @@ def test_perturbed_rig_loop_width_and_calibration(start_process, tmp_path):
 
 def test_against_running_nodes_with_joint_commands(start_process, tmp_path):
     model = start_process('-m', 'ctr_model.model_node', '--ros-args', '--params-file', str(CONFIG))
-    rig = start_process('-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file',
+    rig = start_process('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file',
                         str(CONFIG), '-p', 'publish_rate:=400.0', '-p', 'plant.rotation_rate:=20.0')
     out = tmp_path / 'run'
     proc = run_experiment(start_process, '--no-bringup', '--command-topic', 'joint_commands',
@@ -164,7 +165,7 @@ def test_interrupt_takes_everything_down_and_closes_the_bag(start_process, ros_c
 ])
 def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     # rejected before anything starts: run in-process
-    from ctr_rig_driver import experiment
+    from ctr_rig_driver.experiment import cli as experiment
 
     existing = tmp_path / 'exists'
     existing.mkdir()
@@ -191,7 +192,7 @@ def test_protocol_inputs():
 def test_progress_bar_on_a_terminal_and_lines_elsewhere():
     import io
 
-    from ctr_rig_driver.progress import Progress
+    from ctr_rig_driver.experiment.progress import Progress
 
     class Tty(io.StringIO):
         def isatty(self):

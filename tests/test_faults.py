@@ -29,11 +29,11 @@ from std_msgs.msg import Float64
 from conftest import CONFIG
 from ctr_model.mechanics import solve
 from ctr_msgs_py import contract
-from ctr_rig_driver import bagio
-from ctr_rig_driver.experiment import Protocol
+from ctr_rig_driver.bag import read as bagio
+from ctr_rig_driver.experiment.protocol import Protocol
 from test_model_node import NODE as MODEL, TUBES, ModelHarness, assert_matches
 
-RIG = ('-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file', str(CONFIG),
+RIG = ('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(CONFIG),
        '-p', 'diagnostics_period:=0.1', '-p', 'plant.rotation_rate:=20.0')
 MODEL_ARGS = (*MODEL, '--ros-args', '--params-file', str(CONFIG), '-p', 'diagnostics_period:=0.2')
 RIG_STATUS = 'ctr_rig_driver: rig'
@@ -162,7 +162,7 @@ def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, 
                          '--repetitions', '2', '--output', str(out),
                          '--plant-param', 'hysteresis_width=0', '--plant-param',
                          'friction_noise=0')
-    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.rig_driver')
+    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.nodes.rig_driver')
     total_steps = 2 * (2 * 36 + 1)
     # mid-experiment: after some steps of the sweep
     assert ros_client.wait_for(lambda: len(commands) >= 10 or not proc.alive(), 60.0)
@@ -237,7 +237,7 @@ def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
         start_process, ros_client, tmp_path):
     out = tmp_path / 'bag'
     flush = 0.25
-    recorder = start_process('-m', 'ctr_rig_driver.recorder', '--ros-args', '-p',
+    recorder = start_process('-m', 'ctr_rig_driver.nodes.recorder', '--ros-args', '-p',
                              f'output:={out}', '-p', 'status_period:=0.0', '-p',
                              f'flush_period:={flush}')
     qos = QoSProfile(depth=1000)
@@ -291,7 +291,7 @@ def test_experiment_resumes_after_a_dead_rig_driver_when_asked(start_process, ro
                          '--repetitions', '1', '--output', str(out), '--on-fault', 'resume',
                          '--plant-param', 'hysteresis_width=0', '--plant-param',
                          'friction_noise=0')
-    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.rig_driver')
+    rig_pid = child_pid(proc.proc.pid, 'ctr_rig_driver.nodes.rig_driver')
     assert ros_client.wait_for(lambda: len(commands) >= 10 or not proc.alive(), 60.0)
     assert proc.alive(), proc.stop()
     os.kill(rig_pid, signal.SIGKILL)
@@ -322,7 +322,7 @@ def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_pa
                          '--progress', 'off', '--no-analyze', '--step', '10',
                          '--output', str(tmp_path / 'run'))
     children = [child_pid(proc.proc.pid, m) for m in
-                ('ctr_model.model_node', 'ctr_rig_driver.rig_driver', 'ctr_rig_driver.recorder')]
+                ('ctr_model.model_node', 'ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver.nodes.recorder')]
     assert ros_client.wait_for(lambda: len(commands) >= 3 or not proc.alive(), 60.0)   # running
     proc.stop(signal.SIGKILL)
     deadline = time.monotonic() + 20.0

@@ -103,13 +103,10 @@ def build(item):
 
 def verdict(kind, msg, limits):
     """None if the contract accepts the message, else the CommandRejected subject."""
+    topic = {'js': contract.JOINT_COMMANDS, 'rot': contract.ROTATION_COMMAND,
+             'trans': contract.TRANSLATION_COMMAND}[kind]
     try:
-        if kind == 'js':
-            validate.from_joint_state(msg, limits)
-        elif kind == 'rot':
-            validate.from_rotation(msg)
-        else:
-            validate.from_translation(msg, limits)
+        validate.from_command(topic, msg, limits)
     except CommandRejected as exc:
         return exc.subject
     return None
@@ -262,7 +259,7 @@ def rig_counts_match(expected):
 
 
 def test_rig_driver_survives_hostile_commands(start_process, ros_client):
-    proc = start_process('-m', 'ctr_rig_driver.rig_driver', '--ros-args', '--params-file',
+    proc = start_process('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file',
                          str(CONFIG), '-p', 'diagnostics_period:=0.05',
                          '-p', 'publish_rate:=200.0')
     rig = RigView(ros_client, proc).wait_up()

@@ -21,10 +21,14 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from conftest import CONFIG, ROOT, NodeProcess
-from ctr_model import node_params
+from conftest import CONFIG, ROOT, NodeProcess, wait_for
+from ctr_model import tube_parameters
+from ctr_model.model_node import startup_check
 from ctr_model.mechanics import solve
-from ctr_model.params import load_parameters, load_tube_set, tube_parameter_names
+from ctr_model.params import load_tube_set, tube_parameter_names
+from ctr_msgs_py.node import accept_integers_for_doubles, startup_problem
+from ctr_msgs_py.param_file import load_parameters
+from ctr_msgs_py.parameters import ConfigError
 from ctr_msgs_py import contract, convert
 
 NODE = ('-m', 'ctr_model.model_node')
@@ -267,7 +271,7 @@ def test_parameter_changes_accepted_and_refused(model_node):
         'tubes.inner.outer_diameter': (3.0e-3, 'does not fit in the outer tube'),
         'tubes.outer.wall_thickness': (1.5e-3, 'thicker than the radius'),
         'translation_limits': ([-0.01, 0.01], 'current translation 0.04 m'),
-        'model': ('elastic', "unknown model 'elastic'"),
+        'model': ('elastic', "'elastic' is not one of torsion, rigid, in_plane"),
         'samples': (1, 'out of range'),
         'frame_id': ('', 'non-empty'),
         'initial_rotation': (1.0, 'read-only'),
@@ -403,7 +407,8 @@ def test_signal_exits_cleanly(model_node, sig):
      'tubes.inner.outer_diameter: 0.003 m does not fit in the outer tube'),
     (('--params-file', str(CONFIG), '-p', 'initial_translation:=0.5'),
      'initial_translation: 0.5 m is outside the limits'),
-    (('--params-file', str(CONFIG), '-p', 'model:=elastic'), "model: unknown model 'elastic'"),
+    (('--params-file', str(CONFIG), '-p', 'model:=elastic'),
+     "model: 'elastic' is not one of torsion, rigid, in_plane"),
 ], ids=['missing-file', 'other-node', 'bad-yaml', 'impossible-tubes', 'initial-translation',
         'model'])
 def test_bad_configuration_exits_2_with_one_line(args, text, start_process, tmp_path):
@@ -448,16 +453,16 @@ def test_launch_file_names_existing_executable_and_config():
             raise
 
 
-# --- node_params, in process (no DDS traffic) -----------------------------------------------
+# --- tube parameters, in process (no DDS traffic) -----------------------------------------------
 
 
 def test_defaults_are_the_rig_file():
     values = load_parameters(CONFIG, 'ctr_model')
+    specs = tube_parameters.tube_specs()
     for name in tube_parameter_names():
         expected = values[name]
-        default = (node_params.TRANSLATION_LIMITS_DEFAULT if name == 'translation_limits'
-                   else node_params.TUBE_DEFAULTS[name])
-        assert default == (list(expected) if name == 'translation_limits' else expected), name
+        assert specs[name].default == (list(expected) if name == 'translation_limits'
+                                       else expected), name
 
 
 @pytest.fixture
@@ -475,33 +480,32 @@ def rcl_node(ros_domain):
         rclpy.try_shutdown(context=context)
 
 
-def test_node_params_declare_and_validate_changes(rcl_node):
+def test_tube_parameters_declare_and_validate_changes(rcl_node):
     node = rcl_node('--params-file', str(CONFIG), '-p', 'tubes.outer.straight_length:=0')
-    tubes = node_params.declare_tube_parameters(node)
+    tubes = tube_parameters.declare_tube_parameters(node)
     assert tubes == TUBES
     descriptor = node.describe_parameter('tubes.outer.outer_diameter')
     assert 'outer tube' in descriptor.description and descriptor.additional_constraints == 'units: m'
     assert descriptor.floating_point_range[0].from_value == 0.0
-    node.add_pre_set_parameters_callback(
-        lambda ps: node_params.coerce_numeric_parameters(node, ps))
-    node.add_on_set_parameters_callback(lambda ps: node_params.check_tube_change(node, ps))
+    node.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(node, ps))
+    node.add_on_set_parameters_callback(lambda ps: tube_parameters.check_tube_change(node, ps))
     (ok,) = node.set_parameters([Parameter('translation_limits', value=[-0.05, 0.05])])
     assert ok.successful
     (bad,) = node.set_parameters([Parameter('tubes.inner.outer_diameter', value=3e-3)])
     assert not bad.successful and bad.reason.startswith('tubes.inner.outer_diameter: ')
     bad = node.set_parameters_atomically([Parameter('translation_limits', value=[-1, 1])])
     assert not bad.successful and bad.reason.startswith('translation_limits: ')
-    assert node_params.tube_set_from_node(node).translation_limits == (-0.05, 0.05)
+    assert tube_parameters.tube_set_from_node(node).translation_limits == (-0.05, 0.05)
     # A change proposed as a whole: fitting both tubes at once is fine.
     change = [Parameter('tubes.outer.outer_diameter', value=4e-3),
               Parameter('tubes.inner.outer_diameter', value=3e-3)]
-    assert node_params.check_tube_change(node, change).successful
+    assert tube_parameters.check_tube_change(node, change).successful
 
 
-def test_node_params_bad_override_names_the_parameter(rcl_node):
+def test_tube_parameters_bad_override_names_the_parameter(rcl_node):
     node = rcl_node('-p', 'tubes.inner.wall_thickness:=-1.0')
-    with pytest.raises(node_params.TubeError) as err:
-        node_params.declare_tube_parameters(node)
+    with pytest.raises(ConfigError) as err:
+        tube_parameters.declare_tube_parameters(node)
     assert str(err.value).startswith('tubes.inner.wall_thickness: ')
 
 
@@ -527,8 +531,29 @@ def test_params_file_problem(argv, problem, tmp_path):
         paths[name] = tmp_path / f'{name}.yaml'
         paths[name].write_text(text)
     argv = [a.format(**paths) for a in argv]
-    found = node_params.params_file_problem('ctr_model', argv)
+    found = startup_problem('ctr_model', argv, startup_check)
     if problem is None:
         assert found is None
     else:
         assert found is not None and problem in found, found
+
+
+# --- the latest-wins intake, in process -----------------------------------------------------
+
+
+def test_command_intake_takes_every_queued_command_in_order(ros_client):
+    from ctr_model.command_intake import CommandIntake
+
+    node = ros_client.node
+    got = []
+    qos = contract.COMMAND_QOS
+    sub = node.create_subscription(Float64, '/intake_test', lambda m: got.append(m.data), qos)
+    pub = node.create_publisher(Float64, '/intake_test', qos)
+    intake = CommandIntake([sub], per_subscription=3)
+    assert ros_client.wait_for_subscriber(pub)
+    assert intake.drain() == 0 and got == []            # nothing queued: returns at once
+    for i in range(5):
+        pub.publish(Float64(data=float(i)))
+    # the samples travel through DDS: take until all five arrived, three per call at most
+    assert wait_for(lambda: intake.drain() >= 0 and len(got) == 5, timeout=10.0)
+    assert got == [0.0, 1.0, 2.0, 3.0, 4.0] and intake.available

@@ -1,4 +1,4 @@
-"""The simulated rig (ctr_rig_driver.plant): actuators, scales, hysteresis, friction noise.
+"""The simulated rig (ctr_rig_driver.sim): actuators, scales, hysteresis, friction noise.
 
 A smooth stand-in twist model (monotone, odd about 180 degrees) is injected so these tests
 do not depend on the mechanics core; one test checks the default (core) model when the
@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ctr_rig_driver.plant import (
-    DEGREE, BallScrew, Indexer, PlantParameters, PrandtlIshlinskii, RigPlant, StickSlip,
-    loop_width, quantize, rig_config_path, rig_tube_set, sweep_readings, up_down_sweep,
-)
+from ctr_model.params import default_params_file
+from ctr_rig_driver.rig import DEGREE, quantize
+from ctr_rig_driver.sim.actuators import BallScrew, Indexer
+from ctr_rig_driver.sim.hysteresis import PrandtlIshlinskii, StickSlip
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, loop_width, rig_tube_set, sweep_readings, up_down_sweep
 
 
 def stand_in(rotation: float, translation: float) -> float:
@@ -108,7 +110,7 @@ def test_ball_screw_scale_resolution():
 
 
 def test_rotation_is_unlimited_and_turns_are_counted():
-    indexer = Indexer()
+    indexer = Indexer(rate=2.0, resolution=DEGREE)
     indexer.command(4.0 * math.pi)
     indexer.step(10.0)
     assert indexer.position == 4.0 * math.pi and indexer.reading == pytest.approx(4.0 * math.pi)
@@ -173,7 +175,7 @@ def test_play_operator_lags_by_half_the_width_and_sticks_on_reversal():
     assert backlash.update(0.85) == pytest.approx(0.9)  # reversed: stuck again
     assert backlash.update(0.5) == pytest.approx(0.6)
     with pytest.raises(ValueError, match=r'^hysteresis_width: must not be negative, got -0.1$'):
-        PrandtlIshlinskii(width=-0.1)
+        PrandtlIshlinskii(width=-0.1, elements=8)
 
 
 def test_stick_slip_error_stays_within_the_amplitude():
@@ -224,17 +226,17 @@ def test_dwell_passes_time_without_changing_the_reading():
 # --------------------------------------------------------------------------- parameters
 
 @pytest.mark.parametrize('name, value, message', [
-    ('hysteresis_width', -0.1, 'hysteresis_width: must not be negative, got -0.1'),
-    ('rotation_rate', 0.0, 'rotation_rate: must be positive, got 0.0'),
-    ('translation_rate', -1.0, 'translation_rate: must be positive, got -1.0'),
-    ('disk_resolution', -1e-3, 'disk_resolution: must not be negative, got -0.001'),
+    ('hysteresis_width', -0.1, 'hysteresis_width: -0.1 rad is outside the range [0, 1.5708] rad'),
+    ('rotation_rate', 0.0, 'rotation_rate: 0.0 rad/s is outside the range [0.001, 1000] rad/s'),
+    ('translation_rate', -1.0, 'translation_rate: -1.0 m/s is outside the range [1e-06, 1] m/s'),
+    ('disk_resolution', -1e-3, 'disk_resolution: -0.001 rad is outside the range [0, 1.5708] rad'),
     ('indexer_resolution', float('inf'), 'indexer_resolution: must be finite, got inf'),
-    ('friction_noise', -0.01, 'friction_noise: must not be negative, got -0.01'),
+    ('friction_noise', -0.01, 'friction_noise: -0.01 rad is outside the range [0, 0.5] rad'),
     ('friction_noise', 1e-9, 'friction_noise: must be 0 or at least 0.0001 rad, got 1e-09'),
-    ('hysteresis_elements', 0, 'hysteresis_elements: must be at least 1, got 0'),
+    ('hysteresis_elements', 0, 'hysteresis_elements: 0 is outside the range [1, 1000]'),
     ('hysteresis_elements', 2.5, 'hysteresis_elements: expected an integer, got 2.5'),
-    ('seed', -1, 'seed: must not be negative, got -1'),
-    ('shear_modulus_scale', 0.0, 'shear_modulus_scale: must be positive, got 0.0'),
+    ('seed', -1, 'seed: -1 is outside the range [0, 2147483647]'),
+    ('shear_modulus_scale', 0.0, 'shear_modulus_scale: 0.0 is outside the range [0.1, 10]'),
     ('translation_limits', (0.1, -0.1), 'translation_limits: lower 0.1 m is above upper -0.1 m'),
     ('translation_limits', (0.1,), 'translation_limits: expected [lower, upper], got (0.1,)'),
     ('translation_rate', True, 'translation_rate: expected a number, got True'),
@@ -299,8 +301,8 @@ def test_default_loop_width_with_the_mechanics_core():
 def test_default_tubes_come_from_the_parameter_file():
     from ctr_model.params import load_tube_set
 
-    assert rig_config_path().name == 'rig.yaml' and rig_config_path().is_file()
-    file_tubes = load_tube_set(rig_config_path())
+    assert default_params_file().name == 'rig.yaml' and default_params_file().is_file()
+    file_tubes = load_tube_set(default_params_file())
     assert rig_tube_set() == file_tubes
     soft = rig_tube_set(shear_modulus_scale=0.8, translation_limits=(-0.05, 0.05))
     assert soft.outer.shear_modulus == pytest.approx(0.8 * file_tubes.outer.shear_modulus)

@@ -1,6 +1,6 @@
 """Recorder node and bag reading helpers, across processes over real DDS.
 
-Every test starts ``python -m ctr_rig_driver.recorder`` in its own ROS domain,
+Every test starts ``python -m ctr_rig_driver.nodes.recorder`` in its own ROS domain,
 publishes from the test process once the recorder has subscribed (polled, no fixed
 sleeps), stops it with a signal and reads the bag back with rosbags.
 """
@@ -23,9 +23,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 import yaml
 
-from ctr_rig_driver import bagio
+from ctr_rig_driver.bag import read as bagio
 
-RECORDER = ('-m', 'ctr_rig_driver.recorder')
+RECORDER = ('-m', 'ctr_rig_driver.nodes.recorder')
 QOS = QoSProfile(depth=1000)  # deep enough that a 1 kHz burst never overwrites unacked samples
 
 
@@ -211,8 +211,8 @@ def test_existing_output_folder_is_refused_and_untouched(start_process, tmp_path
     recorder = start_recorder(start_process, out)
     recorder.proc.wait(timeout=15)
     assert recorder.stop() == 2
-    expected = f'recorder: output folder {out} already exists; choose another'
-    assert recorder.stdout.strip() == expected
+    expected = f'ctr_recorder: output: folder {out} already exists; choose another'
+    assert recorder.stderr.strip() == expected
     assert 'Traceback' not in recorder.stderr
     assert sorted(p.name for p in out.iterdir()) == ['keep.txt']
     assert (out / 'keep.txt').read_text() == 'previous run'
@@ -228,8 +228,8 @@ def test_bad_parameter_exits_2_with_one_line(start_process, tmp_path, params, na
     recorder = start_recorder(start_process, out, **params)
     recorder.proc.wait(timeout=15)
     assert recorder.stop() == 2
-    [line] = recorder.stdout.strip().splitlines()
-    assert line.startswith(f'recorder: parameter {name}: ')
+    [line] = recorder.stderr.strip().splitlines()
+    assert line.startswith(f'ctr_recorder: {name}: ')
     assert 'Traceback' not in recorder.stderr
     assert not out.exists()
 
@@ -295,7 +295,7 @@ def test_sigkill_without_periodic_flush_loses_the_open_chunk(start_process, ros_
 def test_qos_conversion_matches_rosbag2_yaml():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-    from ctr_rig_driver.recorder import to_rosbags_qos
+    from ctr_rig_driver.bag.write import to_rosbags_qos
 
     qos = to_rosbags_qos(QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT,
                                     durability=DurabilityPolicy.TRANSIENT_LOCAL,

@@ -1,6 +1,6 @@
 """The simulated rig driver (node ctr_rig_driver), across processes over Fast DDS.
 
-Every test starts ``python -m ctr_rig_driver.rig_driver`` in its own ROS domain and talks
+Every test starts ``python -m ctr_rig_driver.nodes.rig_driver`` in its own ROS domain and talks
 to it from the test process: commands on the contract's topics, readings from
 /ctr/rig/joint_states and /ctr/rig/disk_reading(_stamped), counts from /diagnostics,
 parameters through the node's set_parameters service. No fixed sleeps: every wait is on a
@@ -22,10 +22,10 @@ from std_srvs.srv import Trigger
 
 from conftest import CONFIG
 from ctr_msgs_py import contract
-from ctr_rig_driver.plant import loop_width, up_down_sweep
+from ctr_rig_driver.sim.plant import loop_width, up_down_sweep
 
 DEG = math.pi / 180.0
-DRIVER = ('-m', 'ctr_rig_driver.rig_driver')
+DRIVER = ('-m', 'ctr_rig_driver.nodes.rig_driver')
 
 
 def driver_args(*params: str, config=CONFIG) -> list[str]:

@@ -24,8 +24,9 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
 from conftest import CONFIG, ROOT, node_env
-from ctr_model import node_params
-from ctr_model.params import ParameterFileError, load_parameters
+from ctr_model.model_node import startup_check
+from ctr_msgs_py.node import startup_problem
+from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 from ctr_msgs_py import validate
 from ctr_msgs_py.validate import CommandRejected
 
@@ -40,7 +41,8 @@ FORBIDDEN_ATTRS = {('yaml', 'unsafe_load'), ('yaml', 'full_load'), ('yaml', 'uns
                    ('os', 'execv'), ('os', 'execvp'), ('os', 'execl')}
 # Dynamic imports that are reviewed: the recorder imports the message class of a topic
 # it records (see test_recorder_message_type_import_is_restricted below).
-DYNAMIC_IMPORT_ALLOWED = {('ctr_rig_driver/ctr_rig_driver/recorder.py', 'import_message_class')}
+DYNAMIC_IMPORT_ALLOWED = {('ctr_rig_driver/ctr_rig_driver/bag/write.py', 'import_message_class'),
+                          ('ctr_msgs_py/ctr_msgs_py/__init__.py', '__getattr__')}
 
 
 def _dotted(node) -> str:
@@ -119,8 +121,8 @@ def _findings(path: Path) -> list[str]:
 
 def test_sources_are_scanned():
     rels = {str(p.relative_to(ROOT)) for p in SOURCES}
-    for expected in ('ctr_model/ctr_model/params.py', 'ctr_model/ctr_model/model_node.py',
-                     'ctr_rig_driver/ctr_rig_driver/recorder.py',
+    for expected in ('ctr_msgs_py/ctr_msgs_py/param_file.py', 'ctr_model/ctr_model/model_node.py',
+                     'ctr_rig_driver/ctr_rig_driver/nodes/recorder.py',
                      'ctr_msgs_py/ctr_msgs_py/validate.py', 'benchmarks/soak.py'):
         assert expected in rels
 
@@ -166,14 +168,14 @@ def test_params_loader_refuses_python_tags_in_one_line(tmp_path):
     with pytest.raises(ParameterFileError) as err:
         load_parameters(path, 'ctr_model')
     assert '\n' not in str(err.value) and 'not valid YAML' in str(err.value)
-    problem = node_params.params_file_problem('ctr_model', ['x', '--ros-args', '--params-file',
-                                                            str(path)])
+    problem = startup_problem('ctr_model', ['x', '--ros-args', '--params-file', str(path)],
+                              startup_check)
     assert problem and 'not valid YAML' in problem and '\n' not in problem
     assert not marker.exists()
 
 
 @pytest.mark.parametrize('module, name', [('ctr_model.model_node', 'ctr_model'),
-                                          ('ctr_rig_driver.rig_driver', 'ctr_rig_driver')])
+                                          ('ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver')])
 def test_nodes_refuse_python_tags_exit_2_one_line(module, name, start_process, tmp_path):
     marker = tmp_path / 'pwned'
     path = _python_tag_file(tmp_path, marker)
@@ -186,10 +188,10 @@ def test_nodes_refuse_python_tags_exit_2_one_line(module, name, start_process, t
 
 
 def test_analysis_config_refuses_python_tags(tmp_path):
-    from ctr_rig_driver import analyze
+    from ctr_model.params import load_tube_set
     marker = tmp_path / 'pwned'
     with pytest.raises(Exception) as err:
-        analyze.load_tubes(_python_tag_file(tmp_path, marker))
+        load_tube_set(_python_tag_file(tmp_path, marker))
     assert 'not valid YAML' in str(err.value)
     assert not marker.exists()
 
@@ -213,7 +215,7 @@ def test_a_hostile_joint_name_is_one_escaped_line(name):
 def test_recorder_message_type_import_is_restricted():
     """A type name comes from any DDS peer: only an installed pkg/msg/Name is imported."""
     code = ('import sys; sys.path[:0] = ' + repr([str(ROOT / p) for p in PACKAGES]) + '\n'
-            'from ctr_rig_driver.recorder import import_message_class\n'
+            'from ctr_rig_driver.bag.write import import_message_class\n'
             'for t in ("this/msg/Zen", "os/path", "antigravity/msg/X"):\n'
             '    try:\n        import_message_class(t)\n'
             '    except Exception:\n        pass\n'
@@ -221,14 +223,14 @@ def test_recorder_message_type_import_is_restricted():
     proc = subprocess.run([sys.executable, '-c', code], env=node_env(BROWSER='true'),
                           capture_output=True, text=True, timeout=60)
     assert 'imported: []' in proc.stdout, proc.stdout
-    from ctr_rig_driver.recorder import import_message_class
+    from ctr_rig_driver.bag.write import import_message_class
     from std_msgs.msg import Float64
     assert import_message_class('std_msgs/msg/Float64') is Float64
 
 
 # --- output paths ---------------------------------------------------------------------------
 
-RECORDER = ('-m', 'ctr_rig_driver.recorder')
+RECORDER = ('-m', 'ctr_rig_driver.nodes.recorder')
 
 
 @pytest.mark.parametrize('output', ['..', '{tmp}', '{tmp}/link', '{tmp}/dangling', '/'],
@@ -246,8 +248,8 @@ def test_recorder_never_writes_into_an_existing_place(output, start_process, tmp
                          cwd=cwd)
     proc.proc.wait(timeout=30)
     assert proc.stop() == 2, proc.stdout + proc.stderr
-    [line] = proc.stdout.strip().splitlines()
-    assert line.startswith('recorder: ') and 'Traceback' not in proc.stderr, proc.stdout
+    [line] = proc.stderr.strip().splitlines()
+    assert line.startswith('ctr_recorder: output: ') and 'Traceback' not in proc.stderr, line
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert list(outside.iterdir()) == [] and not (tmp_path / 'nowhere').exists()
     assert list(cwd.iterdir()) == []
@@ -265,7 +267,7 @@ def test_experiment_refuses_an_existing_output_folder(output, tmp_path):
 
 
 def test_analysis_outputs_stay_in_the_output_folder(tmp_path):
-    from ctr_rig_driver import analyze
+    from ctr_rig_driver.analysis import report as analyze
     for name in analyze.OUTPUT_FILES.values():
         assert analyze._inside(tmp_path, name).parent == tmp_path.resolve()
     for name in ('../x.csv', '/etc/passwd', 'sub/../../x', '..'):
@@ -294,6 +296,6 @@ def test_topic_names_never_become_file_names(start_process, ros_client, tmp_path
     assert recorder.stop(signal.SIGINT) == 0, recorder.stderr
     files = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob('*'))
     assert files == ['run', 'run/bag', 'run/bag/bag.mcap', 'run/bag/metadata.yaml', 'work'], files
-    from ctr_rig_driver import bagio
+    from ctr_rig_driver.bag import read as bagio
     assert bagio.topic_counts(out) == {t: 5 for t in topics}
     assert os.listdir(cwd) == []

@@ -13,11 +13,12 @@ from std_msgs.msg import Float64
 
 from conftest import CONFIG
 from ctr_msgs_py import contract
-from ctr_rig_driver.plant import PlantParameters, RigPlant, rig_tube_set, sweep_readings
-from ctr_rig_driver.twist_controller import FeedForward, TwistLoop
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, rig_tube_set, sweep_readings
+from ctr_rig_driver.control.twist_loop import FeedForward, TwistLoop
 from test_rig_driver import DEG, Rig, driver_args
 
-CONTROLLER = ('-m', 'ctr_rig_driver.twist_controller')
+CONTROLLER = ('-m', 'ctr_rig_driver.nodes.twist_controller')
 
 
 @pytest.fixture(scope='module')

@@ -1,45 +1,26 @@
-"""ROS 2 parameter files and node parameters -> TubeSet; the core stays ROS-free.
+"""Parameter files and node parameters -> TubeSet; no rclpy (the core stays ROS-free).
 
-A parameter file is the ROS 2 format: node name (or the wildcard ``/**``) ->
-``ros__parameters`` -> nested parameters. Sections that apply to a node are merged in
-file order, a node's own section over the wildcard, as ROS does. Parameter names are
-flattened with dots (``tubes.outer.outer_diameter``), exactly as a node declares them.
+Tube parameters are ``tubes.outer.<field>`` and ``tubes.inner.<field>`` for every field of
+:class:`~ctr_model.mechanics.tubes.Tube`, and ``translation_limits`` (m), as every node
+declares them and as ``config/rig.yaml`` writes them.
 """
 from __future__ import annotations
 
 import math
-import re
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
+from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 
-from .mechanics.tubes import TUBE_FIELDS, Tube, TubeError, TubeSet
+from .mechanics.tubes import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet
 
-__all__ = ['ParameterFileError', 'load_parameters', 'array_problem', 'tube_set_from_parameters', 'load_tube_set',
-           'tube_parameter_names', 'TUBE_PREFIXES', 'flatten', 'node_matches']
+__all__ = ['ParameterFileError', 'TUBE_PREFIXES', 'tube_parameter_names',
+           'tube_set_from_parameters', 'load_tube_set', 'default_params_file',
+           'default_tube_parameters']
 
 TUBE_PREFIXES = ('tubes.outer', 'tubes.inner')
-WILDCARDS = ('/**', '**')
-
-
-class RosYamlLoader(yaml.SafeLoader):
-    """SafeLoader that reads 7.0e10 as a float, as ROS's parameter parser does
-    (YAML 1.1 wants a sign in the exponent and would give a string)."""
-
-
-RosYamlLoader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-    |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$''', re.X),
-    list('-+0123456789.'))
-
-
-class ParameterFileError(ValueError):
-    """A parameter file that cannot be used; ``str()`` is one line naming the file."""
+PACKAGE = 'ctr_model'
 
 
 def tube_parameter_names() -> list[str]:
@@ -47,86 +28,30 @@ def tube_parameter_names() -> list[str]:
     return [f'{prefix}.{name}' for prefix in TUBE_PREFIXES for name in TUBE_FIELDS] + ['translation_limits']
 
 
-def flatten(values: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in values.items():
-        name = f'{prefix}.{key}' if prefix else str(key)
-        if isinstance(value, Mapping):
-            out.update(flatten(value, name))
-        else:
-            out[name] = value
-    return out
-
-
-def array_problem(name: str, value: Any) -> str | None:
-    """Why rcl would refuse this array parameter, or None: rcl's parser wants every item of
-    one type (so ``[-0.1, 0]`` fails in rcl with a multi-line error; write ``0.0``)."""
-    if not isinstance(value, list):
-        return None
-    kinds = {bool if isinstance(v, bool) else type(v) for v in value}
-    if not kinds <= {bool, int, float, str}:
-        return f'{name}: an array may hold only numbers, booleans or strings, got {value!r}'
-    if kinds == {int, float}:
-        return f'{name}: {value!r} mixes integers and floats (write 0 as 0.0: ROS arrays hold one type)'
-    if len(kinds) > 1:
-        return f'{name}: {value!r} mixes types (ROS arrays hold one type)'
-    return None
-
-
-def node_matches(section: str, node_name: str | None, namespace: str = '/') -> bool:
-    """Whether a file section (``/**``, ``/name``, ``name``, ``/ns/name``, ``/**/name``) applies."""
-    if section in WILDCARDS:
-        return True
-    if node_name is None:
-        return False
-    full = (namespace.rstrip('/') + '/' + node_name) if namespace else '/' + node_name
-    return section in (node_name, '/' + node_name, full, '/**/' + node_name)
-
-
-def load_parameters(path, node_name: str | None = None, namespace: str = '/') -> dict[str, Any]:
-    """The flattened parameters that ``node_name`` would get from the file at ``path``.
-
-    Raises ParameterFileError for a missing or unreadable file, bad YAML, a file without
-    ``ros__parameters``, or one whose sections all name other nodes.
+def default_params_file() -> Path:
+    """The rig's parameter file: ``config/rig.yaml`` of the working tree when this module
+    runs from it, else the one installed with this package (``share/ctr_model/config``).
+    Every node, tool and test finds the configuration here.
     """
-    path = Path(path)
+    source = Path(__file__).resolve().parents[2] / 'config' / 'rig.yaml'
+    if source.is_file():
+        return source
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ParameterFileError(f'params-file {path}: no such file') from None
-    except OSError as err:
-        raise ParameterFileError(f'params-file {path}: cannot read ({err.strerror})') from None
-    try:
-        document = yaml.load(text, Loader=RosYamlLoader)  # a SafeLoader: never constructs objects
-    except yaml.YAMLError as err:
-        mark = getattr(err, 'problem_mark', None)
-        where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise ParameterFileError(f'params-file {path}: not valid YAML{where}') from None
-    if not isinstance(document, Mapping) or not document:
-        raise ParameterFileError(f'params-file {path}: expected node sections with ros__parameters')
-    merged: dict[str, Any] = {}
-    matched = []
-    for section, body in document.items():
-        if not isinstance(body, Mapping) or 'ros__parameters' not in body:
-            raise ParameterFileError(f'params-file {path}: section {section!r} has no ros__parameters')
-        if node_matches(str(section), node_name, namespace):
-            params = body['ros__parameters']
-            if params is None:
-                continue
-            if not isinstance(params, Mapping):
-                raise ParameterFileError(f'params-file {path}: ros__parameters of {section!r} is not a mapping')
-            flat = flatten(params)
-            for name, value in flat.items():
-                problem = array_problem(name, value)
-                if problem:
-                    raise ParameterFileError(f'params-file {path}: {problem}')
-            merged.update(flat)
-            matched.append(section)
-    if not matched:
-        names = ', '.join(repr(str(s)) for s in document)
-        who = f'node {node_name!r}' if node_name else 'any node (no /** section)'
-        raise ParameterFileError(f'params-file {path}: no section applies to {who} (sections: {names})')
-    return merged
+        return Path(get_package_share_directory(PACKAGE)) / 'config' / 'rig.yaml'
+    except (PackageNotFoundError, ValueError, KeyError):
+        raise ParameterFileError(f'params-file: rig.yaml is neither at {source} nor in the '
+                                 f'{PACKAGE} share folder (is AMENT_PREFIX_PATH set?)') from None
+
+
+@lru_cache(maxsize=1)
+def default_tube_parameters() -> dict[str, Any]:
+    """The tube parameters of :func:`default_params_file` (the paper's rig): the defaults
+    of a node started without a parameter file.
+    """
+    values = load_parameters(default_params_file())
+    names = set(tube_parameter_names())
+    return {k: v for k, v in values.items() if k in names}
 
 
 def _number(name: str, value: Any) -> float:
@@ -149,13 +74,15 @@ def tube_set_from_parameters(params: Mapping[str, Any]) -> TubeSet:
             raise TubeError(f'{prefix}.{unknown[0]}', 'unknown tube parameter')
         values = {name: _number(f'{prefix}.{name}', v) for name, v in present.items()}
         tubes[prefix] = Tube.from_mapping(values, prefix=prefix)
-    limits = params.get('translation_limits', (-0.1, 0.1))
+    limits = params.get('translation_limits', DEFAULT_TRANSLATION_LIMITS)
     if isinstance(limits, (str, bytes)) or not hasattr(limits, '__len__') or len(limits) != 2:
         raise TubeError('translation_limits', f'expected [lower, upper], got {limits!r}')
     limits = tuple(_number('translation_limits', v) for v in limits)
     return TubeSet(tubes['tubes.outer'], tubes['tubes.inner'], limits)
 
 
-def load_tube_set(path, node_name: str | None = None) -> TubeSet:
-    """The tube set a node (or a tool, with the wildcard section) reads from a parameter file."""
-    return tube_set_from_parameters(load_parameters(path, node_name))
+def load_tube_set(path=None, node_name: str | None = None) -> TubeSet:
+    """The tube set a node (or a tool, with the wildcard section) reads from a parameter
+    file (default :func:`default_params_file`).
+    """
+    return tube_set_from_parameters(load_parameters(path or default_params_file(), node_name))

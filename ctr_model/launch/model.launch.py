@@ -1,7 +1,7 @@
 """Start the model node with the rig's parameter file.
 
     ros2 launch ctr_model model.launch.py
-    ros2 launch ctr_model model.launch.py params_file:=/path/to/my_rig.yaml model:=rigid
+    ros2 launch ctr_model model.launch.py params_file:=/path/to/my_rig.yaml model:=rigid log_level:=debug
 
 Starts ``model_node`` (node name ``ctr_model``) of package ``ctr_model`` with
 ``share/ctr_model/config/rig.yaml`` (the repository's ``config/rig.yaml``, installed by

@@ -1,4 +1,7 @@
-"""Colcon smoke test: the paper's rig reproduces MODEL.md's facts (full suite: tests/ at the root)."""
+"""Colcon smoke test: the paper's rig reproduces the facts of docs/model.md §10.
+
+The full suite is tests/ at the repository root.
+"""
 import math
 
 from ctr_model.mechanics import Tube, TubeSet, solve

@@ -1,11 +1,23 @@
-"""The topic contract of the concentric-tube rig: names, QoS, command validation, encoders.
+"""The contract of the concentric-tube rig, and the scaffolding every node shares.
 
-Submodules: `contract` (joint and topic names, QoS profiles, the TOPICS table),
-`validate` (command messages -> JointCommand or CommandRejected), `convert` (plain arrays
--> serialized CDR bytes for ``publisher.publish`` and message builders). Depends only on
-rclpy, numpy and common_interfaces messages.
+Submodules: `contract` (joint and topic names, QoS profiles, the TOPICS table), `validate`
+(command messages -> JointCommand or CommandRejected), `convert` (plain arrays -> serialized
+CDR bytes and message builders), `parameters` (parameter specs and their one check, pure
+Python), `param_file` (ROS 2 parameter files, pure Python) and `node` (declare parameters,
+start-up checks, a node's ``main``). Depends only on rclpy, numpy, PyYAML and
+common_interfaces messages.
+
+Submodules load on first use, so the pure ones (``parameters``, ``param_file``) can be
+imported without rclpy.
 """
-from . import contract, convert, validate
-from .validate import CommandRejected, JointCommand
+import importlib
 
-__all__ = ['contract', 'convert', 'validate', 'CommandRejected', 'JointCommand']
+_SUBMODULES = ('contract', 'convert', 'validate', 'parameters', 'param_file', 'node')
+
+__all__ = list(_SUBMODULES)
+
+
+def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f'{__name__}.{name}')
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -28,6 +28,14 @@ DISK_READING_JOINT = 'disk_reading'
 DEFAULT_FRAME_ID = 'ctr_base'
 """Frame of the robot base: z along the tubes at the base, as in the model."""
 
+# --- nodes: the names parameter files key their sections by -----------------------------
+
+MODEL_NODE = 'ctr_model'
+RIG_NODE = 'ctr_rig_driver'
+CONTROLLER_NODE = 'twist_controller'
+RECORDER_NODE = 'ctr_recorder'
+EXPERIMENT_NODE = 'ctr_experiment'
+
 # --- topics -----------------------------------------------------------------------------
 
 # commands (user or controller -> model and rig)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from numbers import Real
 from typing import Any
 
-from .contract import INNER_ROTATION, INNER_TRANSLATION, JOINT_NAMES
+from .contract import (INNER_ROTATION, INNER_TRANSLATION, JOINT_COMMANDS, JOINT_NAMES,
+                       ROTATION_COMMAND, TRANSLATION_COMMAND)
 
 _MAX_NAME = 40  # characters of a name echoed into a message
 
@@ -23,7 +24,8 @@ _MAX_NAME = 40  # characters of a name echoed into a message
 class JointCommand:
     """Validated joint values; None for a joint the command does not set.
 
-    rotation: rad, finite, not wrapped, at most MAX_ABS_ROTATION in magnitude. translation: m, finite, within the limits.
+    rotation: rad, finite, not wrapped, at most MAX_ABS_ROTATION in magnitude.
+    translation: m, finite, within the limits.
     """
 
     rotation: float | None = None
@@ -159,6 +161,19 @@ def from_joint_state(msg: Any, translation_limits: tuple[float, float]) -> Joint
     if INNER_TRANSLATION in values:
         translation = _translation(values[INNER_TRANSLATION], translation_limits)
     return JointCommand(rotation=rotation, translation=translation)
+
+
+def from_command(topic: str, msg: Any, translation_limits: tuple[float, float]) -> JointCommand:
+    """A message from one of the command topics (``JOINT_COMMANDS``, ``ROTATION_COMMAND``,
+    ``TRANSLATION_COMMAND``) -> JointCommand, by the rules of that topic.
+    """
+    if topic == JOINT_COMMANDS:
+        return from_joint_state(msg, translation_limits)
+    if topic == ROTATION_COMMAND:
+        return from_rotation(msg)
+    if topic == TRANSLATION_COMMAND:
+        return from_translation(msg, translation_limits)
+    raise ValueError(f'{topic!r} is not a command topic')
 
 
 @dataclass

@@ -7,7 +7,7 @@ Usage::
 
 Brings up the model node, the simulated rig (the paper's hysteresis and friction noise)
 and the recorder, runs the default protocol, takes everything down, analyses the bag and
-prints where everything went and the headline numbers. Takes ~30-50 s on two cores.
+prints where everything went and the headline numbers.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import experiment
+from .experiment import cli as experiment
 
 
 def main(argv: list[str] | None = None) -> int:

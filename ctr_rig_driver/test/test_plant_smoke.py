@@ -1,7 +1,7 @@
 """Colcon smoke test of the simulated plant (full suite: tests/ at the root)."""
 import math
 
-from ctr_rig_driver.plant import RigPlant
+from ctr_rig_driver.sim.plant import RigPlant
 
 
 def test_plant_reads_whole_degrees():

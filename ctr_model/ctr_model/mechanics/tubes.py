@@ -10,7 +10,10 @@ import math
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any, Mapping
 
-__all__ = ['Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS']
+__all__ = ['Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'DEFAULT_TRANSLATION_LIMITS']
+
+DEFAULT_TRANSLATION_LIMITS = (-0.1, 0.1)
+"""m: the paper's ball screw travel, the limits of a TubeSet given none."""
 
 
 class TubeError(ValueError):
@@ -128,7 +131,7 @@ class TubeSet:
 
     outer: Tube
     inner: Tube
-    translation_limits: tuple = field(default=(-0.1, 0.1))
+    translation_limits: tuple = field(default=DEFAULT_TRANSLATION_LIMITS)
 
     def __post_init__(self):
         if not isinstance(self.outer, Tube) or not isinstance(self.inner, Tube):
@@ -180,6 +183,14 @@ class TubeSet:
             inner = replace(inner, **changes.pop('inner'))
         return TubeSet(outer, inner, changes.pop('translation_limits', self.translation_limits))
 
+    def with_shear_modulus_scale(self, scale: float) -> 'TubeSet':
+        """A copy with both tubes' shear modulus multiplied by ``scale`` (the "true" tubes of
+        a rig that differs from the model, and the parameter calibration fits)."""
+        if scale == 1.0:
+            return self
+        return self.with_changes(outer={'shear_modulus': self.outer.shear_modulus * scale},
+                                 inner={'shear_modulus': self.inner.shear_modulus * scale})
+
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> 'TubeSet':
         """From ``{'tubes': {'outer': {...}, 'inner': {...}}, 'translation_limits': [lo, hi]}``."""
@@ -192,7 +203,7 @@ class TubeSet:
             if not isinstance(spec, Mapping):
                 raise TubeError(f'tubes.{which}', 'missing')
             built[which] = Tube.from_mapping(spec, prefix=f'tubes.{which}')
-        limits = values.get('translation_limits', (-0.1, 0.1))
+        limits = values.get('translation_limits', DEFAULT_TRANSLATION_LIMITS)
         if isinstance(limits, (str, bytes)) or not hasattr(limits, '__len__'):
             raise TubeError('translation_limits', f'expected [lower, upper], got {limits!r}')
         return cls(built['outer'], built['inner'], tuple(limits))

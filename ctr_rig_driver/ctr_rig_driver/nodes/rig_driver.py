@@ -1,13 +1,13 @@
-"""The simulated rig driver: node ``ctr_rig_driver`` (MODEL.md section 5, issue 4).
+"""The simulated rig driver: node ``ctr_rig_driver`` (docs/model.md §9).
 
 Behaves like the driver of the physical rig, so code written against it (experiments,
 controllers, the model node) runs unchanged on the real indexer and disk. It wraps the
-plain-Python :class:`ctr_rig_driver.plant.RigPlant`.
+plain-Python :class:`ctr_rig_driver.sim.plant.RigPlant`.
 
 Usage::
 
     rig_driver --ros-args --params-file config/rig.yaml -p plant.hysteresis_width:=0.0
-    python -m ctr_rig_driver.rig_driver --ros-args -p plant.seed:=3
+    python -m ctr_rig_driver.nodes.rig_driver --ros-args -p plant.seed:=3
 
 Subscribes (COMMAND_QOS), as the model node does:
     /ctr/joint_commands (sensor_msgs/JointState, one joint or both), /ctr/inner_rotation/command
@@ -36,10 +36,11 @@ as the real screw would do; the rotation of the same JointState is applied.
 
 Parameters (ranges in the descriptors; ``ros2 param describe`` shows them):
     tubes.outer.*, tubes.inner.*, translation_limits: the rig's tubes and end stops
-        (ctr_model.node_params, the same parameters as the model node);
-    plant.*: see PLANT_PARAMETERS (rates, resolutions, hysteresis, friction noise, seed,
-        shear_modulus_scale for a "true" rig that differs from the model, model);
-    publish_rate (Hz, 100), diagnostics_period (s, 0.5).
+        (ctr_model.tube_parameters, the same parameters as the model node);
+    plant.*: ``ctr_rig_driver.sim.parameters.PLANT_PARAMETERS`` (rates, resolutions,
+        hysteresis, friction noise, seed, shear_modulus_scale for a "true" rig that differs
+        from the model, model);
+    publish_rate, diagnostics_period: PARAMETERS below.
 Changes are validated as a whole in the on-set callback (refused with ``name: reason``,
 node unchanged). Rates and resolutions apply at once; a change of the tubes, hysteresis,
 noise, seed or model rebuilds the plant where it stands (positions and targets kept,
@@ -58,102 +59,73 @@ import math
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
-from ctr_model.mechanics import MODELS, TubeError
-from ctr_model.node_params import (EXIT_BAD_CONFIG, ParameterSpec, check_tube_change,
-                                   coerce_numeric_parameters, declare_spec,
-                                   declare_tube_parameters, init_ros, tube_set_from_node)
+from ctr_model import tube_parameters
 from ctr_msgs_py import contract, convert, validate
+from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
+                              refuse_bad_changes, run_node)
+from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
-from .plant import CoreTwistModel, PlantParameters, RigPlant, scale_shear_modulus
+from ..sim.parameters import PLANT_PARAMETERS, PlantParameters
+from ..sim.plant import RigPlant
 
-NODE_NAME = 'ctr_rig_driver'
+NODE_NAME = contract.RIG_NODE
 STATUS_NAME = f'{NODE_NAME}: rig'
-HARDWARE_ID = 'simulated rig (ctr_rig_driver.plant)'
+HARDWARE_ID = 'simulated rig (ctr_rig_driver.sim)'
 PLANT_PREFIX = 'plant.'
 # Limits that let validate check names, counts and finiteness but never reject a finite
 # translation: the driver clamps at its end stops instead.
 _NO_LIMITS = (-sys.float_info.max, sys.float_info.max)
 
-
-
-
-_DEFAULTS = PlantParameters()
-PLANT_PARAMETERS: dict[str, ParameterSpec] = {
-    'rotation_rate': ParameterSpec(_DEFAULTS.rotation_rate, 'speed of the indexer (inner tube rotation)',
-                                   'rad/s', 1e-3, 1000.0),
-    'indexer_resolution': ParameterSpec(_DEFAULTS.indexer_resolution,
-                                        "step of the indexer's scale (0: reads exactly)", 'rad', 0.0,
-                                        math.pi / 2),
-    'translation_rate': ParameterSpec(_DEFAULTS.translation_rate, 'speed of the ball screw', 'm/s',
-                                      1e-6, 1.0),
-    'translation_resolution': ParameterSpec(_DEFAULTS.translation_resolution,
-                                            "step of the ball screw's scale (0: reads exactly)", 'm',
-                                            0.0, 0.01),
-    'disk_resolution': ParameterSpec(_DEFAULTS.disk_resolution,
-                                     'step of the graduated distal disk (0: reads exactly)', 'rad',
-                                     0.0, math.pi / 2),
-    'hysteresis_width': ParameterSpec(_DEFAULTS.hysteresis_width,
-                                      'width of the saturated NiTi/friction hysteresis loop of the '
-                                      'twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures '
-                                      '14 deg with the default noise and disk', 'rad', 0.0, math.pi / 2),
-    'hysteresis_elements': ParameterSpec(_DEFAULTS.hysteresis_elements,
-                                         'play operators of the hysteresis (1: backlash, more: '
-                                         'rounded loop)', '1', 1, 1000),
-    'friction_noise': ParameterSpec(_DEFAULTS.friction_noise,
-                                    'largest stick-slip error of the twist (0: off, else at least '
-                                    '1e-4 rad)', 'rad', 0.0, 0.5),
-    'seed': ParameterSpec(_DEFAULTS.seed, 'seed of the stick-slip noise (same seed, same readings)',
-                          '1', 0, 2**31 - 1),
-    'shear_modulus_scale': ParameterSpec(_DEFAULTS.shear_modulus_scale,
-                                         "factor on both tubes' shear modulus in the rig's own "
-                                         '("true") tubes, so the rig can differ from the model',
-                                         '1', 0.1, 10.0),
-    'model': ParameterSpec('torsion', 'mechanics model of the true distal twist: '
-                           + ', '.join(MODELS), ''),
-}
 _LIVE = {'rotation_rate', 'indexer_resolution', 'translation_rate', 'translation_resolution',
          'disk_resolution'}  # applied in place; anything else rebuilds the plant
 
-NODE_PARAMETERS: dict[str, ParameterSpec] = {
-    'publish_rate': ParameterSpec(100.0, 'rate of the plant steps and of joint states and disk readings',
-                                  'Hz', 1.0, 1000.0),
-    'diagnostics_period': ParameterSpec(0.5, 'period of /diagnostics', 's', 0.02, 60.0),
+PARAMETERS: dict[str, ParameterSpec] = {
+    'publish_rate': ParameterSpec(100.0, 'rate of the plant steps and of joint states and '
+                                  'disk readings', 'Hz', (1.0, 1000.0)),
+    'diagnostics_period': ParameterSpec(0.5, 'period of /diagnostics', 's', (0.02, 60.0)),
 }
+_PLANT_SPECS = {PLANT_PREFIX + name: spec for name, spec in PLANT_PARAMETERS.items()}
 
 
-class ConfigError(ValueError):
-    """A configuration the driver cannot start with; ``str()`` is one line."""
+def _plant_parameters(values, translation_limits) -> PlantParameters:
+    """PlantParameters from ``plant.*`` values; ConfigError ``plant.name: reason``."""
+    plain = {name[len(PLANT_PREFIX):]: value for name, value in values.items()
+             if name.startswith(PLANT_PREFIX)}
+    try:
+        return PlantParameters(translation_limits=tuple(translation_limits), **plain)
+    except ConfigError as exc:
+        prefix = '' if exc.parameter == 'translation_limits' else PLANT_PREFIX
+        raise ConfigError(prefix + exc.parameter, exc.reason) from None
+
+
+def startup_check(values) -> None:
+    """The start-up values of the driver's parameters (files and -p), before rcl reads them."""
+    tube_parameters.check_tube_values(values)
+    check_all(PARAMETERS, values)
+    plant = check_all(_PLANT_SPECS, values)
+    _plant_parameters(plant, values.get('translation_limits',
+                                        tube_parameters.tube_specs()['translation_limits'].default))
 
 
 class RigDriver(Node):
-    """The simulated rig as a ROS 2 node."""
+    """The simulated rig as a ROS 2 node; raises ConfigError when it cannot start."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        try:
-            declare_tube_parameters(self)
-        except TubeError as exc:
-            raise ConfigError(str(exc)) from None
-        for name, spec in PLANT_PARAMETERS.items():
-            self._declare(PLANT_PREFIX + name, spec)
-        for name, spec in NODE_PARAMETERS.items():
-            self._declare(name, spec)
-        try:
-            self._model_tubes = tube_set_from_node(self)
-            self._plant_params, self._model = self._plant_values()
-        except (TubeError, ValueError) as exc:
-            raise ConfigError(str(exc)) from None
-        self.plant = self._build_plant(self._plant_params, self._model_tubes, self._model)
+        tubes = tube_parameters.declare_tube_parameters(self)
+        plant_values = declare_parameters(self, _PLANT_SPECS)
+        declare_parameters(self, PARAMETERS)
+        self._plant_params = _plant_parameters(plant_values, tubes.translation_limits)
+        self._model_tubes = tubes
+        self.plant = RigPlant(self._plant_params, tubes=tubes)
 
         self.accepted = 0
         self.clamped = 0
@@ -175,18 +147,13 @@ class RigDriver(Node):
                                                   contract.STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                contract.DIAGNOSTICS_QOS)
-        self._reset_srv = None
-        try:
-            from std_srvs.srv import Trigger
-            self._reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
-        except ImportError:  # pragma: no cover - std_srvs is in common_interfaces
-            self.get_logger().warning('std_srvs not available: no ~/reset service')
+        self._reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
 
         self._step_timer = None
         self._diag_timer = None
         self._last_step = time.monotonic()
         self._start_timers()
-        self.add_pre_set_parameters_callback(lambda ps: coerce_numeric_parameters(self, ps))
+        self.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(self, ps))
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         p = self._plant_params
@@ -198,67 +165,45 @@ class RigDriver(Node):
 
     # ------------------------------------------------------------------ parameters
 
-    def _declare(self, name: str, spec: ParameterSpec) -> None:
-        try:
-            declare_spec(self, name, spec)
-        except TubeError as exc:
-            raise ConfigError(str(exc)) from None
-
-    def _plant_values(self, changes=()) -> tuple[PlantParameters, str]:
-        """PlantParameters (and model name) from the node's parameters with ``changes``;
-        ValueError ``plant.name: reason`` (or a tube parameter's) when they cannot be used."""
-        values = {name: self.get_parameter(PLANT_PREFIX + name).value for name in PLANT_PARAMETERS}
+    def _plant_values(self, changes=()) -> PlantParameters:
+        """PlantParameters from the node's parameters with ``changes``; ConfigError."""
+        values = {name: self.get_parameter(name).value for name in _PLANT_SPECS}
         limits = list(self.get_parameter('translation_limits').value)
         for parameter in changes:
-            if parameter.name.startswith(PLANT_PREFIX):
-                values[parameter.name[len(PLANT_PREFIX):]] = parameter.value
-            elif parameter.name == 'translation_limits':
-                limits = list(parameter.value) if parameter.value is not None else limits
-        model = values.pop('model')
-        if model not in MODELS:
-            raise ValueError(f'plant.model: {model!r} is not one of {", ".join(MODELS)}')
-        try:
-            return PlantParameters(translation_limits=tuple(limits), **values), model
-        except ValueError as exc:
-            text = str(exc)
-            raise ValueError(text if text.startswith('translation_limits') else
-                             PLANT_PREFIX + text) from None
-
-    @staticmethod
-    def _build_plant(params: PlantParameters, model_tubes, model: str) -> RigPlant:
-        tubes = scale_shear_modulus(model_tubes, params.shear_modulus_scale)
-        return RigPlant(params, twist_model=CoreTwistModel(tubes, model=model))
+            if parameter.name in values:
+                values[parameter.name] = parameter.value
+            elif parameter.name == 'translation_limits' and parameter.value is not None:
+                limits = list(parameter.value)
+        return _plant_parameters(values, limits)
 
     def _check_parameters(self, parameters) -> SetParametersResult:
-        result = check_tube_change(self, parameters)
-        if not result.successful:
-            return result
-        for parameter in parameters:
-            if parameter.type_ == Parameter.Type.NOT_SET and (
-                    parameter.name.startswith(PLANT_PREFIX) or parameter.name in NODE_PARAMETERS):
-                return SetParametersResult(successful=False,
-                                           reason=f'{parameter.name}: cannot be unset')
+        for check in (lambda: tube_parameters.check_tube_change(self, parameters),
+                      lambda: refuse_bad_changes(_PLANT_SPECS, parameters),
+                      lambda: refuse_bad_changes(PARAMETERS, parameters)):
+            result = check()
+            if not result.successful:
+                return result
         try:
             self._plant_values(parameters)
-        except ValueError as exc:
+        except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:
         names = {p.name for p in parameters}
-        if names & {'publish_rate', 'diagnostics_period'}:
+        if names & set(PARAMETERS):
             self._start_timers()
-        tubes_changed = any(n.startswith('tubes.') or n == 'translation_limits' for n in names)
-        plant_names = {n[len(PLANT_PREFIX):] for n in names if n.startswith(PLANT_PREFIX)}
+        tubes_changed = tube_parameters.touches_tubes(parameters)
+        plant_names = {n[len(PLANT_PREFIX):] for n in names if n in _PLANT_SPECS}
         if not tubes_changed and not plant_names:
             return
-        params, model = self._plant_values()
-        tubes = tube_set_from_node(self)
+        params = self._plant_values()
+        tubes = tube_parameters.tube_set_from_node(self)
         if not tubes_changed and plant_names <= _LIVE:
             self._retune(params)
         else:
-            self._rebuild(params, tubes, model)
-        self._plant_params, self._model_tubes, self._model = params, tubes, model
+            self._rebuild(params, tubes)
+        self._plant_params, self._model_tubes = params, tubes
 
     def _retune(self, params: PlantParameters) -> None:
         plant = self.plant
@@ -268,9 +213,9 @@ class RigDriver(Node):
         plant.disk.resolution = params.disk_resolution
         self.get_logger().info('plant rates and resolutions updated in place')
 
-    def _rebuild(self, params: PlantParameters, tubes, model: str) -> None:
+    def _rebuild(self, params: PlantParameters, tubes) -> None:
         old = self.plant
-        new = self._build_plant(params, tubes, model)
+        new = RigPlant(params, tubes=tubes)
         new.reset(rotation=old.indexer.position, translation=old.screw.position)
         new.time = old.time
         result = new.command(rotation=old.indexer.target, translation=old.screw.target)
@@ -388,9 +333,9 @@ class RigDriver(Node):
             'last_rejection': self.rejections.last, 'last_clamp': self.last_clamp,
             'rejected_by_subject': dict(self.rejections.by_subject),
             'sim.true_twist': r.true_twist, 'sim.time': r.time,
-            'sim.model': self._model,
+            'sim.model': p.model,
         }
-        values.update({PLANT_PREFIX + k: v for k, v in p.as_dict().items()})
+        values.update({PLANT_PREFIX + k: v for k, v in p.as_dict().items() if k != 'model'})
         values['hysteresis_width_deg'] = math.degrees(p.hysteresis_width)
         values['friction_noise_deg'] = math.degrees(p.friction_noise)
         return (STATUS_NAME, level, ', '.join(parts), HARDWARE_ID, values)
@@ -402,28 +347,8 @@ class RigDriver(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the driver until SIGINT or shutdown; 0, or 2 for a bad configuration."""
-    init_ros(NODE_NAME, args)   # a bad configuration exits 2 with one line
-    node = None
-    status = 0
-    try:
-        node = RigDriver()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        print(f'{NODE_NAME}: {exc}', file=sys.stderr, flush=True)
-        status = EXIT_BAD_CONFIG
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # SIGINT/SIGTERM shut the context down from rclpy's signal handler, possibly in the
-        # middle of a callback, whose publish then fails: that is a normal stop.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(RigDriver, NODE_NAME, args, startup_check=startup_check)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

@@ -7,18 +7,22 @@ times: ns since the Unix epoch as ints, or s as float64 in the ``*_series`` help
 (float64 resolves ~0.25 us at today's epoch values).
 
 ``read_mcap_tolerant`` reads what a killed recorder left behind: an MCAP file
-without summary, footer and ``metadata.yaml``. It keeps every complete record and
-drops the incomplete tail (see ``ctr_rig_driver.recorder`` for how much that is).
+without summary, footer and ``metadata.yaml``. It keeps every complete chunk and drops
+the incomplete tail, with the official ``mcap`` reader and the ``mcap-ros2-support``
+records are read by the official ``mcap`` reader and decoded by rosbags with the
+definitions stored in the file, as ``read_bag`` decodes a complete bag.
 """
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
-import struct
 from typing import Any
 
+from mcap.exceptions import McapError
+from mcap.reader import breakup_chunk
+from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
@@ -127,42 +131,35 @@ class McapScan:
     chunks: int = 0
     """Complete chunks read."""
     complete: bool = False
-    """Whether the file ends with a footer and the closing magic."""
+    """Whether the file ends with a footer (its writer closed it)."""
     unread_bytes: int = 0
     """Bytes at the end that did not form a complete record (lost data)."""
 
 
-def _string(bio: BytesIO) -> str:
-    (size,) = struct.unpack('<I', bio.read(4))
-    return bio.read(size).decode()
+def _mcap_file(path: Path) -> Path:
+    if path.is_dir():
+        files = sorted(path.glob('*.mcap'))
+        if len(files) != 1:
+            raise ValueError(f'{path}: expected one .mcap file, found {len(files)}')
+        return files[0]
+    return path
 
 
-def _records(data: memoryview, start: int) -> Iterable[tuple[int, memoryview, int]]:
-    """(opcode, body, end offset) of each complete record from ``start``."""
-    pos = start
-    while pos + 9 <= len(data):
-        opcode = data[pos]
-        (size,) = struct.unpack_from('<Q', data, pos + 1)
-        end = pos + 9 + size
-        if end > len(data):
-            return
-        yield opcode, data[pos + 9:end], end
-        pos = end
-
-
-def _decompress(payload: bytes, compression: str) -> bytes:
-    if compression == '':
-        return payload
-    if compression == 'zstd':
-        try:
-            from compression import zstd  # Python >= 3.14
-        except ImportError:
-            from backports import zstd
-        return zstd.decompress(payload)
-    if compression == 'lz4':
-        from lz4.frame import decompress
-        return decompress(payload)
-    raise ValueError(f'unsupported MCAP chunk compression {compression!r}')
+def _stored_types(schemas: Iterable[Schema]):
+    """A typestore of the message definitions stored in the file (the Jazzy store if none)."""
+    typs: dict[str, Any] = {}
+    for schema in schemas:
+        text = schema.data.decode()
+        if schema.encoding == 'ros2msg':
+            typs.update(get_types_from_msg(text, schema.name))
+        elif schema.encoding == 'ros2idl':
+            parts = text.split(_IDL_SEPARATOR)[1:] if text.startswith(_IDL_SEPARATOR) else [text]
+            for part in parts:
+                typs.update(get_types_from_idl(part.split('\n', 1)[1] if part.startswith('IDL: ')
+                                               else part))
+    typestore = get_typestore(Stores.EMPTY)
+    typestore.register(typs or dict(_typestore().fielddefs))
+    return typestore
 
 
 def scan_mcap(path: str | Path) -> McapScan:
@@ -173,82 +170,48 @@ def scan_mcap(path: str | Path) -> McapScan:
 
     An empty file (recorder killed before anything was flushed) gives an empty scan.
     """
-    path = Path(path)
-    if path.is_dir():
-        files = sorted(path.glob('*.mcap'))
-        if len(files) != 1:
-            raise ValueError(f'{path}: expected one .mcap file, found {len(files)}')
-        path = files[0]
-    data = memoryview(path.read_bytes())
+    path = _mcap_file(Path(path))
+    size = path.stat().st_size
     scan = McapScan()
-    if len(data) < len(MCAP_MAGIC):
-        # Nothing had left the writer's buffers yet (killed before the first flush).
-        scan.unread_bytes = len(data)
+    if size < len(MCAP_MAGIC):
+        scan.unread_bytes = size  # nothing had left the writer's buffers yet
         return scan
-    if bytes(data[:8]) != MCAP_MAGIC:
-        raise ValueError(f'{path}: not an MCAP file')
-
-    schemas: dict[int, tuple[str, str, str]] = {}
-    channels: dict[int, tuple[str, int]] = {}
-    raw: list[tuple[int, int, bytes]] = []  # (channel, log time, data) in file order
-
-    def handle(opcode: int, body: memoryview) -> None:
-        bio = BytesIO(body)
-        if opcode == 0x03:
-            (sid,) = struct.unpack('<H', bio.read(2))
-            name, encoding = _string(bio), _string(bio)
-            (size,) = struct.unpack('<I', bio.read(4))
-            schemas[sid] = (name, encoding, bio.read(size).decode())
-        elif opcode == 0x04:
-            cid, sid = struct.unpack('<HH', bio.read(4))
-            channels[cid] = (_string(bio), sid)
-        elif opcode == 0x05:
-            cid, _, log_time, _ = struct.unpack_from('<HIQQ', body, 0)
-            raw.append((cid, log_time, bytes(body[22:])))
-
-    end = len(data)
-    pos = 8
-    for opcode, body, pos in _records(data, 8):
-        if opcode == 0x06:
-            _, _, size, _ = struct.unpack_from('<QQQI', body, 0)
-            bio = BytesIO(body[28:])
-            compression = _string(bio)
-            (length,) = struct.unpack('<Q', bio.read(8))
-            inner = memoryview(_decompress(bio.read(length), compression))
-            for inner_op, inner_body, _ in _records(inner, 0):
-                handle(inner_op, inner_body)
-            scan.chunks += 1
-        elif opcode == 0x02:
-            scan.complete = bytes(data[pos:pos + 8]) == MCAP_MAGIC
-            pos += 8 if scan.complete else 0
-            break
-        else:
-            handle(opcode, body)
-    scan.unread_bytes = end - pos
-
-    typestore = get_typestore(Stores.EMPTY)
-    typs: dict[str, Any] = {}
-    for name, encoding, text in schemas.values():
-        if encoding == 'ros2msg':
-            typs.update(get_types_from_msg(text, name))
-        elif encoding == 'ros2idl':
-            parts = text.split(_IDL_SEPARATOR)[1:] if text.startswith(_IDL_SEPARATOR) else [text]
-            for part in parts:
-                typs.update(get_types_from_idl(part.split('\n', 1)[1] if part.startswith('IDL: ')
-                                               else part))
-    if not typs:
-        typs = dict(_typestore().fielddefs)
-    typestore.register(typs)
-
-    for cid, (topic, sid) in channels.items():
-        scan.types[topic] = schemas[sid][0] if sid in schemas else ''
-        scan.messages.setdefault(topic, [])
-    for cid, log_time, payload in raw:
-        if cid not in channels:
-            continue  # a channel record always precedes its messages; never seen
-        topic, _ = channels[cid]
-        msg = typestore.deserialize_cdr(payload, scan.types[topic])
-        scan.messages[topic].append((log_time, msg))
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    raw: list[Message] = []
+    good = 0
+    with open(path, 'rb') as stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ValueError(f'{path}: not an MCAP file')
+        stream.seek(0)
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                items = breakup_chunk(record) if isinstance(record, Chunk) else [record]
+                scan.chunks += isinstance(record, Chunk)
+                for item in items:
+                    if isinstance(item, Schema):
+                        schemas[item.id] = item
+                    elif isinstance(item, Channel):
+                        channels[item.id] = item
+                    elif isinstance(item, Message):
+                        raw.append(item)
+                good = stream.tell()
+                if isinstance(record, Footer):
+                    scan.complete = True
+        except (McapError, EOFError, ValueError):
+            pass  # the tail a killed writer left: keep what came before it
+    scan.unread_bytes = 0 if scan.complete else size - good
+    typestore = _stored_types(schemas.values())
+    for channel in channels.values():
+        schema = schemas.get(channel.schema_id)
+        scan.types[channel.topic] = schema.name if schema else ''
+        scan.messages.setdefault(channel.topic, [])
+    for message in raw:
+        channel = channels.get(message.channel_id)
+        if channel is None:
+            continue  # a channel record always precedes its messages
+        msg = typestore.deserialize_cdr(message.data, scan.types[channel.topic])
+        scan.messages[channel.topic].append((message.log_time, msg))
     for items in scan.messages.values():
         items.sort(key=lambda item: item[0])
     return scan

@@ -13,15 +13,14 @@ both tubes multiplied by the scale; ``h`` is the hysteresis half-width, so the l
 Uncertainties are standard uncertainties (one sigma) from the Jacobian at the optimum and
 the residual variance: cov = f^2 s^2 (J^T J)^-1, s^2 = sum(r^2) / (n - 2), where
 f = sqrt((1 + rho) / (1 - rho)) >= 1 accounts for the lag-1 serial correlation rho of the
-residuals (stick-slip noise and the loop's rounded corners are correlated along the sweep;
-without f the uncertainty would be ~4x too small on the simulated rig's defaults). With
-only the 1 degree scale as error (hysteresis and noise off) the quantization errors are
-deterministic, not random, and the scale can sit a few of these sigmas from the truth
-(measured: 1.1 recovered as 1.0973 +/- 0.0007); the error is still ~0.3 %.
+residuals (stick-slip noise and the loop's rounded corners are correlated along the sweep,
+so n readings carry fewer than n independent errors). With only the 1 degree scale as
+error (hysteresis and noise off) the quantization errors are deterministic, not random,
+and the scale can sit a few of these sigmas from the truth.
 
 Usable offline (no rclpy)::
 
-    from ctr_rig_driver.calibrate import fit
+    from ctr_rig_driver.analysis.calibration import fit
     result = fit(tubes, inputs, directions, readings)
 """
 from __future__ import annotations
@@ -33,9 +32,11 @@ from typing import Iterable
 import numpy as np
 from scipy.optimize import least_squares
 
-__all__ = ['CalibrationResult', 'scaled_tubes', 'model_twist', 'fit']
+from ctr_model.mechanics import sweep
 
-DEGREE = math.pi / 180.0
+from ..rig import DEGREE
+
+__all__ = ['CalibrationResult', 'model_twist', 'fit', 'calibrate_steps']
 
 
 @dataclass(frozen=True)
@@ -87,19 +88,13 @@ class CalibrationResult:
                 f'{math.degrees(self.rms_after):.2f} deg after ({self.samples} readings)')
 
 
-def scaled_tubes(tubes, scale: float):
-    """``tubes`` with both shear moduli multiplied by ``scale``."""
-    return tubes.with_changes(outer={'shear_modulus': tubes.outer.shear_modulus * scale},
-                              inner={'shear_modulus': tubes.inner.shear_modulus * scale})
-
-
 def model_twist(tubes, inputs: Iterable[float], translation: float = 0.0,
                 scale: float = 1.0) -> np.ndarray:
-    """The core's distal twist (rad) for ``inputs`` (rad, in the order given)."""
-    from ctr_model.mechanics import sweep
-
+    """The core's distal twist (rad) for ``inputs`` (rad, in the order given), with both
+    tubes' shear modulus scaled by ``scale``.
+    """
     inputs = np.asarray(list(inputs) if not isinstance(inputs, np.ndarray) else inputs, float)
-    return np.asarray(sweep(scaled_tubes(tubes, scale), inputs, translation).distal_twist)
+    return np.asarray(sweep(tubes.with_shear_modulus_scale(scale), inputs, translation).distal_twist)
 
 
 def fit(tubes, inputs, directions, readings, translation: float = 0.0,
@@ -146,9 +141,8 @@ def fit(tubes, inputs, directions, readings, translation: float = 0.0,
     s2 = float(r @ r) / dof
     jac = jacobian(result.x)
     # Serial correlation: friction noise and the hysteresis loop's rounded corners make
-    # neighbouring residuals alike (lag-1 correlation ~0.9 with the simulated rig's
-    # defaults), so n readings carry fewer than n independent errors. Inflate by the AR(1)
-    # factor sqrt((1 + rho) / (1 - rho)), never below 1.
+    # neighbouring residuals alike, so n readings carry fewer than n independent errors.
+    # Inflate by the AR(1) factor sqrt((1 + rho) / (1 - rho)), never below 1.
     rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if n > 3 and np.std(r) > 0 else 0.0
     rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
     inflation = math.sqrt((1.0 + rho) / (1.0 - rho))
@@ -178,30 +172,12 @@ def fit(tubes, inputs, directions, readings, translation: float = 0.0,
     )
 
 
-def main(args: list[str] | None = None) -> int:
-    """``python -m ctr_rig_driver.calibrate BAG``: fit and print (no plots, no files)."""
-    import argparse
-    import sys
-
-    from . import analyze
-
-    parser = argparse.ArgumentParser(prog='calibrate', description=main.__doc__)
-    parser.add_argument('bag', help='rosbag2 bag folder (the one holding metadata.yaml)')
-    parser.add_argument('--config', default=None, help='parameter file with the model tubes '
-                        '(default: config/rig.yaml of the project)')
-    ns = parser.parse_args(args)
-    try:
-        steps = analyze.extract_steps(analyze.read_experiment_bag(ns.bag))
-        tubes = analyze.load_tubes(ns.config)
-        result = analyze.calibrate_steps(steps, tubes)
-    except (OSError, ValueError, analyze.AnalysisError) as exc:
-        print(f'calibrate: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}',
-              file=sys.stderr)
-        return 2
-    print(result.describe())
-    return 0
-
-
-if __name__ == '__main__':
-    import sys
-    sys.exit(main())
+def calibrate_steps(steps, tubes) -> CalibrationResult:
+    """Fit the shear-modulus scale and hysteresis half-width to the settled steps of an
+    analysis (``steps.Steps``); ValueError with fewer than 3.
+    """
+    sel = steps.settled
+    if sel.sum() < 3:
+        raise ValueError(f'calibration: only {int(sel.sum())} settled steps')
+    return fit(tubes, steps.input[sel], steps.direction[sel], steps.reading[sel],
+               float(np.median(steps.translation[sel])))

@@ -1,0 +1,224 @@
+"""The rclpy scaffolding every node of the project shares: parameters, start-up, ``main``.
+
+- :func:`declare_parameters` declares a node's parameters from their
+  :class:`~ctr_msgs_py.parameters.ParameterSpec` (descriptor with description, units,
+  range and choices) and checks the start-up values with the same specs.
+- :func:`accept_integers_for_doubles` and :func:`refuse_bad_changes` are the pre-set and
+  on-set callbacks that keep runtime changes (``ros2 param set``) to the same rules.
+- :func:`run_node` is the whole ``main()`` of a node: the parameter files and ``-p``
+  values are checked before rcl sees them, the node is built and spun, and a bad
+  configuration ends the process with one line and exit status 2, never a traceback.
+- :class:`StopRequest` counts SIGINT/SIGTERM for processes that stop in their own way.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from .param_file import ParameterFileError, array_problem, ros_arguments
+from .parameters import EXIT_BAD_CONFIG, ConfigError, ParameterSpec
+
+__all__ = ['descriptor', 'declare_parameters', 'accept_integers_for_doubles',
+           'refuse_bad_changes', 'startup_problem', 'run_node', 'StopRequest',
+           'EXIT_BAD_CONFIG']
+
+StartupCheck = Callable[[Mapping[str, Any]], None]
+"""Checks a node's start-up parameters (file sections and ``-p``, flattened); raises
+ConfigError (or ValueError) ``parameter: reason``."""
+
+
+def descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of ``spec``: description, constraints and range."""
+    d = ParameterDescriptor(name=name, description=spec.description,
+                            additional_constraints=spec.constraints(),
+                            read_only=spec.read_only)
+    if spec.bounds is not None and spec.kind == 'float':
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.bounds[0]),
+                                                     to_value=float(spec.bounds[1]), step=0.0)]
+    elif spec.bounds is not None and spec.kind == 'int':
+        d.integer_range = [IntegerRange(from_value=int(spec.bounds[0]),
+                                        to_value=int(spec.bounds[1]), step=1)]
+    return d
+
+
+_LIST_TYPES = {'str_list': Parameter.Type.STRING_ARRAY, 'float_list': Parameter.Type.DOUBLE_ARRAY}
+
+
+def declare_parameters(node, specs: Mapping[str, ParameterSpec], prefix: str = '') -> dict:
+    """Declare ``prefix + name`` for every spec; return the checked start-up values.
+
+    The start-up value (``--params-file``, ``-p``) is first read through an untyped
+    declaration, checked and converted by its spec (an integer becomes a double where a
+    double is expected), then declared with its type and descriptor. Raises ConfigError.
+    """
+    values = {}
+    for name, spec in specs.items():
+        full = prefix + name
+        given = node.declare_parameter(full, spec.default,
+                                       ParameterDescriptor(dynamic_typing=True)).value
+        value = spec.check(full, given)
+        node.undeclare_parameter(full)
+        typed = value
+        if value == [] and spec.kind in _LIST_TYPES:
+            typed = _LIST_TYPES[spec.kind]   # rclpy cannot tell an empty list's type
+        node.declare_parameter(full, typed, descriptor(full, spec), ignore_override=True)
+        values[full] = value
+    return values
+
+
+def _as_double(parameter: Parameter) -> Parameter:
+    value = parameter.value
+    if parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(value))
+    if parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in value])
+    return parameter
+
+
+def accept_integers_for_doubles(node, parameters: Sequence[Parameter]) -> list[Parameter]:
+    """Pre-set callback: integers given for declared double (array) parameters become
+    doubles, so ``ros2 param set /ctr_model tubes.outer.precurvature 4`` works.
+
+    ``node.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(node, ps))``
+    """
+    doubles = (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY)
+    return [_as_double(p) if node.has_parameter(p.name)
+            and node.get_parameter(p.name).type_ in doubles else p for p in parameters]
+
+
+def refuse_bad_changes(specs: Mapping[str, ParameterSpec],
+                       parameters: Sequence[Parameter]) -> SetParametersResult:
+    """On-set check of proposed changes against their specs (``specs`` keyed by full name):
+    unsuccessful with a one-line ``parameter: reason`` for the first bad one.
+    """
+    for parameter in parameters:
+        spec = specs.get(parameter.name)
+        if spec is None:
+            continue
+        if parameter.type_ == Parameter.Type.NOT_SET:
+            return SetParametersResult(successful=False, reason=f'{parameter.name}: cannot be unset')
+        try:
+            spec.check(parameter.name, parameter.value)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)
+
+
+def startup_problem(node_name: str, argv: Sequence[str],
+                    check: StartupCheck | None = None) -> str | None:
+    """One line saying what is wrong with the parameter files and ``-p`` values of
+    ``argv`` for ``node_name``, or None. Each file must exist, be valid YAML in the ROS
+    format and have a section for the node (its own or ``/**``); ``check`` then sees the
+    merged values (files, then ``-p``).
+    """
+    args = ros_arguments(argv)
+    if args.problem:
+        return args.problem
+    try:
+        values = args.parameters(node_name)
+    except ParameterFileError as exc:
+        return str(exc)
+    for name, value in args.overrides.items():
+        problem = array_problem(name, value)
+        if problem:
+            return problem
+    if check is None or not values:
+        return None
+    try:
+        check(values)
+    except ValueError as exc:
+        parameter = getattr(exc, 'parameter', None)
+        if parameter in args.overrides or not args.params_files:
+            return f'{exc} (-p {parameter})' if parameter else str(exc)
+        return f'{exc} (params-file {", ".join(args.params_files)})'
+    return None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def run_node(factory: Callable[[], Any], node_name: str, args: Sequence[str] | None = None, *,
+             startup_check: StartupCheck | None = None,
+             spin: Callable[[Any], None] = rclpy.spin, ros_signal_handlers: bool = True) -> int:
+    """The ``main()`` of a node: check the start-up configuration, start ROS, build the
+    node with ``factory()``, ``spin(node)`` until shutdown, clean up. Returns the exit
+    status: 0, or 2 with one line ``node_name: parameter: reason`` on stderr for a
+    configuration that cannot be used.
+
+    ``ros_signal_handlers=False`` leaves SIGINT/SIGTERM to the node (see StopRequest),
+    for a node that must still take queued messages after a signal.
+    """
+    argv = list(sys.argv if args is None else args)
+    problem = startup_problem(node_name, argv, startup_check)
+    if problem:
+        print(f'{node_name}: {problem}', file=sys.stderr, flush=True)
+        return EXIT_BAD_CONFIG
+    options = SignalHandlerOptions.ALL if ros_signal_handlers else SignalHandlerOptions.NO
+    try:
+        rclpy.init(args=argv, signal_handler_options=options)
+    except Exception as exc:  # rcl's own parse errors are multi-line RCLErrors
+        print(f'{node_name}: cannot start ROS: {_one_line(exc)}', file=sys.stderr, flush=True)
+        return EXIT_BAD_CONFIG
+    node = None
+    status = 0
+    try:
+        node = factory()
+        spin(node)
+    except ConfigError as exc:
+        print(f'{node_name}: {exc}', file=sys.stderr, flush=True)
+        status = EXIT_BAD_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        # SIGINT/SIGTERM shut the context down from rclpy's signal handler, possibly in the
+        # middle of a callback, whose publish then fails: that is a normal stop.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class StopRequest:
+    """SIGINT and SIGTERM, counted: true once one arrived.
+
+    ``with StopRequest() as stop:`` installs it for both signals and restores the previous
+    handlers on exit. ``raise_after=n``: the (n+1)-th signal raises KeyboardInterrupt
+    (the user insists).
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, raise_after: int | None = None):
+        self.count = 0
+        self.raise_after = raise_after
+        self._previous: dict = {}
+
+    def __call__(self, signum=None, frame=None) -> None:
+        self.count += 1
+        if self.raise_after is not None and self.count > self.raise_after:
+            raise KeyboardInterrupt
+
+    def __bool__(self) -> bool:
+        return self.count > 0
+
+    def __enter__(self) -> 'StopRequest':
+        self._previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,130 @@
+"""Analyse a recorded twist experiment: bag -> twist.csv, summary.json, plots, calibration.
+
+Outputs (in the output folder, default the bag's parent; existing files are not
+overwritten without ``force``): ``twist.csv``, ``summary.json``, ``fig8_twist.png`` (model
+line, forward readings averaged over repetitions as dots), ``fig9_hysteresis.png``
+(forward and reverse readings, the largest difference annotated in degrees and in % of
+full scale), ``centerline_3d.png`` (the core's centerline at several inputs) and
+``calibration.png`` (residuals before and after the fit). Angles in the outputs are in
+degrees (the paper's unit; the bag is in rad).
+"""
+from __future__ import annotations
+
+import csv
+from datetime import datetime
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ctr_model.params import default_params_file, load_tube_set
+
+from ..bag import read as bag_read
+from ..rig import PAPER_LOOP_PERCENT, PAPER_LOOP_WIDTH_DEG
+from .calibration import calibrate_steps
+from .plots import plot_calibration, plot_centerline, plot_fig8, plot_fig9
+from .statistics import summarize
+from .steps import AnalysisError, Steps, extract_steps, read_experiment_bag
+
+__all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline']
+
+OUTPUT_FILES = {
+    'csv': 'twist.csv',
+    'summary': 'summary.json',
+    'fig8': 'fig8_twist.png',
+    'fig9': 'fig9_hysteresis.png',
+    'centerline': 'centerline_3d.png',
+    'calibration': 'calibration.png',
+}
+
+
+def _inside(folder: Path, name: str) -> Path:
+    """``folder / name``, refusing anything that would land outside ``folder``."""
+    path = (folder / name).resolve()
+    if path.parent != folder.resolve():
+        raise AnalysisError(f'output {name!r} would leave the folder {folder}')
+    return path
+
+
+def write_csv(steps: Steps, path: Path) -> None:
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['step', 'time_s', 'repetition', 'direction', 'input_deg', 'reading_deg',
+                    'model_deg', 'error_deg', 'translation_m', 'settled'])
+        for i in range(len(steps)):
+            def deg(v):
+                return '' if not np.isfinite(v) else f'{math.degrees(v):.6f}'
+            w.writerow([i, f'{steps.time[i] - steps.time[0]:.6f}', int(steps.repetition[i]),
+                        'forward' if steps.direction[i] > 0 else 'reverse',
+                        deg(steps.input[i]), deg(steps.reading[i]), deg(steps.model[i]),
+                        deg(steps.error[i]), f'{steps.translation[i]:.6g}',
+                        int(bool(steps.settled[i]))])
+
+
+def analyze(bag_path: str | Path, output: str | Path | None = None,
+            config: str | Path | None = None, calibrate: bool = True,
+            force: bool = False) -> dict[str, Any]:
+    """Analyse the bag; write the outputs into ``output``; return the summary dict.
+
+    The summary gets an ``outputs`` entry: file kind -> file name (relative to output).
+    """
+    bag_path = Path(bag_path)
+    out = Path(output) if output is not None else bag_path.resolve().parent
+    paths = {kind: _inside(out, name) for kind, name in OUTPUT_FILES.items()}
+    if not force:
+        existing = [p.name for p in paths.values() if p.exists()]
+        if existing:
+            raise AnalysisError(f'{out} already holds {", ".join(existing)}; '
+                                f'use --output or --force')
+    config = Path(config) if config else default_params_file()
+    tubes = load_tube_set(config)
+    bag = read_experiment_bag(bag_path)
+    steps = extract_steps(bag, tubes)
+    counts = bag_read.topic_counts(bag_path)
+    result = calibrate_steps(steps, tubes) if calibrate and steps.settled.sum() >= 3 else None
+    summary = summarize(steps, counts, result)
+    summary['bag'] = str(bag_path)
+    summary['config'] = str(config)
+    summary['analysed_at'] = datetime.now().isoformat(timespec='seconds')
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(steps, paths['csv'])
+    plot_fig8(steps, paths['fig8'], tubes)
+    plot_fig9(steps, summary, paths['fig9'])
+    plot_centerline(steps, tubes, paths['centerline'])
+    written = ['csv', 'fig8', 'fig9', 'centerline']
+    if result is not None:
+        plot_calibration(steps, tubes, result, paths['calibration'])
+        written.append('calibration')
+    written.append('summary')
+    summary['outputs'] = {kind: OUTPUT_FILES[kind] for kind in written}
+    paths['summary'].write_text(json.dumps(summary, indent=2) + '\n')
+    return summary
+
+
+def headline(summary: dict) -> str:
+    """The few numbers a researcher looks at first, one per line."""
+    big = summary['largest_forward_reverse_difference']
+    err = summary['model_error']
+    p = summary['protocol']
+    lines = [f'steps: {p["steps"]} ({p["settled_steps"]} settled), {p["repetitions"]} '
+             f'repetition(s), input {p["input_min_deg"]:.0f} -> {p["input_max_deg"]:.0f} deg']
+    if big['value_deg'] is not None:
+        lines.append(f'largest forward/reverse difference: {big["value_deg"]:.1f} deg '
+                     f'({big["percent_of_full_scale"]:.1f} % of full scale) at input '
+                     f'{big["at_input_deg"]:.0f} deg   [paper: {PAPER_LOOP_WIDTH_DEG:g} deg, '
+                     f'{PAPER_LOOP_PERCENT:g} %]')
+    avg = err['averaged_over_repetitions']
+    if avg['rms_deg'] is not None:
+        lines.append(f'model error (reading - model): RMS {avg["rms_deg"]:.2f} deg, largest '
+                     f'{avg["max_abs_deg"]:.2f} deg (mean over repetitions); forward average: '
+                     f'RMS {err["forward_average"]["rms_deg"]:.2f} deg')
+    cal = summary.get('calibration')
+    if cal:
+        lines.append(f'calibration: G scale {cal["shear_modulus_scale"]:.4f} +/- '
+                     f'{cal["shear_modulus_scale_uncertainty"]:.4f}, hysteresis half-width '
+                     f'{cal["hysteresis_half_width_deg"]:.2f} +/- '
+                     f'{cal["hysteresis_half_width_uncertainty_deg"]:.2f} deg; RMS '
+                     f'{cal["rms_before_deg"]:.2f} -> {cal["rms_after_deg"]:.2f} deg')
+    return '\n'.join(lines)

@@ -1,0 +1,148 @@
+"""Statistics of an experiment's steps: per-direction means, the loop width, model errors,
+and the summary.json content (angles in degrees, the paper's unit).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .calibration import CalibrationResult
+from .steps import Steps
+
+__all__ = ['leg_means', 'largest_difference', 'summarize', 'clean_json']
+
+
+def _key(values: np.ndarray) -> np.ndarray:
+    """Inputs as integer keys in micro-radians, so equal commands group together."""
+    return np.round(values * 1e6).astype(np.int64)
+
+
+def leg_means(steps: Steps, direction: int, repetition: int | None = None):
+    """(inputs, mean reading, mean model) per distinct input of one direction (settled
+    steps only; one repetition or all), sorted by input.
+    """
+    sel = (steps.direction == direction) & steps.settled
+    if repetition is not None:
+        sel &= steps.repetition == repetition
+    keys = _key(steps.input[sel])
+    if keys.size == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    count = np.bincount(inverse)
+    mean = lambda v: np.bincount(inverse, weights=v) / count  # noqa: E731
+    return (mean(steps.input[sel]), mean(steps.reading[sel]), mean(steps.model[sel]))
+
+
+def largest_difference(steps: Steps, repetition: int | None = None) -> dict[str, Any]:
+    """Largest |forward - reverse| reading over the inputs both directions share."""
+    xf, yf, _ = leg_means(steps, +1, repetition)
+    xr, yr, _ = leg_means(steps, -1, repetition)
+    common, i_f, i_r = np.intersect1d(_key(xf), _key(xr), return_indices=True)
+    if common.size == 0:
+        return {'value_deg': None, 'at_input_deg': None, 'forward_deg': None,
+                'reverse_deg': None, 'shared_inputs': 0}
+    diff = np.abs(yf[i_f] - yr[i_r])
+    k = int(np.argmax(diff))
+    return {'value_deg': math.degrees(diff[k]), 'at_input_deg': math.degrees(xf[i_f[k]]),
+            'forward_deg': math.degrees(yf[i_f[k]]), 'reverse_deg': math.degrees(yr[i_r[k]]),
+            'shared_inputs': int(common.size)}
+
+
+def _errors(err: np.ndarray) -> dict[str, Any]:
+    err = err[np.isfinite(err)]
+    if err.size == 0:
+        return {'rms_deg': None, 'max_abs_deg': None, 'mean_deg': None, 'samples': 0}
+    return {'rms_deg': math.degrees(float(np.sqrt(np.mean(err ** 2)))),
+            'max_abs_deg': math.degrees(float(np.max(np.abs(err)))),
+            'mean_deg': math.degrees(float(np.mean(err))), 'samples': int(err.size)}
+
+
+def _mean_of(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+
+
+def summarize(steps: Steps, counts: dict[str, int],
+              calibration: CalibrationResult | None = None) -> dict[str, Any]:
+    """The summary.json content (angles in degrees)."""
+    span = float(np.max(steps.input) - np.min(steps.input)) if len(steps) else 0.0
+    full_scale = math.degrees(span) if span > 0 else 360.0
+    per_rep = []
+    for rep in range(1, steps.repetitions + 1):
+        sel = steps.repetition == rep
+        width = largest_difference(steps, rep)
+        per_rep.append({
+            'repetition': rep,
+            'steps': int(sel.sum()),
+            'settled_steps': int((sel & steps.settled).sum()),
+            'largest_forward_reverse_difference_deg': width['value_deg'],
+            'at_input_deg': width['at_input_deg'],
+            'model_error': _errors(steps.error[sel]),
+            'forward_model_error': _errors(steps.error[sel & (steps.direction > 0)]),
+        })
+    overall = largest_difference(steps)
+    xf, yf, mf = leg_means(steps, +1)
+    value = overall['value_deg']
+    summary: dict[str, Any] = {
+        'largest_forward_reverse_difference': {
+            **overall,
+            'percent_of_full_scale': (100.0 * value / full_scale) if value is not None else None,
+            'full_scale_deg': full_scale,
+            'from': 'readings averaged over repetitions, per direction',
+        },
+        'model_error': {
+            'definition': 'reading - model prediction; settled steps, both directions',
+            'per_repetition': [{'repetition': r['repetition'], **r['model_error']}
+                               for r in per_rep],
+            'averaged_over_repetitions': {
+                'rms_deg': _mean_of([r['model_error']['rms_deg'] for r in per_rep]),
+                'max_abs_deg': _mean_of([r['model_error']['max_abs_deg'] for r in per_rep]),
+            },
+            'all_steps': _errors(steps.error),
+            'forward_average': {
+                'definition': 'forward readings averaged over repetitions - model (Fig. 8)',
+                **_errors(yf - mf),
+            },
+        },
+        'repetitions': per_rep,
+        'protocol': {
+            'steps': len(steps),
+            'settled_steps': int(steps.settled.sum()),
+            'unsettled_steps': int((~steps.settled).sum()),
+            'repetitions': steps.repetitions,
+            'input_min_deg': math.degrees(float(np.min(steps.input))),
+            'input_max_deg': math.degrees(float(np.max(steps.input))),
+            'step_deg': (round(math.degrees(float(np.median(np.abs(
+                np.diff(steps.input)[np.diff(steps.input) != 0])))), 9)
+                if np.any(np.diff(steps.input) != 0) else None),
+            'translation_m': float(np.median(steps.translation)),
+            'duration_s': float(steps.time[-1] - steps.time[0]) if len(steps) > 1 else 0.0,
+            'segmentation': steps.segmentation,
+            'model_source': steps.model_source,
+            'model_predictions_from_bag': (int(steps.model_in_bag.sum())
+                                           if steps.model_in_bag is not None else None),
+        },
+        'message_counts': dict(sorted(counts.items())),
+        'calibration': calibration.as_dict() if calibration is not None else None,
+    }
+    return clean_json(summary)
+
+
+def clean_json(value):
+    """NaN/inf -> None, numpy scalars -> Python, for strict JSON."""
+    if isinstance(value, dict):
+        return {k: clean_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [clean_json(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value

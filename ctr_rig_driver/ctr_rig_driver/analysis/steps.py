@@ -1,0 +1,322 @@
+"""Pairing a recorded experiment into steps: each input with its settled reading and model.
+
+Works on any rosbag2 bag holding the contract's topics, whoever recorded it (this
+project's recorder or ``ros2 bag record`` on a real rig). Everything is paired from the
+bag itself, never from the runner's state:
+
+* steps: each rotation command (``ROTATION_COMMAND`` Float64, or ``JOINT_COMMANDS``
+  naming ``inner_rotation``) opens a step that lasts until the next command (the last one
+  until the end of the bag). A bag without commands (a rig turned by hand) is split into
+  the plateaus of the rig's measured rotation instead.
+* reading: the disk reading (``RIG_DISK_READING_STAMPED`` paired by stamp, else
+  ``RIG_DISK_READING``) of the last rig sample (``RIG_JOINT_STATES``) that shows the rig
+  settled on the commanded input (``ctr_rig_driver.rig``), in the run of such samples
+  after the command (see ``extract_steps``). A step where the rig never got there is
+  *unsettled*: kept in twist.csv, left out of the statistics.
+* model prediction: the ``MODEL_DISTAL_TWIST`` the model made for the step's input (paired
+  in order with ``MODEL_JOINT_STATES``, the joint values of each prediction), else the
+  last twist of the step; where the bag has none (the model node skips superseded
+  commands), the mechanics core's twist for the configured tubes.
+* direction: +1 (forward, counter-clockwise) where the input rises, -1 where it falls; a
+  repeated input takes the direction of the next change (so 0 -> 360 is forward including
+  both ends, 359 -> 0 reverse). A repetition starts at each reverse -> forward turn.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ctr_model.params import load_tube_set
+from ctr_msgs_py import contract
+
+from ..bag import read as bag_read
+from ..rig import DEGREE, at_rest, on_target
+from .calibration import model_twist
+
+__all__ = ['AnalysisError', 'TOPICS', 'Steps', 'read_experiment_bag', 'extract_steps']
+
+TOPICS = (contract.ROTATION_COMMAND, contract.JOINT_COMMANDS, contract.TRANSLATION_COMMAND,
+          contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
+          contract.RIG_DISK_READING_STAMPED, contract.MODEL_DISTAL_TWIST,
+          contract.MODEL_JOINT_STATES)
+
+
+class AnalysisError(Exception):
+    """A bag that cannot be analysed; ``str()`` is one line."""
+
+
+@dataclass
+class Steps:
+    """One entry per protocol step. Angles rad, translation m, times s since the epoch."""
+
+    time: np.ndarray
+    input: np.ndarray
+    translation: np.ndarray
+    direction: np.ndarray
+    repetition: np.ndarray
+    reading: np.ndarray
+    model: np.ndarray
+    settled: np.ndarray
+    model_source: str = 'bag'
+    """'bag': predictions from MODEL_DISTAL_TWIST; 'core': computed here; 'mixed'."""
+    segmentation: str = 'commands'
+    """'commands' or 'plateaus' (no commands in the bag)."""
+    model_in_bag: np.ndarray | None = None
+    """Per step: whether the prediction came from the bag (else from the core)."""
+
+    def __len__(self) -> int:
+        return int(self.input.size)
+
+    @property
+    def error(self) -> np.ndarray:
+        """reading - model, rad (NaN where either is missing or the step is unsettled)."""
+        return np.where(self.settled, self.reading - self.model, np.nan)
+
+    @property
+    def repetitions(self) -> int:
+        return int(self.repetition.max()) if len(self) else 0
+
+
+def read_experiment_bag(path: str | Path) -> dict[str, list]:
+    """The contract's experiment topics of the bag at ``path``; AnalysisError if unreadable."""
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file():
+        raise AnalysisError(f'{path}: not a rosbag2 bag folder (no metadata.yaml)')
+    try:
+        return bag_read.read_bag(path, TOPICS)
+    except Exception as exc:  # rosbags raises several types for damaged bags
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise AnalysisError(f'{path}: cannot read the bag ({why})') from None
+
+
+def _joint_commands(bag, joint: str) -> tuple[np.ndarray, np.ndarray]:
+    t, values = bag_read.joint_state_series(bag, contract.JOINT_COMMANDS, [joint])
+    keep = np.isfinite(values[:, 0])
+    return t[keep], values[keep, 0]
+
+
+def _commands(bag, float_topic: str, joint: str) -> tuple[np.ndarray, np.ndarray]:
+    t1, v1 = bag_read.float64_series(bag, float_topic)
+    t2, v2 = _joint_commands(bag, joint)
+    t = np.concatenate([t1, t2])
+    v = np.concatenate([v1, v2])
+    order = np.argsort(t, kind='stable')
+    return t[order], v[order]
+
+
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+
+
+def _rig_ticks(bag) -> dict[str, np.ndarray]:
+    """The rig's samples, one per joint state, in the order the rig published them.
+
+    ``t``: bag log time, s; ``rotation``, ``rotation_velocity`` (NaN if not published),
+    ``translation``; ``disk``: the disk reading of the same sample, rad: from
+    RIG_DISK_READING_STAMPED by header stamp when the bag has it, else the RIG_DISK_READING
+    received next after the joint state (the driver publishes the joint states first), else
+    the latest before it; NaN where there is none.
+    """
+    items = bag.get(contract.RIG_JOINT_STATES, [])
+    t, pos = bag_read.joint_state_series(bag, contract.RIG_JOINT_STATES,
+                                      [contract.INNER_ROTATION, contract.INNER_TRANSLATION])
+    vel = np.full(len(items), np.nan)
+    stamps = np.zeros(len(items), dtype=np.int64)
+    for row, (_, msg) in enumerate(items):
+        stamps[row] = _stamp_ns(msg)
+        names = list(msg.name)
+        if contract.INNER_ROTATION in names:
+            i = names.index(contract.INNER_ROTATION)
+            if i < len(msg.velocity):
+                vel[row] = msg.velocity[i]
+    disk = np.full(len(items), np.nan)
+    stamped = bag.get(contract.RIG_DISK_READING_STAMPED, [])
+    by_stamp = {}
+    for _, msg in stamped:
+        names = list(msg.name)
+        if contract.DISK_READING_JOINT in names:
+            i = names.index(contract.DISK_READING_JOINT)
+            if i < len(msg.position) and _stamp_ns(msg) != 0:
+                by_stamp[_stamp_ns(msg)] = float(msg.position[i])
+    if by_stamp and stamps.any():
+        disk = np.array([by_stamp.get(int(s), np.nan) for s in stamps])
+    t_disk, v_disk = bag_read.float64_series(bag, contract.RIG_DISK_READING)
+    missing = np.isnan(disk)
+    if missing.any() and t_disk.size:
+        nxt = np.searchsorted(t_disk, t, side='left')  # first reading at or after the state
+        bound = np.append(t[1:], np.inf)               # ... and before the next state
+        pick = np.where((nxt < t_disk.size) & (t_disk[np.minimum(nxt, t_disk.size - 1)] < bound),
+                        nxt, nxt - 1)
+        ok = missing & (pick >= 0)
+        disk[ok] = v_disk[pick[ok]]
+    return {'t': t, 'rotation': pos[:, 0], 'translation': pos[:, 1],
+            'rotation_velocity': vel, 'disk': disk}
+
+
+def _disk(bag) -> tuple[np.ndarray, np.ndarray]:
+    t, v = bag_read.float64_series(bag, contract.RIG_DISK_READING)
+    if t.size == 0:
+        t, pos = bag_read.joint_state_series(bag, contract.RIG_DISK_READING_STAMPED,
+                                          [contract.DISK_READING_JOINT])
+        v = pos[:, 0]
+    return t, v
+
+
+def _plateaus(t: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, tol: float):
+    """Steps from the rig's own motion: runs of samples at rest at one position.
+
+    Returns (start times, end times, positions): a step ends at the first sample after its
+    run (the rig moving again), so the disk reading published with its last still sample
+    belongs to it.
+    """
+    still = np.isfinite(rotation) & np.array([at_rest(v) or not np.isfinite(v) for v in velocity],
+                                             dtype=bool)
+    starts, ends, values = [], [], []
+    i = 0
+    while i < t.size:
+        if not still[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < t.size and still[j + 1] and on_target(rotation[j + 1], rotation[i], tol):
+            j += 1
+        end = t[j + 1] if j + 1 < t.size else np.inf
+        if j > i:  # at least two samples at rest: a plateau
+            starts.append(t[i])
+            ends.append(end)
+            values.append(rotation[i])
+        i = j + 1
+    return np.asarray(starts), np.asarray(ends), np.asarray(values)
+
+
+def _directions(inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(direction, repetition) per step: +1 where the input rose to this step, -1 where it
+    fell; a repeated input (and the first step) takes the direction of the next change,
+    forward if none follows. A repetition starts at each reverse -> forward turn.
+    """
+    n = inputs.size
+    change = np.sign(np.diff(inputs)).astype(int)  # change[i]: from step i to step i + 1
+    upcoming = np.zeros(n, dtype=int)  # upcoming[i]: first nonzero change[k], k >= i
+    nxt = 0
+    for i in range(n - 1, -1, -1):
+        if i < n - 1 and change[i] != 0:
+            nxt = change[i]
+        upcoming[i] = nxt
+    direction = np.zeros(n, dtype=int)
+    for i in range(n):
+        came = change[i - 1] if i > 0 else 0
+        direction[i] = came or upcoming[i] or (direction[i - 1] if i > 0 else 1)
+    repetition = np.ones(n, dtype=int)
+    for i in range(1, n):
+        repetition[i] = repetition[i - 1] + (1 if direction[i - 1] < 0 < direction[i] else 0)
+    return direction, repetition
+
+
+def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
+    """Pair each protocol step's input with its settled reading and model prediction.
+
+    A step's reading is the disk reading of the last rig sample at rest at the commanded
+    input (within half the indexer's resolution) in the run of such samples that starts
+    after its command. The run may reach past the next command as long as the rig has not
+    moved yet (bag log times are receive times, and the sample the runner settled on can
+    reach the recorder just after the next command does), but not past the command after.
+
+    Args:
+        bag: ``read_experiment_bag`` result (topic -> [(t_ns, msg)]).
+        tubes: TubeSet for the core's predictions where the bag has none (loaded from the
+            default config if needed).
+        resolution: the indexer's resolution, rad.
+    """
+    t_cmd, cmd = _commands(bag, contract.ROTATION_COMMAND, contract.INNER_ROTATION)
+    ticks = _rig_ticks(bag)
+    t_js, rot, vel = ticks['t'], ticks['rotation'], ticks['rotation_velocity']
+    t_model, model = bag_read.float64_series(bag, contract.MODEL_DISTAL_TWIST)
+    tol = 0.5 * resolution
+    segmentation = 'commands'
+    ends = np.append(t_cmd[1:], np.inf)
+    if t_cmd.size == 0:
+        t_cmd, ends, cmd = _plateaus(t_js, rot, vel, tol)
+        segmentation = 'plateaus'
+    if t_cmd.size == 0:
+        raise AnalysisError('no steps: the bag has no rotation commands '
+                            f'({contract.ROTATION_COMMAND}, {contract.JOINT_COMMANDS}) and '
+                            f'no rig joint states ({contract.RIG_JOINT_STATES}) to segment')
+    t_disk, disk = _disk(bag)
+    if t_disk.size == 0:
+        raise AnalysisError(f'no disk readings ({contract.RIG_DISK_READING} or '
+                            f'{contract.RIG_DISK_READING_STAMPED}) in the bag')
+    n = t_cmd.size
+    hard_ends = np.append(ends[1:], np.inf) if segmentation == 'commands' else ends
+    reading = np.full(n, np.nan)
+    prediction = np.full(n, np.nan)
+    translation = np.full(n, np.nan)
+    settled = np.zeros(n, dtype=bool)
+    previous = np.append(np.nan, rot[:-1])
+    rest = np.array([at_rest(v, r, p) for v, r, p in zip(vel, rot, previous)], dtype=bool)
+    usable = rest & np.isfinite(ticks['disk'])
+    # The model publishes its twist and the joint values it solved for together, once per
+    # solve: pair them in order, so a late prediction still finds its input.
+    t_mj, model_joints = bag_read.joint_state_series(bag, contract.MODEL_JOINT_STATES,
+                                                  [contract.INNER_ROTATION])
+    model_for = None
+    if t_mj.size and t_model.size:
+        if t_mj.size == t_model.size:
+            model_for = model_joints[:, 0]
+        else:  # some missing (recording started late): the next one before the next twist
+            k = np.searchsorted(t_mj, t_model, side='left')
+            bound = np.append(t_model[1:], np.inf)
+            ok = (k < t_mj.size) & (t_mj[np.minimum(k, t_mj.size - 1)] < bound)
+            model_for = np.where(ok, model_joints[np.minimum(k, t_mj.size - 1), 0], np.nan)
+    for i in range(n):
+        if t_js.size:
+            j = int(np.searchsorted(t_js, t_cmd[i], side='left'))
+            first = last = None
+            while j < t_js.size and t_js[j] < hard_ends[i]:
+                at = usable[j] and on_target(rot[j], cmd[i], tol)
+                if at:
+                    first = j if first is None else first
+                    last = j
+                elif first is not None or t_js[j] >= ends[i]:
+                    break  # moved on after settling, or the next step has begun
+                j += 1
+            if last is not None:
+                reading[i] = ticks['disk'][last]
+                translation[i] = ticks['translation'][last]
+                settled[i] = True
+            else:
+                k = int(np.searchsorted(t_js, ends[i], side='left')) - 1
+                if k >= 0 and np.isfinite(ticks['disk'][k]) and t_js[k] >= t_cmd[i]:
+                    reading[i] = ticks['disk'][k]  # kept for the record, not for statistics
+                    translation[i] = ticks['translation'][k]
+        else:  # no joint states: the last disk reading of the step, taken as settled
+            a, b = np.searchsorted(t_disk, [t_cmd[i], ends[i]], side='left')
+            if b > a:
+                reading[i] = disk[b - 1]
+                settled[i] = True
+        if model_for is not None:  # the prediction made for this input, after the command
+            a, b = np.searchsorted(t_model, [t_cmd[i], hard_ends[i]], side='left')
+            hit = np.flatnonzero(np.abs(model_for[a:b] - cmd[i]) <= 1e-9)
+            if hit.size:
+                prediction[i] = model[a + hit[0]]
+        else:
+            a, b = np.searchsorted(t_model, [t_cmd[i], ends[i]], side='left')
+            if b > a:
+                prediction[i] = model[b - 1]
+    if np.all(np.isnan(translation)):
+        _, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
+        translation[:] = tr[-1] if tr.size else 0.0
+    translation = np.where(np.isnan(translation), np.nanmedian(translation), translation)
+    model_source = 'bag'
+    missing = np.isnan(prediction)
+    if missing.any():
+        tubes = tubes if tubes is not None else load_tube_set()
+        d = float(np.median(translation))
+        prediction[missing] = model_twist(tubes, cmd, d)[missing]
+        model_source = 'core' if missing.all() else 'mixed'
+    direction, repetition = _directions(cmd)
+    return Steps(time=t_cmd, input=cmd, translation=translation, direction=direction,
+                 repetition=repetition, reading=reading, model=prediction, settled=settled,
+                 model_source=model_source, segmentation=segmentation,
+                 model_in_bag=~missing)

@@ -1,0 +1,1 @@
+"""Bags: reading them back (``read``), and what the recorder needs to write them (``write``)."""

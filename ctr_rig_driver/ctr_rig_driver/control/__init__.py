@@ -1,0 +1,1 @@
+"""Control of the distal twist, ROS-free (``twist_loop``)."""

@@ -1,0 +1,140 @@
+"""The runner's link to the rig: a node in the runner's process that commands the rig
+exactly as ``ros2 topic pub`` does and watches its joint states and disk readings.
+"""
+from __future__ import annotations
+
+import math
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ctr_msgs_py import contract
+
+from ..rig import ROTATION_TOLERANCE, TRANSLATION_TOLERANCE, at_rest, on_target
+
+__all__ = ['RigLink']
+
+
+class RigLink:
+    """The runner's node: command publishers, rig subscriptions, settle detection."""
+
+    def __init__(self, command_topic: str):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(contract.EXPERIMENT_NODE, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.command_topic = command_topic
+        if command_topic == contract.JOINT_COMMANDS:
+            self.pub_rotation = self.node.create_publisher(JointState, contract.JOINT_COMMANDS,
+                                                           contract.COMMAND_QOS)
+        else:
+            self.pub_rotation = self.node.create_publisher(Float64, contract.ROTATION_COMMAND,
+                                                           contract.COMMAND_QOS)
+        self.pub_translation = self.node.create_publisher(Float64, contract.TRANSLATION_COMMAND,
+                                                          contract.COMMAND_QOS)
+        self.node.create_subscription(JointState, contract.RIG_JOINT_STATES, self._on_joints,
+                                      contract.STATE_QOS)
+        self.node.create_subscription(Float64, contract.RIG_DISK_READING, self._on_disk,
+                                      contract.STATE_QOS)
+        self.seq = 0
+        self.joints: list[tuple[int, float, float, float, float]] = []  # seq, rot, vrot, tr, vtr
+        self.disk: list[tuple[int, float]] = []
+        self.translation = 0.0
+
+    # -- callbacks: keep only what settle detection needs
+    def _on_joints(self, msg) -> None:
+        self.seq += 1
+        names = list(msg.name)
+
+        def get(seq, name):
+            if name in names:
+                i = names.index(name)
+                if i < len(seq):
+                    return float(seq[i])
+            return math.nan
+        self.joints.append((self.seq, get(msg.position, contract.INNER_ROTATION),
+                            get(msg.velocity, contract.INNER_ROTATION),
+                            get(msg.position, contract.INNER_TRANSLATION),
+                            get(msg.velocity, contract.INNER_TRANSLATION)))
+        if len(self.joints) > 64:
+            del self.joints[:32]
+
+    def _on_disk(self, msg) -> None:
+        self.seq += 1
+        self.disk.append((self.seq, float(msg.data)))
+        if len(self.disk) > 64:
+            del self.disk[:32]
+
+    def spin(self, timeout: float = 0.005) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    # -- commands, exactly as `ros2 topic pub` sends them
+    def command_rotation(self, rotation: float) -> int:
+        if self.command_topic == contract.JOINT_COMMANDS:
+            msg = JointState()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.name = [contract.INNER_ROTATION, contract.INNER_TRANSLATION]
+            msg.position = [float(rotation), float(self.translation)]
+        else:
+            msg = Float64(data=float(rotation))
+        mark = self.seq
+        self.pub_rotation.publish(msg)
+        return mark
+
+    def command_translation(self, translation: float) -> int:
+        self.translation = float(translation)
+        mark = self.seq
+        self.pub_translation.publish(Float64(data=float(translation)))
+        return mark
+
+    # -- settle detection
+    def settled(self, mark: int, rotation: float | None, translation: float | None,
+                samples: int) -> bool:
+        """Whether, since the message count ``mark``, a joint state showed the rig settled on
+        the targets (``ctr_rig_driver.rig``), and the disk then read the same ``samples``
+        times in a row.
+        """
+        at_rest_seq = None
+        previous = None
+        for seq, rot, vrot, tr, vtr in self.joints:
+            if seq <= mark:
+                previous = (rot, tr)
+                continue
+            ok = True
+            if rotation is not None:
+                ok &= on_target(rot, rotation, ROTATION_TOLERANCE)
+                ok &= at_rest(vrot, rot, previous[0] if previous else None)
+            if translation is not None:
+                ok &= on_target(tr, translation, TRANSLATION_TOLERANCE)
+                ok &= at_rest(vtr, tr, previous[1] if previous else None)
+            previous = (rot, tr)
+            if ok:
+                at_rest_seq = seq
+                break
+        if at_rest_seq is None:
+            return False
+        recent = [(s, v) for s, v in self.disk if s > mark]
+        if len(recent) < samples:
+            return False
+        last = recent[-samples:]
+        return last[-1][0] > at_rest_seq and all(v == last[-1][1] for _, v in last)
+
+    def heard_from_rig(self, mark: int) -> bool:
+        return bool(self.joints) and self.joints[-1][0] > mark
+
+    def subscribers(self, topic: str) -> set[str]:
+        return {info.node_name for info in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def publishers(self, topic: str) -> set[str]:
+        return {info.node_name for info in self.node.get_publishers_info_by_topic(topic)}
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)

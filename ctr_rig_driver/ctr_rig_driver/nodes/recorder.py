@@ -1,0 +1,303 @@
+"""Record ROS 2 topics into a rosbag2 bag (MCAP storage) through rosbags: node ``ctr_recorder``.
+
+Usage::
+
+    recorder --ros-args -p output:=runs/exp1/bag
+    recorder --ros-args -p topics:="['/ctr/joint_commands', '/diagnostics']"
+
+It discovers topics every ``discovery_period`` s and subscribes once to each topic that
+matches (``topics`` if given, else ``topic_regex``) and has a publisher. Messages are taken
+serialized (``raw=True``) and written byte for byte, so the bag holds exactly what went
+over the wire. The log time of a message (ns since the Unix epoch) is the DDS receive time
+(``log_time: receive``, as ``ros2 bag record``) or the publisher's source timestamp
+(``log_time: source``). Each connection carries the message definition, RIHS01 hash and
+the publishers' QoS (``ctr_rig_driver.bag.write``).
+
+Stopping: SIGINT and SIGTERM stop discovery, drain what has already arrived (until no
+message came for ``drain_quiet`` s, at most ``drain_timeout`` s), close the bag (MCAP
+summary and ``metadata.yaml``), print one summary line to stdout and exit 0; a second
+signal skips the drain. A bad parameter or an existing output folder: one line, exit 2.
+
+A SIGKILL loses what arrived since the last flush: every ``flush_period`` s the recorder
+closes the MCAP chunk and flushes the file (rosbags itself writes a chunk only at 1 MiB or
+on close); ``bag.read.read_mcap_tolerant`` reads every complete chunk of such a file.
+The flush uses rosbags' ``McapWriter.close_chunk()``, which is not documented API; without
+it the recorder warns once and keeps rosbags' behaviour. docs/guarantees.md gives the
+measured losses.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from datetime import datetime
+import functools
+from pathlib import Path
+import re
+import time
+from typing import Any
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rosbags.interfaces import Connection
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.typesys import get_typestore, Stores
+
+from ctr_msgs_py import contract
+from ctr_msgs_py.node import StopRequest, declare_parameters, run_node
+from ctr_msgs_py.parameters import ConfigError, ParameterSpec
+
+from ..bag.write import ensure_type, import_message_class, subscription_qos, to_rosbags_qos
+
+NODE_NAME = contract.RECORDER_NODE
+DEFAULT_REGEX = r'^/ctr/.*|^/diagnostics$'
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    'output': ParameterSpec('', 'bag folder to create (must not exist); empty: '
+                            'runs/<YYYYmmdd-HHMMSS>/bag relative to the working directory'),
+    'topics': ParameterSpec([], 'topics to record (absolute names); if set, topic_regex is '
+                            'ignored', list_of=str),
+    'topic_regex': ParameterSpec(DEFAULT_REGEX, 'Python regular expression (re.search) '
+                                 'selecting the topics to record when topics is not set'),
+    'discovery_period': ParameterSpec(0.5, 'period of the topic discovery', 's', (1e-3, 3600.0)),
+    'flush_period': ParameterSpec(1.0, 'close the MCAP chunk and flush the file this often, '
+                                  'bounding what a SIGKILL loses; 0: only every 1 MiB', 's',
+                                  (0.0, 3600.0)),
+    'status_period': ParameterSpec(5.0, 'period of the status log line; 0: off', 's',
+                                   (0.0, 3600.0)),
+    'drain_quiet': ParameterSpec(0.3, 'on shutdown, stop draining after this long without a '
+                                 'message', 's', (1e-3, 60.0)),
+    'drain_timeout': ParameterSpec(3.0, 'on shutdown, drain at most this long', 's', (0.0, 600.0)),
+    'qos_depth': ParameterSpec(1000, 'history depth of each subscription, messages',
+                               bounds=(1, 1_000_000)),
+    'log_time': ParameterSpec('receive', "bag log time of a message: the DDS receive time or "
+                              "the publisher's source timestamp, ns since the epoch",
+                              one_of=('receive', 'source')),
+}
+
+
+@dataclass
+class RecorderConfig:
+    """Checked recorder parameters (periods in s)."""
+
+    output: Path
+    topics: list[str]
+    topic_regex: re.Pattern[str] | None
+    discovery_period: float
+    flush_period: float
+    status_period: float
+    drain_quiet: float
+    drain_timeout: float
+    qos_depth: int
+    log_time: str
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> 'RecorderConfig':
+        """From checked parameter values; ConfigError for what the specs cannot say."""
+        output = values['output'] or str(Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
+                                         / 'bag')
+        topics = [t.strip() for t in values['topics']]
+        if any(not t for t in topics):
+            raise ConfigError('topics', 'empty topic name')
+        topics = [t if t.startswith('/') else '/' + t for t in topics]
+        regex = None
+        if not topics:
+            try:
+                regex = re.compile(values['topic_regex'])
+            except re.error as exc:
+                raise ConfigError('topic_regex', f'invalid regular expression '
+                                  f'{values["topic_regex"]!r}: {exc}') from None
+        plain = {k: v for k, v in values.items() if k not in ('output', 'topics', 'topic_regex')}
+        return cls(output=Path(output), topics=topics, topic_regex=regex, **plain)
+
+    def matches(self, topic: str) -> bool:
+        """Whether ``topic`` is to be recorded."""
+        if self.topics:
+            return topic in self.topics
+        return self.topic_regex.search(topic) is not None
+
+
+@dataclass
+class _Recorded:
+    """One recorded topic."""
+
+    connection: Connection
+    subscription: Any
+    count: int = 0
+
+
+@dataclass
+class _Stats:
+    total: int = 0
+    skipped: set[str] = field(default_factory=set)
+
+
+class Recorder(Node):
+    """Subscribes to matching topics and writes what it receives into an MCAP bag; raises
+    ConfigError when its parameters or output folder cannot be used.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.recorded: dict[str, _Recorded] = {}
+        self.stats = _Stats()
+        self.writer: Writer | None = None
+        self._timers: list[Any] = []
+        self._discovery_timer = None
+        self._flush_ok = True
+        self.config = RecorderConfig.from_values(declare_parameters(self, PARAMETERS))
+        self.start()
+
+    # -- life cycle ---------------------------------------------------------------------
+    def start(self) -> None:
+        """Create the bag and start discovering; ConfigError if the bag can't be made."""
+        config = self.config
+        taken = f'folder {config.output} already exists; choose another'
+        if config.output.exists():
+            raise ConfigError('output', taken)
+        writer = Writer(config.output, version=9, storage_plugin=StoragePlugin.MCAP)
+        try:
+            writer.open()
+        except WriterError:  # created by someone else between the check and now
+            raise ConfigError('output', taken) from None
+        except OSError as exc:
+            raise ConfigError('output', f'cannot create {config.output}: '
+                              f'{exc.strerror or exc}') from None
+        self.writer = writer
+        self._discovery_timer = self.create_timer(config.discovery_period, self.discover)
+        if config.flush_period > 0:
+            self._timers.append(self.create_timer(config.flush_period, self.flush))
+        if config.status_period > 0:
+            self._timers.append(self.create_timer(config.status_period, self._log_status))
+        what = (f'topics {config.topics}' if config.topics
+                else f'topics matching {config.topic_regex.pattern!r}')
+        self.get_logger().info(f'recording {what} into {config.output}')
+        self.discover()
+
+    def discover(self) -> None:
+        """Subscribe to every new matching topic that has a publisher."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.recorded or topic in self.stats.skipped:
+                continue
+            if not self.config.matches(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # QoS to record and to match come from the publishers
+            self._subscribe(topic, types, publishers)
+
+    def _subscribe(self, topic: str, types: list[str],
+                   publishers: list[TopicEndpointInfo]) -> None:
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f'{topic} has several types {types}; recording {msgtype}')
+        publishers = [p for p in publishers if p.topic_type == msgtype] or publishers
+        try:
+            msg_class = import_message_class(msgtype)
+            msgdef, rihs01 = ensure_type(self.typestore, msgtype)
+        except (ImportError, AttributeError, KeyError, ValueError) as exc:
+            self.get_logger().error(f'not recording {topic} ({msgtype}): {exc}')
+            self.stats.skipped.add(topic)
+            return
+        connection = self.writer.add_connection(
+            topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+            offered_qos_profiles=[to_rosbags_qos(p.qos_profile) for p in publishers])
+        recorded = _Recorded(connection, None)
+        recorded.subscription = self.create_subscription(
+            msg_class, topic, functools.partial(self._on_message, recorded),
+            subscription_qos(publishers, self.config.qos_depth), raw=True)
+        self.recorded[topic] = recorded
+        self.get_logger().info(f'subscribed to {topic} [{msgtype}]')
+
+    def _on_message(self, recorded: _Recorded, data: bytes, info: dict) -> None:
+        key = 'source_timestamp' if self.config.log_time == 'source' else 'received_timestamp'
+        stamp = info.get(key) if isinstance(info, dict) else None
+        self.writer.write(recorded.connection, int(stamp) if stamp else time.time_ns(), data)
+        recorded.count += 1
+        self.stats.total += 1
+
+    def flush(self) -> None:
+        """Write the pending MCAP chunk and flush the file, so a SIGKILL loses less."""
+        storage = self.writer.storage if self.writer is not None else None
+        if storage is None or not self._flush_ok:
+            return
+        try:
+            if not storage.chunk.msgs:
+                return
+            storage.close_chunk()
+            storage.bio.flush()
+        except AttributeError:
+            self._flush_ok = False
+            self.get_logger().warning(
+                'this rosbags version has no McapWriter.close_chunk(); data reaches the file '
+                'only in 1 MiB chunks (a SIGKILL loses up to 1 MiB)')
+
+    def _log_status(self) -> None:
+        self.get_logger().info(f'status: {self.summary()}')
+
+    def summary(self) -> str:
+        """Messages per recorded topic, one line."""
+        per_topic = ', '.join(f'{t}: {r.count}' for t, r in sorted(self.recorded.items()))
+        return f'{self.stats.total} messages ({per_topic or "no topics"})'
+
+    def stop_discovery(self) -> None:
+        """Stop discovering: no new subscriptions from now on."""
+        if self._discovery_timer is not None:
+            self._discovery_timer.cancel()
+
+    def run(self) -> None:
+        """Record until SIGINT/SIGTERM, then drain what has arrived (the bag is closed by
+        ``destroy_node``, whatever ends the run).
+        """
+        with StopRequest() as stop:
+            executor = SingleThreadedExecutor()
+            executor.add_node(self)
+            try:
+                while not stop:
+                    executor.spin_once(timeout_sec=0.1)
+                self.stop_discovery()
+                self.drain(executor, should_abort=lambda: stop.count > 1)
+            finally:
+                executor.shutdown(timeout_sec=0.5)
+
+    def drain(self, executor, should_abort=lambda: False) -> None:
+        """Take what has arrived: spin until quiet for drain_quiet s, drain_timeout s at most."""
+        start = last_change = time.monotonic()
+        last_total = self.stats.total
+        while not should_abort():
+            now = time.monotonic()
+            if (now - start >= self.config.drain_timeout
+                    or now - last_change >= self.config.drain_quiet):
+                break
+            executor.spin_once(timeout_sec=0.02)
+            if self.stats.total != last_total:
+                last_total, last_change = self.stats.total, time.monotonic()
+
+    def destroy_node(self) -> None:
+        """Close the bag, say what it holds, then destroy the node."""
+        if self.writer is not None and self.writer.storage is not None:
+            self.close_bag()
+            print(f'recorder: wrote {self.summary()} to {self.config.output}', flush=True)
+        super().destroy_node()
+
+    def close_bag(self) -> None:
+        """Unsubscribe and close the bag (summary, index and metadata.yaml)."""
+        for recorded in self.recorded.values():
+            if recorded.subscription is not None and self.context.ok():
+                self.destroy_subscription(recorded.subscription)
+                recorded.subscription = None
+        for timer in self._timers:
+            timer.cancel()
+        if self.writer is not None and self.writer.storage is not None:
+            self.writer.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; 0, or 2 for a bad parameter or output folder."""
+    # rclpy's own handlers would shut the context down on a signal, and then the messages
+    # still queued could no longer be taken: the recorder stops in its own way (run).
+    return run_node(Recorder, NODE_NAME, args, spin=Recorder.run, ros_signal_handlers=False)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

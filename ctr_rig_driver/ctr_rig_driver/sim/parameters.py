@@ -1,0 +1,110 @@
+"""The simulated rig's parameters, described once: :data:`PLANT_PARAMETERS`.
+
+The rig driver declares each as ``plant.<name>`` from these specs, ``experiment
+--plant-param`` checks against them, and :class:`PlantParameters` is the checked set the
+plant is built from. SI units: rad, m, s.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ctr_model.mechanics import MODELS
+from ctr_model.mechanics.tubes import DEFAULT_TRANSLATION_LIMITS
+from ctr_msgs_py.parameters import ConfigError, ParameterSpec
+
+from ..rig import DEGREE
+
+__all__ = ['PLANT_PARAMETERS', 'PlantParameters', 'MIN_FRICTION_NOISE']
+
+# Smallest non-zero friction_noise: the stick-slip element walks the twist path one slip at
+# a time (at least friction_noise / 2 each), so tinier thresholds would cost millions of
+# slips per turn while changing a 1 degree reading by nothing.
+MIN_FRICTION_NOISE = 1e-4
+
+PLANT_PARAMETERS: dict[str, ParameterSpec] = {
+    'rotation_rate': ParameterSpec(
+        2.0, 'speed of the indexer (inner tube rotation); 2 rad/s: a 1 degree step takes 8.7 ms',
+        'rad/s', (1e-3, 1000.0)),
+    'indexer_resolution': ParameterSpec(
+        DEGREE, "step of the indexer's scale (0: reads exactly)", 'rad', (0.0, math.pi / 2)),
+    'translation_rate': ParameterSpec(0.005, 'speed of the ball screw', 'm/s', (1e-6, 1.0)),
+    'translation_resolution': ParameterSpec(
+        1e-5, "step of the ball screw's scale (0: reads exactly)", 'm', (0.0, 0.01)),
+    'disk_resolution': ParameterSpec(
+        DEGREE, 'step of the graduated distal disk (0: reads exactly)', 'rad', (0.0, math.pi / 2)),
+    'hysteresis_width': ParameterSpec(
+        13.0 * DEGREE, 'forward/reverse difference of the saturated NiTi/friction hysteresis '
+        'loop of the twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures 14 deg '
+        'with the default noise and disk, as the paper measured', 'rad', (0.0, math.pi / 2)),
+    'hysteresis_elements': ParameterSpec(
+        8, 'play operators of the hysteresis (1: backlash with a parallelogram loop; more: '
+        'thresholds spread evenly up to the largest, a loop with rounded corners)', '', (1, 1000)),
+    'friction_noise': ParameterSpec(
+        0.5 * DEGREE, 'largest stick-slip error of the twist (breakaway thresholds drawn '
+        'uniformly from (friction_noise / 2, friction_noise]; 0: off)', 'rad', (0.0, 0.5),
+        note=f'0 or at least {MIN_FRICTION_NOISE} rad'),
+    'seed': ParameterSpec(0, 'seed of the stick-slip noise (same seed, same readings)', '',
+                          (0, 2**31 - 1)),
+    'shear_modulus_scale': ParameterSpec(
+        1.0, "factor on both tubes' shear modulus in the rig's own (\"true\") tubes, so the rig "
+        'can differ from the model', '', (0.1, 10.0)),
+    'model': ParameterSpec('torsion', 'mechanics model of the true distal twist', one_of=MODELS),
+}
+
+_DEFAULT = {name: spec.default for name, spec in PLANT_PARAMETERS.items()}
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """The simulated rig's parameters (see PLANT_PARAMETERS for each), checked on
+    construction, plus ``translation_limits`` (lower, upper) m: the ball screw's end stops,
+    the tubes' translation limits. Errors are ValueError ``name: reason``.
+    """
+
+    rotation_rate: float = _DEFAULT['rotation_rate']
+    indexer_resolution: float = _DEFAULT['indexer_resolution']
+    translation_rate: float = _DEFAULT['translation_rate']
+    translation_resolution: float = _DEFAULT['translation_resolution']
+    disk_resolution: float = _DEFAULT['disk_resolution']
+    hysteresis_width: float = _DEFAULT['hysteresis_width']
+    hysteresis_elements: int = _DEFAULT['hysteresis_elements']
+    friction_noise: float = _DEFAULT['friction_noise']
+    seed: int = _DEFAULT['seed']
+    shear_modulus_scale: float = _DEFAULT['shear_modulus_scale']
+    model: str = _DEFAULT['model']
+    translation_limits: tuple[float, float] = DEFAULT_TRANSLATION_LIMITS
+
+    def __post_init__(self):
+        for name, spec in PLANT_PARAMETERS.items():
+            object.__setattr__(self, name, spec.check(name, getattr(self, name)))
+        if 0.0 < self.friction_noise < MIN_FRICTION_NOISE:
+            raise ConfigError('friction_noise', f'must be 0 or at least {MIN_FRICTION_NOISE} '
+                              f'rad, got {self.friction_noise}')
+        limits = self.translation_limits
+        if isinstance(limits, (str, bytes)) or not hasattr(limits, '__len__') or len(limits) != 2:
+            raise ConfigError('translation_limits', f'expected [lower, upper], got {limits!r}')
+        low, high = ParameterSpec([0.0, 0.0], '', 'm').check('translation_limits', list(limits))
+        if low > high:
+            raise ConfigError('translation_limits', f'lower {low} m is above upper {high} m')
+        object.__setattr__(self, 'translation_limits', (low, high))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], strict: bool = True) -> 'PlantParameters':
+        """Build from a mapping of parameter values (ints accepted for floats, lists for
+        ``translation_limits``). Missing names keep their defaults; unknown names raise
+        ValueError unless ``strict`` is False (then they are ignored, e.g. ``use_sim_time``).
+        """
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown and strict:
+            raise ConfigError(unknown[0], 'unknown plant parameter')
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+    def as_dict(self) -> dict:
+        """Parameter values (lists, not tuples)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out['translation_limits'] = list(self.translation_limits)
+        return out
