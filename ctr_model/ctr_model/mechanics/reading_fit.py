@@ -1,0 +1,273 @@
+"""Fitting a reading model to recorded disk readings (pure numpy/scipy, no ROS).
+
+Once the thresholds are fixed, both forms are linear in the weights: the reading is
+w0 x + sum_i w_i p_i, and the play outputs p_i along the recorded path are known columns.
+So the weights are a non-negative least-squares problem (``scipy.optimize.nnls``) on the
+play basis built along the elastic path in protocol order, from a relaxed first sample.
+The elastic model's shear-modulus scale enters nonlinearly (it moves the path itself);
+``fit_with_shear_modulus_scale`` wraps the NNLS in a 1-D search over it.
+
+Uncertainties are standard (one sigma), from the active set (weights > 0; those at the
+bound 0 get none) as in a linear fit: cov = f^2 s^2 (J^T J)^-1, s^2 = sum(r^2) / (n - p),
+J the active columns (plus d reading / d scale in the joint fit), inflated by
+f = sqrt((1 + rho) / (1 - rho)) >= 1 for the lag-1 serial correlation rho of the residuals
+(stick-slip and the disk's scale make neighbouring residuals alike), as
+``ctr_rig_driver.calibrate`` does. Single weights of a dense threshold grid are strongly
+correlated; the gain and the saturated lag (linear combinations) are the meaningful ones.
+Angles in rad.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import minimize_scalar, nnls
+
+from .reading import ReadingModel, _plays_along, relaxed_state
+from .tubes import TubeError
+
+__all__ = ['ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
+           'fit_with_shear_modulus_scale']
+
+DEFAULT_ELEMENTS = 14
+# The default thresholds reach this many times the largest |reading - elastic twist|. A
+# uniform spread of thresholds up to r_max trails by about r_max / 2 once saturated, so
+# twice the largest offset covers the loop; the margin covers an offset partly from
+# noise or a loop not yet saturated in the recording.
+THRESHOLD_REACH = 2.5
+
+
+@dataclass(frozen=True)
+class ReadingFit:
+    """A fitted reading model with its statistics. Angles in rad.
+
+    model: the fitted ReadingModel.
+    linear_weight_uncertainty, weight_uncertainties: standard uncertainties (NaN for a
+        weight at its bound 0: not estimated).
+    gain (w0 + sum w) and saturated_lag (sum w_i r_i, rad) with their uncertainties.
+    shear_modulus_scale and its uncertainty: the elastic scale if it was fitted (else None).
+    rms, max_abs: reading - fitted model over the fitted samples; rms_elastic,
+    max_abs_elastic: reading - elastic twist (the 'none' model), same samples.
+    residual_autocorrelation: lag-1 correlation of the residuals (clipped to [0, 0.99]);
+    uncertainty_inflation: sqrt((1 + rho) / (1 - rho)).
+    samples: fitted (finite) readings; active: weights (linear included) above 0.
+    """
+
+    model: ReadingModel
+    linear_weight_uncertainty: float
+    weight_uncertainties: tuple
+    gain: float
+    gain_uncertainty: float
+    saturated_lag: float
+    saturated_lag_uncertainty: float
+    rms: float
+    max_abs: float
+    rms_elastic: float
+    max_abs_elastic: float
+    residual_autocorrelation: float
+    uncertainty_inflation: float
+    samples: int
+    active: int
+    shear_modulus_scale: float | None = None
+    shear_modulus_scale_uncertainty: float | None = None
+
+    def as_dict(self) -> dict:
+        """JSON-friendly values: the model as its ``reading.*`` parameters plus the statistics."""
+        out = asdict(self)
+        out['model'] = self.model.as_parameters()
+        out['weight_uncertainties'] = list(self.weight_uncertainties)
+        return out
+
+
+def _arrays(elastic_path, readings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x = np.asarray(elastic_path, dtype=float).ravel()
+    y = np.asarray(readings, dtype=float).ravel()
+    if x.shape != y.shape:
+        raise TubeError('readings', f'{y.size} readings for {x.size} elastic twists')
+    if not np.all(np.isfinite(x)):
+        raise TubeError('elastic_path', 'must be finite')
+    keep = np.isfinite(y)
+    return x, y, keep
+
+
+def default_thresholds(elastic_path, readings, elements: int = DEFAULT_ELEMENTS) -> tuple:
+    """``elements`` thresholds (rad) evenly spaced over (0, r_max], r_max = THRESHOLD_REACH
+    times the largest |reading - elastic twist| (no threshold 0: that play is the linear term)."""
+    x, y, keep = _arrays(elastic_path, readings)
+    if isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < 1:
+        raise TubeError('elements', f'expected an integer >= 1, got {elements!r}')
+    if not np.any(keep):
+        raise TubeError('readings', 'no finite readings')
+    reach = THRESHOLD_REACH * float(np.max(np.abs(y[keep] - x[keep])))
+    if reach <= 0.0:
+        raise TubeError('readings', 'equal to the elastic twist everywhere: no hysteresis '
+                        'to fit (use reading.model none)')
+    return tuple((reach * np.arange(1, elements + 1) / elements).tolist())
+
+
+def _design(model: ReadingModel, x: np.ndarray) -> np.ndarray:
+    """Columns [x, p_1, ..., p_n] along the path from a relaxed first sample."""
+    plays = _plays_along(model, np.asarray(relaxed_state(model, x[0]).plays), x)
+    return np.column_stack([x, plays])
+
+
+def _serial(r: np.ndarray) -> tuple[float, float]:
+    rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if r.size > 3 and np.std(r) > 0 else 0.0
+    rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
+    return rho, math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def _solve(template: ReadingModel, x, y, keep):
+    """NNLS weights of ``template``'s plays on the path; returns (coefficients, design)."""
+    a = _design(template, x)
+    coef, _ = nnls(a[keep], y[keep], maxiter=50 * a.shape[1])
+    return coef, a
+
+
+def _result(template: ReadingModel, x, y, keep, coef, a, extra_column=None,
+            scale=None) -> ReadingFit:
+    model = replace(template, linear_weight=float(coef[0]), weights=tuple(coef[1:].tolist()))
+    residual = (y - a @ coef)[keep]
+    n = int(keep.sum())
+    active = coef > 0.0
+    columns = a[keep][:, active]
+    if extra_column is not None:
+        columns = np.column_stack([extra_column[keep], columns])
+    p = columns.shape[1]
+    s2 = float(residual @ residual) / max(n - p, 1)
+    rho, inflation = _serial(residual)
+    cov = np.linalg.pinv(columns.T @ columns) * s2 * inflation ** 2
+    offset = 1 if extra_column is not None else 0
+    full = np.full((coef.size, coef.size), np.nan)  # covariance of all coefficients, NaN off the active set
+    idx = np.flatnonzero(active)
+    full[np.ix_(idx, idx)] = cov[offset:, offset:]
+    sd = np.sqrt(np.maximum(np.diag(full), 0.0))
+    sd[~active] = np.nan
+
+    def combo(c):
+        c = np.asarray(c, dtype=float)[idx]
+        sub = full[np.ix_(idx, idx)]
+        return float(math.sqrt(max(c @ sub @ c, 0.0))) if idx.size else 0.0
+
+    gain_c = np.ones(coef.size)
+    lag_c = np.concatenate([[0.0], model.thresholds])
+    elastic = (y - x)[keep]
+    scale_sd = None
+    if extra_column is not None:
+        scale_sd = float(math.sqrt(max(cov[0, 0], 0.0)))
+    return ReadingFit(
+        model=model,
+        linear_weight_uncertainty=float(sd[0]),
+        weight_uncertainties=tuple(sd[1:].tolist()),
+        gain=model.gain, gain_uncertainty=combo(gain_c),
+        saturated_lag=model.saturated_lag, saturated_lag_uncertainty=combo(lag_c),
+        rms=float(np.sqrt(np.mean(residual ** 2))), max_abs=float(np.max(np.abs(residual))),
+        rms_elastic=float(np.sqrt(np.mean(elastic ** 2))),
+        max_abs_elastic=float(np.max(np.abs(elastic))),
+        residual_autocorrelation=rho, uncertainty_inflation=inflation,
+        samples=n, active=int(active.sum()),
+        shear_modulus_scale=scale, shear_modulus_scale_uncertainty=scale_sd)
+
+
+def _template(kind: str, thresholds, contact_curvatures=(0.0, 0.0), contact_phase=0.0) -> ReadingModel:
+    # Unit weights only to build the basis; validation of thresholds and curvatures happens here.
+    thresholds = tuple(thresholds)
+    return ReadingModel(kind, thresholds, (1.0,) * len(thresholds), 1.0,
+                        tuple(contact_curvatures), contact_phase)
+
+
+def _fit(template: ReadingModel, elastic_path, readings) -> ReadingFit:
+    x, y, keep = _arrays(elastic_path, readings)
+    if keep.sum() < template.size + 2:
+        raise TubeError('readings', f'{int(keep.sum())} finite readings for '
+                        f'{template.size + 1} weights')
+    coef, a = _solve(template, x, y, keep)
+    if not np.any(coef > 0.0):
+        raise TubeError('readings', 'every fitted weight is 0: the readings do not follow '
+                        'the elastic twist')
+    return _result(template, x, y, keep, coef, a)
+
+
+def fit_prandtl_ishlinskii(elastic_path, readings, thresholds=None,
+                           elements: int = DEFAULT_ELEMENTS) -> ReadingFit:
+    """Fit a Prandtl-Ishlinskii reading model by NNLS.
+
+    elastic_path: elastic distal twist (rad) at each recorded step, in protocol order; the
+        first sample is taken as relaxed (a reset rig).
+    readings: the disk readings (rad) at those steps; NaN ones are left out of the fit but
+        the path still passes through them.
+    thresholds: rad; default ``default_thresholds(elastic_path, readings, elements)``.
+    """
+    if thresholds is None:
+        thresholds = default_thresholds(elastic_path, readings, elements)
+    return _fit(_template('prandtl_ishlinskii', thresholds), elastic_path, readings)
+
+
+def fit_moment_friction(elastic_path, readings, contact_curvatures, contact_phase: float = 0.0,
+                        thresholds=None, elements: int = DEFAULT_ELEMENTS) -> ReadingFit:
+    """Fit a moment-friction reading model by NNLS; as ``fit_prandtl_ishlinskii``, with the
+    contact's (kappa_outer, kappa_inner) (1/m) and phase (rad), e.g. from
+    ``contact_from_tubes``. Thresholds are those where the tubes fight most."""
+    if thresholds is None:
+        thresholds = default_thresholds(elastic_path, readings, elements)
+    return _fit(_template('moment_friction', thresholds, contact_curvatures, contact_phase),
+                elastic_path, readings)
+
+
+def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray], readings,
+                                 kind: str = 'prandtl_ishlinskii', scale_bounds=(0.5, 2.0),
+                                 thresholds=None, elements: int = DEFAULT_ELEMENTS,
+                                 contact_curvatures=(0.0, 0.0), contact_phase: float = 0.0,
+                                 xtol: float = 1e-5) -> ReadingFit:
+    """Fit the elastic model's shear-modulus scale and the reading model together.
+
+    elastic_path_for(scale) -> the elastic distal twist (rad) along the recorded inputs with
+    both shear moduli multiplied by ``scale`` (e.g. ``sweep`` on scaled tubes). The weights
+    are NNLS at each scale; the scale minimises the residual sum of squares within
+    ``scale_bounds``: a coarse log grid, then a bounded Brent search around its best point.
+    Default thresholds come from the path at the geometric middle of the bounds and stay
+    fixed during the search (so the objective is continuous). The scale's uncertainty comes
+    from the joint Jacobian (d reading / d scale by central differences, weights held).
+    """
+    if kind not in ('prandtl_ishlinskii', 'moment_friction'):
+        raise TubeError('reading.model', f'cannot fit {kind!r} (expected prandtl_ishlinskii '
+                        'or moment_friction)')
+    low, high = (float(b) for b in scale_bounds)
+    if not (0.0 < low < high and math.isfinite(high)):
+        raise TubeError('scale_bounds', f'expected 0 < lower < upper, got {list(scale_bounds)}')
+    y = np.asarray(readings, dtype=float).ravel()
+    cache: dict[float, np.ndarray] = {}
+
+    def path(scale: float) -> np.ndarray:
+        if scale not in cache:
+            cache[scale] = np.asarray(elastic_path_for(float(scale)), dtype=float).ravel()
+        return cache[scale]
+
+    middle = math.sqrt(low * high)
+    if thresholds is None:
+        thresholds = default_thresholds(path(middle), y, elements)
+    template = _template(kind, thresholds, contact_curvatures, contact_phase)
+
+    def sse(scale: float) -> float:
+        x, yy, keep = _arrays(path(scale), y)
+        coef, a = _solve(template, x, yy, keep)
+        r = (yy - a @ coef)[keep]
+        return float(r @ r)
+
+    grid = np.geomspace(low, high, 13)
+    values = [sse(s) for s in grid]
+    best = int(np.argmin(values))
+    lo_s, hi_s = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+    found = minimize_scalar(sse, bounds=(lo_s, hi_s), method='bounded',
+                            options={'xatol': xtol * middle})
+    scale = float(found.x) if found.fun <= values[best] else float(grid[best])
+    x, yy, keep = _arrays(path(scale), y)
+    coef, a = _solve(template, x, yy, keep)
+    fitted = replace(template, linear_weight=float(coef[0]), weights=tuple(coef[1:].tolist()))
+    h = 1e-4 * scale
+    up = _design(fitted, path(scale + h)) @ coef
+    down = _design(fitted, path(scale - h)) @ coef
+    return _result(template, x, yy, keep, coef, a, extra_column=(up - down) / (2.0 * h),
+                   scale=scale)
