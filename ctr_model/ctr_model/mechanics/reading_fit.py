@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize_scalar, nnls
 
-from .reading import ReadingModel, _plays_along, relaxed_state
+from .reading import SCALINGS, MomentContact, ReadingModel, _plays_along, relaxed_state
 from .tubes import TubeError
 
 __all__ = ['ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
@@ -171,11 +171,18 @@ def _result(template: ReadingModel, x, y, keep, coef, a, extra_column=None,
         shear_modulus_scale=scale, shear_modulus_scale_uncertainty=scale_sd)
 
 
-def _template(kind: str, thresholds, contact_curvatures=(0.0, 0.0), contact_phase=0.0) -> ReadingModel:
-    # Unit weights only to build the basis; validation of thresholds and curvatures happens here.
+def _template(kind: str, thresholds, scalings=(), contact=None) -> ReadingModel:
+    """Unit weights, only to build the basis; the thresholds and the contact are checked here.
+    Moment friction repeats the thresholds once per scaling."""
     thresholds = tuple(thresholds)
-    return ReadingModel(kind, thresholds, (1.0,) * len(thresholds), 1.0,
-                        tuple(contact_curvatures), contact_phase)
+    if kind == 'moment_friction':
+        scalings = tuple(scalings)
+        if not scalings:
+            raise TubeError('scalings', 'none given (expected some of ' + ', '.join(SCALINGS) + ')')
+        names = tuple(name for name in scalings for _ in thresholds)
+        thresholds = thresholds * len(scalings)
+        return ReadingModel(kind, thresholds, (1.0,) * len(thresholds), 1.0, names, contact)
+    return ReadingModel(kind, thresholds, (1.0,) * len(thresholds), 1.0)
 
 
 def _fit(template: ReadingModel, elastic_path, readings) -> ReadingFit:
@@ -205,21 +212,21 @@ def fit_prandtl_ishlinskii(elastic_path, readings, thresholds=None,
     return _fit(_template('prandtl_ishlinskii', thresholds), elastic_path, readings)
 
 
-def fit_moment_friction(elastic_path, readings, contact_curvatures, contact_phase: float = 0.0,
+def fit_moment_friction(elastic_path, readings, contact: MomentContact, scalings=SCALINGS,
                         thresholds=None, elements: int = DEFAULT_ELEMENTS) -> ReadingFit:
-    """Fit a moment-friction reading model by NNLS; as ``fit_prandtl_ishlinskii``, with the
-    contact's (kappa_outer, kappa_inner) (1/m) and phase (rad), e.g. from
-    ``contact_from_tubes``. Thresholds are those where the tubes fight most."""
+    """Fit a moment-friction reading model by NNLS; as ``fit_prandtl_ishlinskii``, at the
+    distal ``contact`` (``MomentContact.from_tubes``). Every threshold (rad, where its
+    scaling is 1) is tried with every scaling in ``scalings``; NNLS keeps what the readings
+    need (the default offers the Jacobi-compliance, lumped-compliance and constant forms)."""
     if thresholds is None:
         thresholds = default_thresholds(elastic_path, readings, elements)
-    return _fit(_template('moment_friction', thresholds, contact_curvatures, contact_phase),
-                elastic_path, readings)
+    return _fit(_template('moment_friction', thresholds, scalings, contact), elastic_path, readings)
 
 
 def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray], readings,
                                  kind: str = 'prandtl_ishlinskii', scale_bounds=(0.5, 2.0),
                                  thresholds=None, elements: int = DEFAULT_ELEMENTS,
-                                 contact_curvatures=(0.0, 0.0), contact_phase: float = 0.0,
+                                 contact=None, scalings=SCALINGS,
                                  xtol: float = 1e-5) -> ReadingFit:
     """Fit the elastic model's shear-modulus scale and the reading model together.
 
@@ -228,7 +235,9 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
     are NNLS at each scale; the scale minimises the residual sum of squares within
     ``scale_bounds``: a coarse log grid, then a bounded Brent search around its best point.
     Default thresholds come from the path at the geometric middle of the bounds and stay
-    fixed during the search (so the objective is continuous). The scale's uncertainty comes
+    fixed during the search (so the objective is continuous). Moment friction needs
+    ``contact``: a MomentContact, or a callable scale -> MomentContact (the compliance's
+    shape depends on the shear modulus). The scale's uncertainty comes
     from the joint Jacobian (d reading / d scale by central differences, weights held).
     """
     if kind not in ('prandtl_ishlinskii', 'moment_friction'):
@@ -248,11 +257,13 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
     middle = math.sqrt(low * high)
     if thresholds is None:
         thresholds = default_thresholds(path(middle), y, elements)
-    template = _template(kind, thresholds, contact_curvatures, contact_phase)
+    def template(scale: float) -> ReadingModel:
+        at = contact(scale) if callable(contact) else contact
+        return _template(kind, thresholds, scalings, at)
 
     def sse(scale: float) -> float:
         x, yy, keep = _arrays(path(scale), y)
-        coef, a = _solve(template, x, yy, keep)
+        coef, a = _solve(template(scale), x, yy, keep)
         r = (yy - a @ coef)[keep]
         return float(r @ r)
 
@@ -264,10 +275,13 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
                             options={'xatol': xtol * middle})
     scale = float(found.x) if found.fun <= values[best] else float(grid[best])
     x, yy, keep = _arrays(path(scale), y)
-    coef, a = _solve(template, x, yy, keep)
-    fitted = replace(template, linear_weight=float(coef[0]), weights=tuple(coef[1:].tolist()))
+    coef, a = _solve(template(scale), x, yy, keep)
+    if not np.any(coef > 0.0):
+        raise TubeError('readings', 'every fitted weight is 0: the readings do not follow '
+                        'the elastic twist')
     h = 1e-4 * scale
-    up = _design(fitted, path(scale + h)) @ coef
-    down = _design(fitted, path(scale - h)) @ coef
-    return _result(template, x, yy, keep, coef, a, extra_column=(up - down) / (2.0 * h),
+    # d reading / d scale with the weights held: the path moves, and so may the contact.
+    up = _design(template(scale + h), path(scale + h)) @ coef
+    down = _design(template(scale - h), path(scale - h)) @ coef
+    return _result(template(scale), x, yy, keep, coef, a, extra_column=(up - down) / (2.0 * h),
                    scale=scale)
