@@ -269,6 +269,13 @@ def _table(k1: float, k2: float, lam: float, tau: float):
     return grid, np.vstack([both, compliance]), steepest
 
 
+def _check_scalings(scalings) -> None:
+    for name in scalings:
+        if name not in SCALINGS:
+            raise TubeError('reading.scalings', f'unknown scaling {name!r} (expected one '
+                            f'of {", ".join(SCALINGS)})')
+
+
 # --------------------------------------------------------------------------- the model
 
 @dataclass(frozen=True)
@@ -313,10 +320,7 @@ class ReadingModel:
         if len(weights) != len(thresholds):
             raise TubeError('reading.weights', f'{len(weights)} weights for '
                             f'{len(thresholds)} thresholds (one weight per threshold)')
-        for name in scalings:
-            if name not in SCALINGS:
-                raise TubeError('reading.scalings', f'unknown scaling {name!r} (expected one '
-                                f'of {", ".join(SCALINGS)})')
+        _check_scalings(scalings)
         if self.contact is not None and not isinstance(self.contact, MomentContact):
             raise TubeError('reading.contact', f'expected a MomentContact, got '
                             f'{type(self.contact).__name__}')
@@ -414,10 +418,11 @@ class ReadingModel:
                             f'{", ".join(READING_KINDS)})')
         if kind != 'none' and 'thresholds' not in ours and 'linear_weight' not in ours:
             raise TubeError('reading.thresholds', f'missing (reading.model is {kind})')
-        scalings = ours.get('scalings', ())
+        scalings = tuple(_sequence('reading.scalings', ours.get('scalings', ()), 'names'))
+        _check_scalings(scalings)
         contact = None
         given = {n: ours['contact.' + n] for n in _CONTACT if 'contact.' + n in ours}
-        if kind == 'moment_friction' and set(_sequence('reading.scalings', scalings, 'names')) != {'constant'}:
+        if kind == 'moment_friction' and set(scalings) != {'constant'}:
             if len(given) < len(_CONTACT):
                 if tubes is None:
                     missing = next(n for n in _CONTACT if n not in given)
