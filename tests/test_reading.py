@@ -428,8 +428,11 @@ def test_parameters_round_trip(paper_fit, contact, tubes):
         assert ReadingModel.from_parameters(params) == model
     assert ReadingModel().as_parameters() == {'reading.model': 'none'}
     assert ReadingModel.from_parameters({}) == ReadingModel()
-    assert ReadingModel.from_parameters({'tubes.outer.precurvature': 1.0, 'reading.model': 'none',
-                                         'reading.thresholds': [0.1], 'reading.weights': [1.0]}).kind == 'none'
+    # switched off by its name alone, the calibrated values still in the file
+    off = {**moment_models(contact)[1].as_parameters(), 'reading.model': 'none',
+           'tubes.outer.precurvature': 1.0}
+    assert ReadingModel.from_parameters(off).kind == 'none'
+    assert predict(ReadingModel.from_parameters(off), np.array([0.0, 1.0, 0.5])).tolist() == [0.0, 1.0, 0.5]
 
 
 def test_moment_friction_parameters_take_the_contact_from_the_tubes(tubes, contact):
@@ -534,6 +537,9 @@ def test_bad_calls_are_refused_with_one_line(contact):
         (lambda: reading_slope(model, state, 0), 'direction: must be positive or negative, got 0'),
         (lambda: elastic_for_reading(model, state, None), 'target_reading: expected a number, got None'),
         (lambda: advance(model, (0.0, 0.0), 0.1), 'state: expected a ReadingState, got tuple'),
+        (lambda: ReadingState(0.0, float('nan')), 'state.reading: must be finite, got nan'),
+        (lambda: ReadingState(0.0, 0.0, (0.1, None)), 'state.plays: expected a list of numbers, got [0.1, None]'),
+        (lambda: MomentContact((1.0, -2.0)), 'reading.contact.curvatures: must not be negative, got -2.0'),
         (lambda: fit_prandtl_ishlinskii([0.0, 0.1], [0.0]), 'readings: 1 readings for 2 elastic twists'),
         (lambda: fit_prandtl_ishlinskii([0.0, 0.1, 0.2], [0.0, 0.1, 0.2]),
          'readings: equal to the elastic twist everywhere: no hysteresis to fit (use reading.model none)'),

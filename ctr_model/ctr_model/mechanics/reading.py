@@ -110,7 +110,7 @@ class MomentContact:
     ``from_tubes`` fills all four from the elastic model.
     """
 
-    curvatures: tuple = (0.0, 0.0)
+    curvatures: tuple
     phase: float = 0.0
     stability_number: float = 0.0
     transmission_number: float = 0.0
@@ -333,8 +333,12 @@ class ReadingModel:
             if len(scalings) != len(thresholds):
                 raise TubeError('reading.scalings', f'{len(scalings)} scalings for '
                                 f'{len(thresholds)} thresholds (one per threshold)')
-        elif self.kind == 'prandtl_ishlinskii' and scalings and set(scalings) != {'constant'}:
+        elif self.kind == 'none':
+            pass  # checked above, not used
+        elif scalings and set(scalings) != {'constant'}:
             raise TubeError('reading.scalings', 'only moment_friction scales its thresholds')
+        else:
+            scalings = ()  # constant: the only scaling a play without a contact has
         object.__setattr__(self, 'scalings', scalings)
         if self.kind == 'none':
             return
@@ -445,6 +449,11 @@ class ReadingState:
     elastic_twist: float
     reading: float
     plays: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, 'elastic_twist', _number('state.elastic_twist', self.elastic_twist))
+        object.__setattr__(self, 'reading', _number('state.reading', self.reading))
+        object.__setattr__(self, 'plays', _numbers('state.plays', self.plays))
 
     @property
     def offset(self) -> float:
