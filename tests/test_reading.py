@@ -52,9 +52,16 @@ MINOR = legs(MINOR_TURNS)
 RANDOM = legs(random_walk(7))
 
 
-def plant_readings(inputs, seed, **params):
-    # The plant is rate-independent: a fast indexer gives the same readings in fewer steps.
-    return sweep_readings(RigPlant(PlantParameters(seed=seed, rotation_rate=1000.0, **params)), inputs)
+def plant_readings(inputs, seed, translation=None, **params):
+    # The plant is rate-independent: fast actuators give the same readings in fewer steps.
+    plant = RigPlant(PlantParameters(seed=seed, rotation_rate=1000.0, translation_rate=1.0, **params))
+    return sweep_readings(plant, inputs, translation=translation)
+
+
+def test_the_fast_indexer_reads_what_the_default_one_does():
+    inputs = MINOR[170:260]  # a reversal at 180 and at 90 deg
+    assert np.array_equal(plant_readings(inputs, 1),
+                          sweep_readings(RigPlant(PlantParameters(seed=1)), inputs))
 
 
 def predict(model, path):
@@ -192,7 +199,6 @@ def test_minor_loops_close_with_return_point_memory_and_wiping_out(contact, whic
     back = go(loop, 150)
     assert back == low                              # ... closes on the state at its reversal point
     assert loop.reading - low.reading < math.radians(3.0)  # unsaturated: the reading lagged
-    assert go(back, 200) == go(low, 200)
     assert go(low, 153, 150, 200) == top            # back at the outer reversal point: its state
     # wiping out: the minor loop leaves no trace once the path passes its extremes
     assert go(low, 153, 150, 140) == go(top, 140)
@@ -250,11 +256,10 @@ def test_inverse_where_the_reading_sticks_is_the_nearest_twist():
 def test_moment_friction_width_is_largest_near_180_degrees(contact):
     x = np.radians(np.arange(0.0, 361.0))
     for model in moment_models(contact):
-        forward = readings_along(model, relaxed_state(model, x[0] - 1.0), np.concatenate([[x[0] - 0.5], x]))[0][1:]
-        down = x[::-1]
-        reverse = readings_along(model, relaxed_state(model, down[0] + 1.0),
-                                 np.concatenate([[down[0] + 0.5], down]))[0][1:][::-1]
-        width = reverse - forward  # saturated: both legs started well past the ends
+        # saturated: each leg starts from a relaxed state 1 rad past its end
+        forward = readings_along(model, relaxed_state(model, x[0] - 1.0), x)[0]
+        reverse = readings_along(model, relaxed_state(model, x[-1] + 1.0), x[::-1])[0][::-1]
+        width = reverse - forward
         assert abs(np.degrees(x[np.argmax(width)]) - 180.0) <= 5.0
         assert width[180] > 2.5 * width[10]
     pi_width = 2 * plant_like_pi().saturated_lag
@@ -377,6 +382,20 @@ def test_joint_fit_recovers_the_shear_modulus_scale(tubes):
     minor = plant_readings(MINOR, 1, shear_modulus_scale=0.9)
     path = sweep(scale_shear_modulus(tubes, fit.shear_modulus_scale), MINOR).distal_twist
     assert errors_deg(predict(fit.model, path), minor)[0] <= 0.5
+
+
+def test_runs_at_two_translations_fit_together(tubes, elastic, rig):
+    d = 0.02
+    moved = plant_readings(PAPER, 2, translation=d)
+    path = np.concatenate([elastic['paper'], sweep(tubes, PAPER, d).distal_twist])
+    fit = fit_prandtl_ishlinskii(path, np.concatenate([rig['paper'], moved]),
+                                 relaxed_at=[0, PAPER.size])
+    assert math.degrees(fit.rms) <= 0.4
+    minor = plant_readings(MINOR, 1, translation=d)
+    assert errors_deg(predict(fit.model, sweep(tubes, MINOR, d).distal_twist), minor)[0] <= 0.5
+    with pytest.raises(TubeError) as err:
+        fit_prandtl_ishlinskii(path, np.concatenate([rig['paper'], moved]), relaxed_at=[5, 10])
+    assert str(err.value) == 'relaxed_at: expected increasing sample indices from 0, below 4326, got [5, 10]'
 
 
 # --------------------------------------------------------------------------- a moment-friction rig
@@ -538,7 +557,8 @@ def test_bad_calls_are_refused_with_one_line(contact):
         (lambda: elastic_for_reading(model, state, None), 'target_reading: expected a number, got None'),
         (lambda: advance(model, (0.0, 0.0), 0.1), 'state: expected a ReadingState, got tuple'),
         (lambda: ReadingState(0.0, float('nan')), 'state.reading: must be finite, got nan'),
-        (lambda: ReadingState(0.0, 0.0, (0.1, None)), 'state.plays: expected a list of numbers, got [0.1, None]'),
+        (lambda: ReadingState(0.0, 0.0, (0.1, None)),
+         'state.plays: expected a list of numbers, got [0.1, None]'),
         (lambda: MomentContact((1.0, -2.0)), 'reading.contact.curvatures: must not be negative, got -2.0'),
         (lambda: fit_prandtl_ishlinskii([0.0, 0.1], [0.0]), 'readings: 1 readings for 2 elastic twists'),
         (lambda: fit_prandtl_ishlinskii([0.0, 0.1, 0.2], [0.0, 0.1, 0.2]),

@@ -3,7 +3,8 @@
 Once the thresholds are fixed, both forms are linear in the weights: the reading is
 w0 x + sum_i w_i p_i, and the play outputs p_i along the recorded path are known columns.
 So the weights are a non-negative least-squares problem (``scipy.optimize.nnls``) on the
-play basis built along the elastic path in protocol order, from a relaxed first sample.
+play basis built along the elastic path in protocol order, from a relaxed first sample
+(and relaxed again where another run starts, ``relaxed_at``: runs may be combined).
 The elastic model's shear-modulus scale enters nonlinearly (it moves the path itself);
 ``fit_with_shear_modulus_scale`` wraps the NNLS in a 1-D search over it.
 
@@ -107,9 +108,21 @@ def default_thresholds(elastic_path, readings, elements: int = DEFAULT_ELEMENTS)
     return tuple((reach * np.arange(1, elements + 1) / elements).tolist())
 
 
-def _design(model: ReadingModel, x: np.ndarray) -> np.ndarray:
-    """Columns [x, p_1, ..., p_n] along the path from a relaxed first sample."""
-    plays = _plays_along(model, np.asarray(relaxed_state(model, x[0]).plays), x)
+def _runs(relaxed_at, count: int) -> tuple[int, ...]:
+    starts = [0] if relaxed_at is None else list(relaxed_at)
+    ok = all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in starts)
+    if not ok or not starts or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:])) \
+            or starts[-1] >= count:
+        raise TubeError('relaxed_at', f'expected increasing sample indices from 0, below '
+                        f'{count}, got {list(starts) if ok else relaxed_at!r}')
+    return tuple(int(i) for i in starts) + (count,)
+
+
+def _design(model: ReadingModel, x: np.ndarray, runs: tuple) -> np.ndarray:
+    """Columns [x, p_1, ..., p_n] along the path, relaxed at the start of each run."""
+    plays = np.concatenate([
+        _plays_along(model, np.asarray(relaxed_state(model, x[a]).plays), x[a:b])
+        for a, b in zip(runs[:-1], runs[1:])])
     return np.column_stack([x, plays])
 
 
@@ -119,9 +132,9 @@ def _serial(r: np.ndarray) -> tuple[float, float]:
     return rho, math.sqrt((1.0 + rho) / (1.0 - rho))
 
 
-def _solve(template: ReadingModel, x, y, keep):
+def _solve(template: ReadingModel, x, y, keep, runs):
     """NNLS weights of ``template``'s plays on the path; returns (coefficients, design)."""
-    a = _design(template, x)
+    a = _design(template, x, runs)
     coef, _ = nnls(a[keep], y[keep], maxiter=50 * a.shape[1])
     return coef, a
 
@@ -185,12 +198,13 @@ def _template(kind: str, thresholds, scalings=(), contact=None) -> ReadingModel:
     return ReadingModel(kind, thresholds, (1.0,) * len(thresholds), 1.0)
 
 
-def _fit(template: ReadingModel, elastic_path, readings) -> ReadingFit:
+def _fit(template: ReadingModel, elastic_path, readings, relaxed_at) -> ReadingFit:
     x, y, keep = _arrays(elastic_path, readings)
+    runs = _runs(relaxed_at, x.size)
     if keep.sum() < template.size + 2:
         raise TubeError('readings', f'{int(keep.sum())} finite readings for '
                         f'{template.size + 1} weights')
-    coef, a = _solve(template, x, y, keep)
+    coef, a = _solve(template, x, y, keep, runs)
     if not np.any(coef > 0.0):
         raise TubeError('readings', 'every fitted weight is 0: the readings do not follow '
                         'the elastic twist')
@@ -198,7 +212,7 @@ def _fit(template: ReadingModel, elastic_path, readings) -> ReadingFit:
 
 
 def fit_prandtl_ishlinskii(elastic_path, readings, thresholds=None,
-                           elements: int = DEFAULT_ELEMENTS) -> ReadingFit:
+                           elements: int = DEFAULT_ELEMENTS, relaxed_at=None) -> ReadingFit:
     """Fit a Prandtl-Ishlinskii reading model by NNLS.
 
     elastic_path: elastic distal twist (rad) at each recorded step, in protocol order; the
@@ -206,27 +220,31 @@ def fit_prandtl_ishlinskii(elastic_path, readings, thresholds=None,
     readings: the disk readings (rad) at those steps; NaN ones are left out of the fit but
         the path still passes through them.
     thresholds: rad; default ``default_thresholds(elastic_path, readings, elements)``.
+    relaxed_at: sample indices where a run starts from a relaxed (reset) rig, to fit
+        several runs laid end to end; default (0,): one run.
     """
     if thresholds is None:
         thresholds = default_thresholds(elastic_path, readings, elements)
-    return _fit(_template('prandtl_ishlinskii', thresholds), elastic_path, readings)
+    return _fit(_template('prandtl_ishlinskii', thresholds), elastic_path, readings, relaxed_at)
 
 
 def fit_moment_friction(elastic_path, readings, contact: MomentContact, scalings=SCALINGS,
-                        thresholds=None, elements: int = DEFAULT_ELEMENTS) -> ReadingFit:
+                        thresholds=None, elements: int = DEFAULT_ELEMENTS,
+                        relaxed_at=None) -> ReadingFit:
     """Fit a moment-friction reading model by NNLS; as ``fit_prandtl_ishlinskii``, at the
     distal ``contact`` (``MomentContact.from_tubes``). Every threshold (rad, where its
     scaling is 1) is tried with every scaling in ``scalings``; NNLS keeps what the readings
     need (the default offers the Jacobi-compliance, lumped-compliance and constant forms)."""
     if thresholds is None:
         thresholds = default_thresholds(elastic_path, readings, elements)
-    return _fit(_template('moment_friction', thresholds, scalings, contact), elastic_path, readings)
+    return _fit(_template('moment_friction', thresholds, scalings, contact), elastic_path,
+                readings, relaxed_at)
 
 
 def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray], readings,
                                  kind: str = 'prandtl_ishlinskii', scale_bounds=(0.5, 2.0),
                                  thresholds=None, elements: int = DEFAULT_ELEMENTS,
-                                 contact=None, scalings=SCALINGS,
+                                 contact=None, scalings=SCALINGS, relaxed_at=None,
                                  xtol: float = 1e-5) -> ReadingFit:
     """Fit the elastic model's shear-modulus scale and the reading model together.
 
@@ -247,6 +265,7 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
     if not (0.0 < low < high and math.isfinite(high)):
         raise TubeError('scale_bounds', f'expected 0 < lower < upper, got {list(scale_bounds)}')
     y = np.asarray(readings, dtype=float).ravel()
+    runs = _runs(relaxed_at, y.size)
     cache: dict[float, np.ndarray] = {}
 
     def path(scale: float) -> np.ndarray:
@@ -263,7 +282,7 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
 
     def sse(scale: float) -> float:
         x, yy, keep = _arrays(path(scale), y)
-        coef, a = _solve(template(scale), x, yy, keep)
+        coef, a = _solve(template(scale), x, yy, keep, runs)
         r = (yy - a @ coef)[keep]
         return float(r @ r)
 
@@ -275,13 +294,13 @@ def fit_with_shear_modulus_scale(elastic_path_for: Callable[[float], np.ndarray]
                             options={'xatol': xtol * middle})
     scale = float(found.x) if found.fun <= values[best] else float(grid[best])
     x, yy, keep = _arrays(path(scale), y)
-    coef, a = _solve(template(scale), x, yy, keep)
+    coef, a = _solve(template(scale), x, yy, keep, runs)
     if not np.any(coef > 0.0):
         raise TubeError('readings', 'every fitted weight is 0: the readings do not follow '
                         'the elastic twist')
     h = 1e-4 * scale
     # d reading / d scale with the weights held: the path moves, and so may the contact.
-    up = _design(template(scale + h), path(scale + h)) @ coef
-    down = _design(template(scale - h), path(scale - h)) @ coef
+    up = _design(template(scale + h), path(scale + h), runs) @ coef
+    down = _design(template(scale - h), path(scale - h), runs) @ coef
     return _result(template(scale), x, yy, keep, coef, a, extra_column=(up - down) / (2.0 * h),
                    scale=scale)
