@@ -16,8 +16,10 @@ from ctr_model.mechanics import (SCALINGS, MomentContact, ReadingModel, ReadingS
                                  reading_slope, readings_along, relaxed_state, sweep)
 from ctr_model.mechanics.torsion import overlap, twist_state
 from ctr_model.params import load_tube_set
-from ctr_rig_driver.plant import (Disk, PlantParameters, PrandtlIshlinskii, RigPlant, StickSlip,
-                                  scale_shear_modulus, sweep_readings, up_down_sweep)
+from ctr_rig_driver.sim.actuators import Disk
+from ctr_rig_driver.sim.hysteresis import PrandtlIshlinskii, StickSlip
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant, sweep_readings, up_down_sweep
 
 DEG = math.pi / 180.0
 MINOR_TURNS = (0, 180, 90, 270, 150, 210, 170, 190, 176, 184, 180, 360, 0)
@@ -375,12 +377,12 @@ def test_moment_friction_form_keeps_to_the_floor_on_the_default_plant(elastic, r
 def test_joint_fit_recovers_the_shear_modulus_scale(tubes):
     readings = plant_readings(PAPER, 0, shear_modulus_scale=0.9)
     fit = fit_with_shear_modulus_scale(
-        lambda scale: sweep(scale_shear_modulus(tubes, scale), PAPER).distal_twist, readings)
+        lambda scale: sweep(tubes.with_shear_modulus_scale(scale), PAPER).distal_twist, readings)
     assert fit.shear_modulus_scale == pytest.approx(0.9, abs=2e-3)
     assert 0.0 < fit.shear_modulus_scale_uncertainty < 2e-3
     assert math.degrees(fit.rms) <= 0.4
     minor = plant_readings(MINOR, 1, shear_modulus_scale=0.9)
-    path = sweep(scale_shear_modulus(tubes, fit.shear_modulus_scale), MINOR).distal_twist
+    path = sweep(tubes.with_shear_modulus_scale(fit.shear_modulus_scale), MINOR).distal_twist
     assert errors_deg(predict(fit.model, path), minor)[0] <= 0.5
 
 
