@@ -124,7 +124,6 @@ class RigDriver(Node):
         plant_values = declare_parameters(self, _PLANT_SPECS)
         declare_parameters(self, PARAMETERS)
         self._plant_params = _plant_parameters(plant_values, tubes.translation_limits)
-        self._model_tubes = tubes
         self.plant = RigPlant(self._plant_params, tubes=tubes)
 
         self.accepted = 0
@@ -203,7 +202,7 @@ class RigDriver(Node):
             self._retune(params)
         else:
             self._rebuild(params, tubes)
-        self._plant_params, self._model_tubes = params, tubes
+        self._plant_params = params
 
     def _retune(self, params: PlantParameters) -> None:
         plant = self.plant
