@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import shape
+from .centerline import TIP_TOLERANCE, centerline, check_tolerance, layout
 from .torsion import Equilibrium, Overlap, branches, twist_state
 from .tubes import TubeError, TubeSet
 
@@ -25,6 +25,12 @@ __all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature
 MODELS = ('torsion', 'rigid', 'in_plane')
 MAX_STEP_FRACTION = 1.0 / 100.0  # longest integration step, as a fraction of the robot's length
 MAX_ABS_ROTATION = 1.0e9         # rad; the float step there is 1e-7 rad
+MODEL_KINDS = {'torsion': 0, 'rigid': 1, 'in_plane': 2}
+_EMPTY = np.empty(0)
+_EMPTY3 = np.empty((0, 3))
+_EMPTY4 = np.empty((0, 4))
+for _a in (_EMPTY, _EMPTY3, _EMPTY4):
+    _a.flags.writeable = False
 
 
 def in_plane_curvature(tubes: TubeSet, opposed: bool = False) -> float:
@@ -204,11 +210,13 @@ def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, prev
 
 
 def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples: int = 101,
-          model: str = 'torsion', previous: Solution | None = None) -> Solution:
+          model: str = 'torsion', previous: Solution | None = None,
+          tip_tolerance: float = TIP_TOLERANCE) -> Solution:
     """Predict the distal twist and centerline for one input.
 
     rotation: inner tube's base rotation psi (rad). translation: d (m), within the limits.
-    samples: centerline points, base to tip (0: no centerline, fastest).
+    samples: centerline points, base to tip (0: no centerline, fastest). tip_tolerance:
+    bound (m) on the integration error of every centerline point (the steps follow it).
     Raises TubeError (one line naming the parameter) on bad input.
     """
     started = time.perf_counter()
@@ -219,44 +227,22 @@ def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples:
     translation = tubes.check_translation(translation)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0 or samples == 1:
         raise TubeError('samples', f'expected 0 or an integer >= 2, got {samples!r}')
+    tolerance = check_tolerance(tip_tolerance) if tip_tolerance != TIP_TOLERANCE else TIP_TOLERANCE
     if model == 'torsion':
         a_l, j, equilibria, branch, ov = torsion_equilibria(tubes, rotation, translation, previous)
         state = (a_l, j)
         alpha_l = a_l - ov.phase
-
-        def profile(s):
-            a, rate = twist_state(ov, a_l, np.minimum(s, ov.overlap_length))
-            return (a - ov.phase)[None, ...], rate[None, ...]
-
-        # theta1(0) = Lt1 theta1'(0), theta1' = -g2 alpha' / (g1 + g2): the outer tube's
-        # transmission turns its material frame at the base plate.
-        base_rotation = 0.0
-        if tubes.outer.transmission_length > 0.0:
-            base_rate = float(twist_state(ov, a_l, 0.0)[1])
-            base_rotation = -tubes.outer.transmission_length * ov.torque_share_outer * base_rate
     else:
         ov = branches(tubes, translation).ov
-        alpha_l = rotation
+        a_l = alpha_l = rotation
         equilibria, branch, state = (Equilibrium(rotation, True),), 0, ()
-
-        def profile(s):
-            return np.full((1,) + np.shape(s), rotation), np.zeros((1,) + np.shape(s))
-
-        base_rotation = 0.0
-
     if samples:
-        breakpoints = (ov.outer_curved_start, ov.inner_curved_start, ov.curved_start, ov.overlap_length)
-        nodes, index = shape.integration_grid(ov.tip_length, samples, breakpoints,
-                                              ov.tip_length * MAX_STEP_FRACTION)
-        u = curvature_field(ov, profile, model)
-        poses = shape.integrate(nodes, u, np.array([base_rotation]))[0][index]
-        s_out = nodes[index]
-        positions = poses[:, :3, 3]
-        quaternions = shape.quaternions_from_matrices(poses[:, :3, :3])
-        twist_profile = profile(s_out)[0][0]
+        lay = layout(tubes, translation)
+        s_out, twist_profile, positions, quaternions = centerline(
+            lay, MODEL_KINDS[model], alpha_l, a_l, int(samples), tolerance)
     else:
-        s_out = twist_profile = np.empty(0)
-        positions, quaternions = np.empty((0, 3)), np.empty((0, 4))
+        s_out = twist_profile = _EMPTY
+        positions, quaternions = _EMPTY3, _EMPTY4
     return Solution(model, rotation, translation, float(alpha_l), equilibria, branch,
                     ov.stability_number, ov.stability_margin, s_out, twist_profile, positions,
                     quaternions, time.perf_counter() - started, tubes, state)

@@ -1,0 +1,680 @@
+"""The centerline at a stated tip tolerance (MODEL.md, Centerline; docs/model_jacobian_and_steps.md).
+
+R' = R [u]x, p' = R e_z. The robot splits into pieces between the points where a tube
+ends or its curved section starts. On each piece u = W f(s) with W a constant 3 x 4
+matrix and f = (1, cos alpha, sin alpha, alpha'):
+
+* beyond the overlap alpha is constant, so u is constant: one exact SE(3) exponential;
+* on the overlap where c = 0 alpha is linear; u is constant or (inner tube curved, outer
+  straight) turns about z at the twist rate r, which is constant in the frame turned
+  back by Rz(-r s): again one exact exponential, followed by that turn;
+* on the curved overlap (c > 0) alpha is the elliptic closed form. There u is
+  interpolated from M Chebyshev nodes (one elliptic evaluation per node, M from the
+  distance of the nearest pole) and integrated by fourth-order Magnus with N uniform
+  steps, N from a bound on u's derivatives and the tolerance.
+
+Centerline samples are reached by one local step from the node before them, so their
+count adds exponentials but no chained products. Everything is vectorised: a single
+solve and a batch of solutions (a sweep) run the same array code.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import ellipj
+
+from .tubes import TubeError, TubeSet
+
+__all__ = ['TIP_TOLERANCE', 'Layout', 'layout', 'curved_steps', 'chebyshev_count', 'Plan', 'plan',
+           'exp_se3', 'check_tolerance', 'clear_caches']
+
+TIP_TOLERANCE = 1e-9   # m: default bound on the tip position's integration error
+MIN_TOLERANCE = 1e-13  # m: below this rounding, not the steps, limits the tip
+MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
+MAX_NODES = 512        # Chebyshev nodes at most
+MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
+SAFETY = 4.0           # on the leading-order Magnus bound: covers the higher orders
+INTERP_SHARE = 0.01    # of the tolerance, for interpolating u between Chebyshev nodes
+
+_SQ3 = math.sqrt(3.0)
+_G1 = 0.5 - _SQ3 / 6.0
+_G2 = 0.5 + _SQ3 / 6.0
+_C12 = _SQ3 / 12.0
+TWO_PI = 2.0 * math.pi
+
+# [w]x as a linear map of w: skew(w) = (w @ _SKEW).reshape(3, 3)
+_SKEW = np.zeros((3, 9))
+for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0),
+                          (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
+    _SKEW[_k, 3 * _i + _j] = _sign
+_EYE3 = np.eye(3)
+
+
+def check_tolerance(tolerance) -> float:
+    try:
+        value = float(tolerance)
+    except (TypeError, ValueError):
+        raise TubeError('tip_tolerance', f'expected a number, got {tolerance!r}') from None
+    if isinstance(tolerance, bool) or not (math.isfinite(value) and value >= MIN_TOLERANCE):
+        raise TubeError('tip_tolerance', f'expected a length >= {MIN_TOLERANCE:g} m, got {tolerance!r}')
+    return value
+
+
+# --- the pieces ---------------------------------------------------------------------------
+
+STRAIGHT, CURVED, DISTAL = 0, 1, 2  # overlap with c = 0, overlap with c > 0, beyond the overlap
+
+
+class Piece:
+    """One piece [s0, s1] (m) of constant W; slopes ds/dd of its ends (for the Jacobian)."""
+
+    __slots__ = ('kind', 's0', 's1', 'slope0', 'slope1', 'w', 'turns')
+
+    def __init__(self, kind, s0, s1, slope0, slope1, w, turns):
+        self.kind, self.s0, self.s1, self.slope0, self.slope1 = kind, s0, s1, slope0, slope1
+        self.w = w          # (2, 3, 4): torsion and rigid models [0], in_plane [1]
+        self.turns = turns  # u depends on alpha here (the inner tube is curved)
+
+    @property
+    def length(self) -> float:
+        return self.s1 - self.s0
+
+
+def _effective(tube):
+    if tube.precurvature < 0.0:
+        return -tube.precurvature, tube.precurvature_angle + math.pi
+    return tube.precurvature, tube.precurvature_angle
+
+
+class Layout:
+    """The pieces of one tube set at one translation.
+
+    side 0: the pieces at d (zero-length ones dropped). side +1 / -1: the pieces as they
+    are for d + 0 / d - 0, zero-length ones kept, for one-sided translation derivatives.
+    """
+
+    def __init__(self, tubes: TubeSet, d: float, side: int = 0):
+        o, i = tubes.outer, tubes.inner
+        l1 = o.length
+        l2 = l1 + d
+        st1 = o.straight_length
+        st2 = l2 - i.curved_length
+        kappa1, phi1 = _effective(o)
+        kappa2, phi2 = _effective(i)
+        k1, k2 = o.bending_stiffness, i.bending_stiffness
+        g1, g2 = o.torsional_stiffness, i.torsional_stiffness
+        share = g2 / (g1 + g2)
+        phase = phi2 - phi1
+        self.d, self.side = d, side
+        self.share, self.phase = share, phase
+        self.outer_length = l1
+        self.outer_transmission = o.transmission_length
+        if kappa1 > 0.0 and kappa2 > 0.0:
+            self.c = k1 * k2 * kappa1 * kappa2 / (k1 + k2) * (g1 + g2) / (g1 * g2)
+        else:
+            self.c = 0.0
+        self.sqrt_c = math.sqrt(self.c)
+        lt2 = i.transmission_length - d if i.transmission_length > 0.0 else 0.0
+        self.tau = (lt2 * g1 + o.transmission_length * g2) / (g1 + g2)
+        self.tau_slope = -g1 / (g1 + g2) if i.transmission_length > 0.0 else 0.0
+
+        def key(mark):
+            return (mark[0], side * mark[1])
+
+        marks = [(0.0, 0.0), (st1, 0.0), (l1, 0.0), (st2, 1.0), (l2, 1.0)]
+        first, last = key((0.0, 0.0)), max(key((l1, 0.0)), key((l2, 1.0)))
+        self.tip = max(l1, l2)
+        self.tip_slope = last[1] * side if side else (1.0 if d > 0.0 else 0.0)
+        seen = {}
+        for m in marks:
+            if first <= key(m) <= last:
+                seen.setdefault(key(m), m)
+        points = [seen[k] for k in sorted(seen)]
+        if side == 0:  # one point per position
+            points = [p for n, p in enumerate(points) if n == 0 or p[0] != points[n - 1][0]]
+
+        def less(m, b):
+            return key(m) < key(b)
+
+        pieces = []
+        for a, b in zip(points[:-1], points[1:]):
+            mid = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+            outer_on = less(mid, (l1, 0.0))
+            inner_on = less(mid, (l2, 1.0))
+            kap1 = kappa1 if outer_on and less((st1, 0.0), mid) else 0.0
+            kap2 = kappa2 if inner_on and less((st2, 1.0), mid) else 0.0
+            overlap = outer_on and inner_on
+            w1 = k1 if outer_on else 0.0
+            w2 = k2 if inner_on else 0.0
+            tot = w1 + w2
+            a1, a2 = w1 * kap1 / tot, w2 * kap2 / tot
+            uz = -share if overlap else 0.0
+            w = np.zeros((2, 3, 4))
+            c1, s1_, c2, s2 = math.cos(phi1), math.sin(phi1), math.cos(phi2), math.sin(phi2)
+            w[0, 0] = (a1 * c1, a2 * c2, -a2 * s2, 0.0)
+            w[0, 1] = (a1 * s1_, a2 * s2, a2 * c2, 0.0)
+            cp, sp = math.cos(phase), math.sin(phase)
+            w[1, 0] = (a1 * c1, a2 * cp * c1, -a2 * sp * c1, 0.0)
+            w[1, 1] = (a1 * s1_, a2 * cp * s1_, -a2 * sp * s1_, 0.0)
+            w[:, 2, 3] = uz
+            w.flags.writeable = False
+            if overlap:
+                kind = CURVED if (kap1 > 0.0 and kap2 > 0.0) else STRAIGHT
+            else:
+                kind = DISTAL
+            pieces.append(Piece(kind, a[0], b[0], a[1], b[1], w, kap2 > 0.0))
+        self.pieces = tuple(pieces)
+        curved = [n for n, p in enumerate(pieces) if p.kind == CURVED]
+        self.curved = curved[0] if curved else None
+        if self.curved is None:
+            self.overlap_end = min(l1, l2)
+            self.curved_start = self.overlap_end
+        else:
+            p = pieces[self.curved]
+            self.curved_start, self.overlap_end = p.s0, p.s1
+
+    @property
+    def curved_piece(self):
+        return None if self.curved is None else self.pieces[self.curved]
+
+    @property
+    def stability_number(self) -> float:
+        return self.sqrt_c * (self.overlap_end - self.curved_start) if self.curved is not None else 0.0
+
+
+@lru_cache(maxsize=256)
+def layout(tubes: TubeSet, d: float, side: int = 0) -> Layout:
+    return Layout(tubes, d, side)
+
+
+# --- accuracy: steps and nodes --------------------------------------------------------------
+
+def curved_steps(lay: Layout, amplitude: float, tolerance: float) -> int:
+    """Magnus steps on the curved overlap so that the tip's truncation error stays within
+    MAGNUS_SHARE * tolerance (m), from bounds on u's derivatives (the derivation is in
+    docs/model_jacobian_and_steps.md). amplitude: |sin(b_L / 2)| in [0, 1], 1 for any input.
+    """
+    piece = lay.curved_piece
+    if piece is None or piece.length <= 0.0:
+        return 1
+    c, rc, sig = lay.c, lay.sqrt_c, lay.share
+    w = piece.w[0]
+    big_a = math.hypot(w[0, 0], w[1, 0])
+    big_b = math.hypot(w[0, 1], w[1, 1])
+    k = min(abs(amplitude), 1.0)
+    if k == 0.0 or big_b == 0.0 and sig == 0.0:
+        return 1
+    sinb = min(1.0, 2.0 * k)
+    a1 = 2.0 * rc * k                     # |alpha'|
+    a2 = c * sinb                         # |alpha''|
+    a3 = c * a1                           # |alpha'''|
+    a4 = c * (sinb * a1 * a1 + a2)        # |alpha''''|
+    a5 = c * (a1 ** 3 + 3.0 * a1 * a2 + a3)
+    b1 = a1
+    b2 = a2 + a1 * a1
+    b3 = a3 + 3.0 * a1 * a2 + a1 ** 3
+    b4 = a4 + 4.0 * a1 * a3 + 3.0 * a2 * a2 + 6.0 * a1 * a1 * a2 + a1 ** 4
+    u0 = big_a + big_b + sig * a1
+    u1, u2, u3, u4 = (big_b * b1 + sig * a2, big_b * b2 + sig * a3, big_b * b3 + sig * a4,
+                      big_b * b4 + sig * a5)
+    e_rot = (u4 / 4320.0 + u0 * u3 / 1080.0 + u1 * u2 / 720.0 + u0 * u0 * u2 / 720.0
+             + u0 * u1 * u1 / 240.0 + u0 ** 3 * u1 / 720.0)
+    e_pos = u3 / 1080.0 + u0 * u2 / 360.0 + u1 * u1 / 240.0 + u0 * u0 * u1 / 240.0
+    length = piece.length
+    lever = lay.tip - piece.s0
+    per_h4 = SAFETY * length * (e_pos + e_rot * lever)  # tip error / h^4
+    if per_h4 <= 0.0:
+        return 1
+    h = (MAGNUS_SHARE * tolerance / per_h4) ** 0.25
+    n = max(1, math.ceil(length / h - 1e-9))
+    return _ladder(min(n, MAX_STEPS))
+
+
+def _ladder(n: int) -> int:
+    """n rounded up to 1, 2, 3, 4, 6, 8, 12, 16, ...: few distinct grids to cache."""
+    if n <= 4:
+        return n
+    p = 1 << (n - 1).bit_length()
+    return 3 * p // 4 if n <= 3 * p // 4 else p
+
+
+def chebyshev_count(lay: Layout, tolerance: float) -> int:
+    """Chebyshev nodes on the curved overlap so that interpolating u costs the tip at most
+    INTERP_SHARE * tolerance. u is analytic but for poles where dn(x|m) = 0, at imaginary
+    distance K'(m) >= pi/2 from the real x axis (x = sqrt(c)(L - s)); the Bernstein
+    ellipse through the nearest possible pole has rho = beta + sqrt(1 + beta^2),
+    beta = pi / lambda, and the error falls like rho^-M.
+    """
+    piece = lay.curved_piece
+    if piece is None:
+        return 0
+    lam = lay.stability_number
+    if lam <= 0.0:
+        return 2
+    beta = math.pi / lam
+    rho = beta + math.sqrt(1.0 + beta * beta)
+    w = piece.w[0]
+    scale = math.hypot(w[0, 0], w[1, 0]) + math.hypot(w[0, 1], w[1, 1]) + lay.share * 2.0 * lay.sqrt_c
+    allowed = INTERP_SHARE * tolerance / (piece.length * (lay.tip - piece.s0))
+    # Near the pole the interpolated functions grow like 1/distance: a factor 1e3 margin.
+    m = math.ceil(math.log(max(1e3 * scale / allowed, 2.0)) / math.log(rho)) + 2
+    return int(min(max(m, 4), MAX_NODES))
+
+
+def _cheb_nodes(m: int):
+    """Chebyshev-Lobatto points on t in [0, 1] and their barycentric weights."""
+    j = np.arange(m)
+    t = 0.5 * (1.0 - np.cos(math.pi * j / (m - 1)))
+    w = np.where(j % 2 == 0, 1.0, -1.0)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    return t, w
+
+
+def _interp_matrix(nodes, weights, t):
+    """Barycentric interpolation: values at t = matrix @ values at nodes."""
+    t = np.asarray(t, dtype=float)
+    diff = t[:, None] - nodes[None, :]
+    exact = diff == 0.0
+    diff = np.where(exact, 1.0, diff)
+    q = weights[None, :] / diff
+    mat = q / q.sum(axis=1, keepdims=True)
+    hit = exact.any(axis=1)
+    mat[hit] = exact[hit].astype(float)
+    return mat
+
+
+def _diff_matrix(nodes, weights):
+    """Chebyshev differentiation on t: derivative at nodes = matrix @ values at nodes."""
+    m = len(nodes)
+    diff = nodes[:, None] - nodes[None, :]
+    np.fill_diagonal(diff, 1.0)
+    mat = (weights[None, :] / weights[:, None]) / diff
+    np.fill_diagonal(mat, 0.0)
+    mat[np.arange(m), np.arange(m)] = -mat.sum(axis=1)
+    return mat
+
+
+# --- SE(3) ----------------------------------------------------------------------------------
+
+def exp_se3(omega, v):
+    """exp of body twists (omega, v), each (P, 3) real or complex -> (P, 4, 4).
+
+    R = I + A [w] + B [w]^2, t = v + B w x v + C w x (w x v); A and B from half angles
+    (no cancellation), C = (1 - A) / theta^2 multiplies a term of order theta^2 |v|.
+    Complex arithmetic is analytic throughout (for the tangents of the Jacobian).
+    """
+    p = omega.shape[0]
+    theta2 = np.einsum('ij,ij->i', omega, omega)
+    theta = np.sqrt(theta2 + 1e-300)
+    sh = np.sin(0.5 * theta) / theta
+    ch = np.cos(0.5 * theta)
+    a = 2.0 * sh * ch
+    b = 2.0 * sh * sh
+    c = (1.0 - a) / (theta2 + 1e-300)
+    skew = (omega @ _SKEW).reshape(p, 3, 3)
+    out = np.empty((p, 4, 4), dtype=np.result_type(omega, v))
+    rot = out[:, :3, :3]
+    np.multiply(omega[:, :, None], omega[:, None, :], out=rot)
+    rot *= b[:, None, None]
+    rot += a[:, None, None] * skew
+    rot += (1.0 - b * theta2)[:, None, None] * _EYE3
+    wv = (skew @ v[:, :, None])
+    out[:, :3, 3:] = v[:, :, None] + b[:, None, None] * wv + c[:, None, None] * (skew @ wv)
+    out[:, 3, :3] = 0.0
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def _prefix(steps):
+    """Inclusive cumulative products along axis -3 (Hillis-Steele: log2 n matmul levels)."""
+    out = steps.copy()
+    n = out.shape[-3]
+    shift = 1
+    while shift < n:
+        out[..., shift:, :, :] = out[..., :-shift, :, :] @ out[..., shift:, :, :]
+        shift *= 2
+    return out
+
+
+def _total(steps):
+    """Product of all matrices along axis -3 (pairwise tree)."""
+    out = steps
+    while out.shape[-3] > 1:
+        n = out.shape[-3]
+        if n % 2:
+            out = np.concatenate([out[..., 0:n - 1:2, :, :] @ out[..., 1:n:2, :, :], out[..., -1:, :, :]],
+                                 axis=-3)
+        else:
+            out = out[..., 0::2, :, :] @ out[..., 1::2, :, :]
+    return out[..., 0, :, :]
+
+
+# --- the plan: everything that depends on the grid, not on the input -----------------------
+
+class Plan:
+    """Cached arrays for one layout, sample count, step count and node count.
+
+    Rows of the step table: curved coarse steps (n), curved local steps to samples, exact
+    piece steps, exact local steps to samples. The chain runs over the pieces in order
+    (the curved piece as its n coarse steps); sample i is node[node_of[i]] times row
+    sample_row[i].
+    """
+
+    def __init__(self, lay: Layout, samples: int, n: int, m: int, model_kind: int):
+        self.lay = lay
+        self.samples = samples
+        self.n = n
+        self.m = m
+        self.kind = model_kind
+        pieces = lay.pieces
+        # Torsion needs the elliptic profile on the curved piece; the other models have
+        # constant alpha, so every piece is exact.
+        self.magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+        s_out = np.linspace(0.0, lay.tip, samples) if samples else np.empty(0)
+        self.s = s_out
+        self.s.flags.writeable = False
+        piece_of = np.zeros(len(s_out), dtype=int)
+        for k, p in enumerate(pieces):
+            piece_of[s_out >= p.s0] = k
+        # ---- curved piece
+        cp = lay.curved_piece if self.magnus else None
+        rows_curved = []
+        local_curved = []   # (sample index, coarse node k, dt)
+        if cp is not None:
+            self.cheb_t, self.cheb_w = _cheb_nodes(m)
+            length = cp.length
+            tk = np.arange(n) / n
+            dt = np.full(n, 1.0 / n)
+            on_c = np.flatnonzero(piece_of == lay.curved)
+            t_s = np.clip((s_out[on_c] - cp.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(on_c))
+            kk = np.minimum((t_s * n).astype(int), n)
+            dts = t_s - kk / n
+            t0 = np.concatenate([tk, kk / n])
+            dtt = np.concatenate([dt, dts])
+            g1 = t0 + _G1 * dtt
+            g2 = t0 + _G2 * dtt
+            i1 = _interp_matrix(self.cheb_t, self.cheb_w, g1)
+            i2 = _interp_matrix(self.cheb_t, self.cheb_w, g2)
+            h = dtt * length
+            # P = h (u1 + u2) / 2 and Q = C12 h (u2 - u1): omega = P + P x Q.
+            self.pq = np.concatenate([0.5 * h[:, None] * (i1 + i2), _C12 * h[:, None] * (i2 - i1)])
+            self.h_curved = h
+            self.curved_rows = len(h)
+            self.t_curved = np.concatenate([g1, g2])  # for the Jacobian: t of each Gauss point
+            self.dt_curved = dtt
+            local_curved = list(zip(on_c, kk))
+            # Twist profile at the samples: alpha at the nodes, and alpha' at t = 0 for the
+            # straight overlap before the curved piece.
+            prof = np.zeros((len(s_out), m + 1))
+            for k, p in enumerate(pieces):
+                sel = piece_of == k
+                if k == lay.curved:
+                    prof[sel, :m] = _interp_matrix(self.cheb_t, self.cheb_w, t_s)
+                elif p.kind == STRAIGHT:
+                    prof[sel, 0] = 1.0
+                    prof[sel, m] = s_out[sel] - cp.s0
+                else:
+                    prof[sel, m - 1] = 1.0
+            self.profile = prof
+        else:
+            self.curved_rows = 0
+        # ---- exact pieces
+        exact = [k for k, p in enumerate(pieces) if not (cp is not None and k == lay.curved)]
+        self.exact_pieces = np.array(exact, dtype=int)
+        ex_piece, ex_len = [], []
+        for k in exact:
+            ex_piece.append(k)
+            ex_len.append(pieces[k].length)
+        local_exact = []
+        for i in range(len(s_out)):
+            k = piece_of[i]
+            if cp is not None and k == lay.curved:
+                continue
+            ex_piece.append(k)
+            ex_len.append(s_out[i] - pieces[k].s0)
+            local_exact.append(i)
+        self.exact_piece_of_row = np.array([exact.index(k) for k in ex_piece], dtype=int)
+        self.exact_len = np.array(ex_len)
+        self.exact_rows = len(ex_len)
+        self.w_exact = np.array([pieces[k].w[0 if model_kind != 2 else 1] for k in exact]).reshape(-1, 3, 4)
+        self.s0_exact = np.array([pieces[k].s0 for k in exact])
+        self.kind_exact = np.array([pieces[k].kind for k in exact], dtype=int)
+        self.turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact])
+        # ---- chain order and nodes
+        chain = []
+        start_node = []
+        base_curved = 0
+        exact_base = self.curved_rows
+        for k, p in enumerate(pieces):
+            start_node.append(len(chain))
+            if cp is not None and k == lay.curved:
+                chain.extend(range(0, n))
+            else:
+                chain.append(exact_base + exact.index(k))
+        self.chain = np.array(chain, dtype=int)
+        node_of = np.zeros(len(s_out), dtype=int)
+        row_of = np.zeros(len(s_out), dtype=int)
+        for j, (i, kk_) in enumerate(local_curved):
+            node_of[i] = start_node[lay.curved] + kk_
+            row_of[i] = n + j + base_curved
+        for j, i in enumerate(local_exact):
+            node_of[i] = start_node[piece_of[i]]
+            row_of[i] = exact_base + len(exact) + j
+        self.node_of = node_of
+        self.sample_row = row_of
+        self.rows = self.curved_rows + self.exact_rows
+        # Rows whose frame turns at the twist rate (straight overlap with the inner tube
+        # curved): their rotation is followed by Rz(-r * length).
+        turning = self.turns_exact[self.exact_piece_of_row] if self.exact_rows else np.zeros(0, bool)
+        self.turn_rows = exact_base + np.flatnonzero(turning)
+        self.turn_len = self.exact_len[turning]
+        for arr in vars(self).values():
+            if isinstance(arr, np.ndarray):
+                arr.flags.writeable = False
+
+
+@lru_cache(maxsize=256)
+def plan(lay: Layout, samples: int, n: int, m: int, model_kind: int) -> Plan:
+    return Plan(lay, samples, n, m, model_kind)
+
+
+def clear_caches():
+    """Forget every cached layout and plan (and the twist branches): a cold start."""
+    from .torsion import branches
+    layout.cache_clear()
+    plan.cache_clear()
+    branches.cache_clear()
+
+
+# --- the twist on the curved piece ------------------------------------------------------------
+
+def curved_features(lay: Layout, pl: Plan, a_distal):
+    """Twist at the Chebyshev nodes for distal values a_distal (shape (B,)).
+
+    Returns alpha (B, M), alpha' (B, M), cos alpha, sin alpha, and the elliptic pieces
+    (slope = b'/sqrt(c), sin b) the Jacobian needs. alpha = a - phase.
+    """
+    a_distal = np.asarray(a_distal, dtype=float)
+    lam = lay.stability_number
+    x = lam * (1.0 - pl.cheb_t)
+    b_distal = a_distal - math.pi
+    turns = np.round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = np.sin(0.5 * wrapped)[:, None]
+    kp = np.cos(0.5 * wrapped)[:, None]
+    m = np.minimum(k * k, 1.0)
+    sn, cn, dn, _ = ellipj(x[None, :], m)
+    kcn = k * cn
+    dn2 = kp * kp + kcn * kcn
+    cos_b = (kp * kp - kcn * kcn) / dn2
+    sin_b = 2.0 * kp * kcn / dn2
+    slope = 2.0 * k * kp * sn / dn
+    b = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns)[:, None]
+    alpha = b + (math.pi - lay.phase)
+    rate = lay.sqrt_c * slope
+    # alpha = b + pi - phase: cos alpha = -cos(b - phase), sin alpha = -sin(b - phase)
+    cp, sp = math.cos(lay.phase), math.sin(lay.phase)
+    cos_a = -(cos_b * cp + sin_b * sp)
+    sin_a = -(sin_b * cp - cos_b * sp)
+    return alpha, rate, cos_a, sin_a, slope, sin_b
+
+
+def amplitude(a_distal) -> np.ndarray:
+    """|sin(b_L / 2)|, b_L = a_L - pi: the pendulum's amplitude, 0 when the twist is constant."""
+    return np.abs(np.sin(0.5 * (np.asarray(a_distal, dtype=float) - math.pi)))
+
+
+# --- integration -------------------------------------------------------------------------------
+
+def exact_curvature(pl: Plan, alpha0, rate0, alpha_end):
+    """u (turned frame) at the start of each exact piece, (B, E, 3), and the twist rate r.
+
+    alpha0, rate0: alpha and alpha' at the start of the curved overlap (B,), the straight
+    overlap's twist being alpha0 + rate0 (s - s_c); alpha_end: alpha beyond the overlap.
+    """
+    lay = pl.lay
+    e = len(pl.exact_pieces)
+    b = np.shape(alpha0)[0]
+    s_c = lay.curved_start if lay.curved is not None else 0.0
+    straight = pl.kind_exact == STRAIGHT
+    alpha = np.where(straight[None, :], alpha0[:, None] + rate0[:, None] * (pl.s0_exact - s_c)[None, :],
+                     alpha_end[:, None])
+    f = np.empty((b, e, 4), dtype=np.result_type(alpha, rate0))
+    f[..., 0] = 1.0
+    f[..., 1] = np.cos(alpha)
+    f[..., 2] = np.sin(alpha)
+    f[..., 3] = np.where(straight[None, :], rate0[:, None], 0.0)
+    u = (pl.w_exact[None] @ f[..., None])[..., 0]
+    u[..., 2] += np.where(pl.turns_exact[None, :], rate0[:, None], 0.0)
+    return u
+
+
+def integrate(pl: Plan, u_nodes, u_exact, base_rotation, rate0, curved_scale=None, exact_len=None,
+              tip_only=False):
+    """Frames for a batch of B solutions on one plan.
+
+    u_nodes: (B, M, 3) u at the Chebyshev nodes of the curved piece (None without one);
+    u_exact: (B, E, 3) from exact_curvature; base_rotation: (B,) rad; rate0: (B,) the
+    straight overlap's twist rate (turning pieces). curved_scale (B,) and exact_len
+    (B, rows) override the step lengths (the Jacobian's tangents ride on them).
+    Returns (B, samples, 4, 4) poses at pl.s, or (B, 4, 4) at the tip.
+    """
+    b = np.shape(base_rotation)[0]
+    parts_w, parts_v = [], []
+    dtype = np.result_type(u_exact, base_rotation, rate0,
+                           u_nodes if u_nodes is not None else 0.0,
+                           curved_scale if curved_scale is not None else 0.0,
+                           exact_len if exact_len is not None else 0.0)
+    if pl.curved_rows:
+        g = pl.pq @ u_nodes                                  # (B, 2K, 3)
+        k = pl.curved_rows
+        p, q = g[:, :k], g[:, k:]
+        h = pl.h_curved[None, :]
+        if curved_scale is not None:
+            p = p * curved_scale[:, None, None]
+            q = q * curved_scale[:, None, None]
+            h = h * curved_scale[:, None]
+        skew = (p @ _SKEW).reshape(b, k, 3, 3)
+        omega = p + (skew @ q[..., None])[..., 0]
+        v = np.empty((b, k, 3), dtype=dtype)
+        v[..., 0] = -h * q[..., 1]
+        v[..., 1] = h * q[..., 0]
+        v[..., 2] = h
+        parts_w.append(omega)
+        parts_v.append(v)
+    if pl.exact_rows:
+        length = pl.exact_len[None, :] if exact_len is None else exact_len
+        length = np.broadcast_to(length, (b, pl.exact_rows))
+        omega = u_exact[:, pl.exact_piece_of_row] * length[..., None]
+        v = np.zeros((b, pl.exact_rows, 3), dtype=dtype)
+        v[..., 2] = length
+        parts_w.append(omega)
+        parts_v.append(v)
+    if len(parts_w) == 1:
+        omega, v = parts_w[0], parts_v[0]
+    else:
+        omega, v = np.concatenate(parts_w, axis=1), np.concatenate(parts_v, axis=1)
+    rows = omega.shape[1]
+    steps = exp_se3(omega.reshape(b * rows, 3).astype(dtype, copy=False),
+                    v.reshape(b * rows, 3)).reshape(b, rows, 4, 4)
+    if len(pl.turn_rows):
+        rr = pl.turn_rows
+        length = pl.exact_len[None, rr - pl.curved_rows] if exact_len is None else exact_len[:, rr - pl.curved_rows]
+        gamma = rate0[:, None] * length
+        cg, sg = np.cos(gamma)[..., None], np.sin(gamma)[..., None]
+        c0, c1 = steps[:, rr, :3, 0].copy(), steps[:, rr, :3, 1].copy()
+        steps[:, rr, :3, 0] = c0 * cg - c1 * sg
+        steps[:, rr, :3, 1] = c0 * sg + c1 * cg
+    chain = steps[:, pl.chain]
+    base = None
+    if np.any(base_rotation != 0.0):
+        base = np.zeros((b, 4, 4), dtype=dtype)
+        cz, sz = np.cos(base_rotation), np.sin(base_rotation)
+        base[:, 0, 0], base[:, 0, 1], base[:, 1, 0], base[:, 1, 1] = cz, -sz, sz, cz
+        base[:, 2, 2] = base[:, 3, 3] = 1.0
+        chain[:, 0] = base @ chain[:, 0]
+    if tip_only:
+        return _total(chain)
+    nodes = np.empty((b, chain.shape[1] + 1, 4, 4), dtype=dtype)
+    if base is None:
+        nodes[:, 0] = np.eye(4)
+    else:
+        nodes[:, 0] = base
+    nodes[:, 1:] = _prefix(chain)
+    return nodes[:, pl.node_of] @ steps[:, pl.sample_row]
+
+
+def quaternions(rot):
+    """Unit quaternions (x, y, z, w), w >= 0, from rotation matrices (N, 3, 3)."""
+    four_w2 = 1.0 + rot[:, 0, 0] + rot[:, 1, 1] + rot[:, 2, 2]
+    if four_w2.min() > 0.25:
+        # Rotations short of about 150 degrees: w is large, dividing by it is well conditioned.
+        w4 = 2.0 * np.sqrt(four_w2)
+        q = np.empty((rot.shape[0], 4))
+        flat = rot.reshape(-1, 9)
+        q[:, 0] = flat[:, 7] - flat[:, 5]
+        q[:, 1] = flat[:, 2] - flat[:, 6]
+        q[:, 2] = flat[:, 3] - flat[:, 1]
+        q[:, :3] /= w4[:, None]
+        q[:, 3] = 0.25 * w4
+        return q
+    from .shape import quaternions_from_matrices
+    return quaternions_from_matrices(rot)
+
+
+def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
+               tolerance: float, base_rate: float | None = None):
+    """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
+
+    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the (constant) relative twist when
+    the twist does not vary; a_distal: the shifted distal value a_L of the torsion model.
+    """
+    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    if magnus:
+        n = curved_steps(lay, abs(math.sin(0.5 * (a_distal - math.pi))), tolerance)
+        m = chebyshev_count(lay, tolerance)
+    else:
+        n = m = 0
+    pl = plan(lay, samples, n, m, model_kind)
+    if magnus:
+        al, rate, cos_a, sin_a, _, _ = curved_features(lay, pl, np.array([a_distal]))
+        f = np.empty((1, m, 4))
+        f[..., 0] = 1.0
+        f[..., 1] = cos_a
+        f[..., 2] = sin_a
+        f[..., 3] = rate
+        u_nodes = f @ lay.curved_piece.w[0].T
+        alpha0, rate0, alpha_end = al[:, 0], rate[:, 0], al[:, -1]
+        profile = pl.profile @ np.append(al[0], rate0)
+    else:
+        u_nodes = None
+        alpha0 = alpha_end = np.array([alpha])
+        rate0 = np.zeros(1)
+        profile = np.full(samples, alpha)
+    u_exact = exact_curvature(pl, alpha0, rate0, alpha_end)
+    base = -lay.outer_transmission * lay.share * rate0
+    poses = integrate(pl, u_nodes, u_exact, base, rate0)[0]
+    return pl.s, profile, poses[:, :3, 3], quaternions(poses[:, :3, :3])
