@@ -35,7 +35,7 @@ MIN_TOLERANCE = 1e-13  # m: below this rounding, not the steps, limits the tip
 MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
 MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
-SAFETY = 4.0           # on the leading-order Magnus bound: covers the higher orders
+SAFETY = 1.0           # on the leading-order Magnus bound
 INTERP_SHARE = 0.01    # of the tolerance, for interpolating u between Chebyshev nodes
 
 _SQ3 = math.sqrt(3.0)
@@ -166,6 +166,7 @@ class Layout:
                 kind = DISTAL
             pieces.append(Piece(kind, a[0], b[0], a[1], b[1], w, kap2 > 0.0))
         self.pieces = tuple(pieces)
+        self._nodes, self._nodes_x = {}, {}
         curved = [n for n, p in enumerate(pieces) if p.kind == CURVED]
         self.curved = curved[0] if curved else None
         if self.curved is None:
@@ -174,6 +175,38 @@ class Layout:
         else:
             p = pieces[self.curved]
             self.curved_start, self.overlap_end = p.s0, p.s1
+
+    def curved_map(self, model_kind: int) -> np.ndarray:
+        """(4, 12): [1, cos b, sin b, alpha'] (b = a - pi, the elliptic variable) to
+        [u, u permuted (1, 2, 0), u permuted (2, 0, 1), (-u_y, u_x, 0)] on the curved piece."""
+        w = self.curved_piece.w[0 if model_kind != 2 else 1]
+        cp, sp = math.cos(self.phase), math.sin(self.phase)
+        # alpha = b + pi - phase: cos alpha = -(cos b cp + sin b sp), sin alpha = cos b sp - sin b cp
+        wb = np.stack([w[:, 0], -cp * w[:, 1] + sp * w[:, 2], -sp * w[:, 1] - cp * w[:, 2], w[:, 3]], 1)
+        perm = np.zeros((3, 12))
+        perm[:, 0:3] = np.eye(3)
+        perm[:, 3:6] = np.eye(3)[:, (1, 2, 0)]
+        perm[:, 6:9] = np.eye(3)[:, (2, 0, 1)]
+        perm[1, 9] = -1.0
+        perm[0, 10] = 1.0
+        out = wb.T @ perm
+        out.flags.writeable = False
+        return out
+
+    def nodes(self, tolerance: float) -> int:
+        """Chebyshev node count for this tolerance (cached)."""
+        m = self._nodes.get(tolerance)
+        if m is None:
+            m = self._nodes[tolerance] = chebyshev_count(self, tolerance)
+        return m
+
+    def nodes_x(self, m: int) -> np.ndarray:
+        """x = sqrt(c) (L - s) at the m Chebyshev nodes of the curved piece (cached)."""
+        x = self._nodes_x.get(m)
+        if x is None:
+            x = self._nodes_x[m] = self.stability_number * (1.0 - _cheb_nodes(m)[0])
+            x.flags.writeable = False
+        return x
 
     @property
     def curved_piece(self):
@@ -191,28 +224,30 @@ def layout(tubes: TubeSet, d: float, side: int = 0) -> Layout:
 
 # --- accuracy: steps and nodes --------------------------------------------------------------
 
-def curved_steps(lay: Layout, amplitude: float, tolerance: float) -> int:
+def curved_steps(lay: Layout, rate_max: float, sin_max: float, tolerance: float) -> int:
     """Magnus steps on the curved overlap so that the tip's truncation error stays within
     MAGNUS_SHARE * tolerance (m), from bounds on u's derivatives (the derivation is in
-    docs/model_jacobian_and_steps.md). amplitude: |sin(b_L / 2)| in [0, 1], 1 for any input.
+    docs/model_jacobian_and_steps.md).
+
+    rate_max: max |alpha'| (rad/m) and sin_max: max |sin(a)| on the curved overlap; the
+    pendulum a'' = c sin(a) bounds every higher derivative of alpha by them.
     """
     piece = lay.curved_piece
     if piece is None or piece.length <= 0.0:
         return 1
-    c, rc, sig = lay.c, lay.sqrt_c, lay.share
+    c, sig = lay.c, lay.share
     w = piece.w[0]
     big_a = math.hypot(w[0, 0], w[1, 0])
     big_b = math.hypot(w[0, 1], w[1, 1])
-    k = min(abs(amplitude), 1.0)
-    if k == 0.0 or big_b == 0.0 and sig == 0.0:
-        return 1
-    sinb = min(1.0, 2.0 * k)
-    a1 = 2.0 * rc * k                     # |alpha'|
-    a2 = c * sinb                         # |alpha''|
-    a3 = c * a1                           # |alpha'''|
+    a1 = abs(rate_max)                    # |alpha'|
+    sinb = min(abs(sin_max), 1.0)
+    if a1 == 0.0 and sinb == 0.0:
+        return 1                          # constant twist: u constant, one step is exact
+    a2 = c * sinb                         # |alpha''| = c |sin a|
+    a3 = c * a1                           # |alpha'''| <= c |cos a| |alpha'|
     a4 = c * (sinb * a1 * a1 + a2)        # |alpha''''|
     a5 = c * (a1 ** 3 + 3.0 * a1 * a2 + a3)
-    b1 = a1
+    b1 = a1                               # |d^j/ds^j e^(i alpha)|
     b2 = a2 + a1 * a1
     b3 = a3 + 3.0 * a1 * a2 + a1 ** 3
     b4 = a4 + 4.0 * a1 * a3 + 3.0 * a2 * a2 + 6.0 * a1 * a1 * a2 + a1 ** 4
@@ -225,8 +260,6 @@ def curved_steps(lay: Layout, amplitude: float, tolerance: float) -> int:
     length = piece.length
     lever = lay.tip - piece.s0
     per_h4 = SAFETY * length * (e_pos + e_rot * lever)  # tip error / h^4
-    if per_h4 <= 0.0:
-        return 1
     h = (MAGNUS_SHARE * tolerance / per_h4) ** 0.25
     n = max(1, math.ceil(length / h - 1e-9))
     return _ladder(min(n, MAX_STEPS))
@@ -263,6 +296,7 @@ def chebyshev_count(lay: Layout, tolerance: float) -> int:
     return int(min(max(m, 4), MAX_NODES))
 
 
+@lru_cache(maxsize=64)
 def _cheb_nodes(m: int):
     """Chebyshev-Lobatto points on t in [0, 1] and their barycentric weights."""
     j = np.arange(m)
@@ -270,6 +304,7 @@ def _cheb_nodes(m: int):
     w = np.where(j % 2 == 0, 1.0, -1.0)
     w[0] *= 0.5
     w[-1] *= 0.5
+    t.flags.writeable = w.flags.writeable = False
     return t, w
 
 
@@ -299,32 +334,63 @@ def _diff_matrix(nodes, weights):
 
 # --- SE(3) ----------------------------------------------------------------------------------
 
+def _quat_to_matrix_map():
+    """C (16, 16): the 4 x 4 homogeneous matrix (translation 0) = (q q^T).ravel() @ C.
+
+    R = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x for q = (v, w); the corner 1 is |q|^2.
+    """
+    c = np.zeros((4, 4, 4, 4))
+    x, y, z, w = range(4)
+    for i, j in ((x, x), (y, y), (z, z), (w, w)):
+        c[i, j, 3, 3] = 1.0
+    for r in range(3):
+        c[w, w, r, r] += 1.0
+        for k in range(3):
+            c[k, k, r, r] -= 1.0
+    for r in range(3):
+        for s in range(3):
+            c[r, s, r, s] += 2.0
+    # 2 w [v]x: (0, -z, y; z, 0, -x; -y, x, 0)
+    for (r, s, k, sign) in ((0, 1, z, -1), (0, 2, y, 1), (1, 0, z, 1), (1, 2, x, -1), (2, 0, y, -1),
+                            (2, 1, x, 1)):
+        c[w, k, r, s] += sign
+        c[k, w, r, s] += sign
+    return c.reshape(16, 16)
+
+
+_Q2M = _quat_to_matrix_map()
+
+
 def exp_se3(omega, v):
     """exp of body twists (omega, v), each (P, 3) real or complex -> (P, 4, 4).
 
-    R = I + A [w] + B [w]^2, t = v + B w x v + C w x (w x v); A and B from half angles
-    (no cancellation), C = (1 - A) / theta^2 multiplies a term of order theta^2 |v|.
-    Complex arithmetic is analytic throughout (for the tangents of the Jacobian).
+    The rotation comes from the unit quaternion (sin(theta/2) w/theta, cos(theta/2)) as
+    one product of its monomials with a constant matrix; the translation is
+    t = v + B w x v + C w x (w x v), B = (1 - cos theta)/theta^2 from half angles (no
+    cancellation) and C = (theta - sin theta)/theta^3 = (1 - A)/theta^2, which multiplies a
+    term of order theta^2 |v|. Complex arithmetic is analytic throughout (the Jacobian's
+    tangents ride on it).
     """
     p = omega.shape[0]
     theta2 = np.einsum('ij,ij->i', omega, omega)
-    theta = np.sqrt(theta2 + 1e-300)
-    sh = np.sin(0.5 * theta) / theta
-    ch = np.cos(0.5 * theta)
-    a = 2.0 * sh * ch
+    theta2 += 1e-300  # theta = 0 gives sh = 1/2 and C = 0: both finite
+    theta = np.sqrt(theta2)
+    half = 0.5 * theta
+    sh = np.sin(half)
+    sh /= theta
+    ch = np.cos(half)
+    q = np.empty((p, 4), dtype=sh.dtype)
+    np.multiply(omega, sh[:, None], out=q[:, :3])
+    q[:, 3] = ch
+    out = ((q[:, :, None] * q[:, None, :]).reshape(p, 16) @ _Q2M).reshape(p, 4, 4)
     b = 2.0 * sh * sh
-    c = (1.0 - a) / (theta2 + 1e-300)
+    c = (1.0 - 2.0 * sh * ch) / theta2
     skew = (omega @ _SKEW).reshape(p, 3, 3)
-    out = np.empty((p, 4, 4), dtype=np.result_type(omega, v))
-    rot = out[:, :3, :3]
-    np.multiply(omega[:, :, None], omega[:, None, :], out=rot)
-    rot *= b[:, None, None]
-    rot += a[:, None, None] * skew
-    rot += (1.0 - b * theta2)[:, None, None] * _EYE3
-    wv = (skew @ v[:, :, None])
-    out[:, :3, 3:] = v[:, :, None] + b[:, None, None] * wv + c[:, None, None] * (skew @ wv)
-    out[:, 3, :3] = 0.0
-    out[:, 3, 3] = 1.0
+    wv = skew @ v[:, :, None]
+    t = wv * b[:, None, None]
+    t += (skew @ wv) * c[:, None, None]
+    t += v[:, :, None]
+    out[:, :3, 3:] = t
     return out
 
 
@@ -419,6 +485,14 @@ class Plan:
                 else:
                     prof[sel, m - 1] = 1.0
             self.profile = prof
+            k_ = len(h)
+            # One product pq3 @ (F @ m12) gives P, the permuted P and Q for P x Q, and h Q
+            # turned by 90 degrees about z for v (see centerline()).
+            self.pq3 = np.concatenate([self.pq, h[:, None] * self.pq[k_:]])
+            self.hz = np.zeros((k_, 3))
+            self.hz[:, 2] = h
+            self.x_nodes = lay.stability_number * (1.0 - self.cheb_t)
+            self.m12 = lay.curved_map(model_kind)
         else:
             self.curved_rows = 0
         # ---- exact pieces
@@ -443,6 +517,12 @@ class Plan:
         self.s0_exact = np.array([pieces[k].s0 for k in exact])
         self.kind_exact = np.array([pieces[k].kind for k in exact], dtype=int)
         self.turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact])
+        self.v_exact = np.zeros((len(ex_len), 3))
+        self.v_exact[:, 2] = ex_len
+        # The same as floats, for a single solve's few exact pieces.
+        self.exact_scalar = tuple((int(pieces[k].kind), float(pieces[k].s0),
+                                   tuple(tuple(float(x) for x in row) for row in self.w_exact[j]),
+                                   bool(self.turns_exact[j])) for j, k in enumerate(exact))
         # ---- chain order and nodes
         chain = []
         start_node = []
@@ -471,6 +551,7 @@ class Plan:
         turning = self.turns_exact[self.exact_piece_of_row] if self.exact_rows else np.zeros(0, bool)
         self.turn_rows = exact_base + np.flatnonzero(turning)
         self.turn_len = self.exact_len[turning]
+        self.identity = np.eye(4)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
@@ -491,7 +572,7 @@ def clear_caches():
 
 # --- the twist on the curved piece ------------------------------------------------------------
 
-def curved_features(lay: Layout, pl: Plan, a_distal):
+def curved_features(lay: Layout, m: int, a_distal):
     """Twist at the Chebyshev nodes for distal values a_distal (shape (B,)).
 
     Returns alpha (B, M), alpha' (B, M), cos alpha, sin alpha, and the elliptic pieces
@@ -499,7 +580,7 @@ def curved_features(lay: Layout, pl: Plan, a_distal):
     """
     a_distal = np.asarray(a_distal, dtype=float)
     lam = lay.stability_number
-    x = lam * (1.0 - pl.cheb_t)
+    x = lam * (1.0 - _cheb_nodes(m)[0])
     b_distal = a_distal - math.pi
     turns = np.round(b_distal / TWO_PI)
     wrapped = b_distal - TWO_PI * turns
@@ -520,11 +601,6 @@ def curved_features(lay: Layout, pl: Plan, a_distal):
     cos_a = -(cos_b * cp + sin_b * sp)
     sin_a = -(sin_b * cp - cos_b * sp)
     return alpha, rate, cos_a, sin_a, slope, sin_b
-
-
-def amplitude(a_distal) -> np.ndarray:
-    """|sin(b_L / 2)|, b_L = a_L - pi: the pendulum's amplitude, 0 when the twist is constant."""
-    return np.abs(np.sin(0.5 * (np.asarray(a_distal, dtype=float) - math.pi)))
 
 
 # --- integration -------------------------------------------------------------------------------
@@ -605,9 +681,11 @@ def integrate(pl: Plan, u_nodes, u_exact, base_rotation, rate0, curved_scale=Non
         length = pl.exact_len[None, rr - pl.curved_rows] if exact_len is None else exact_len[:, rr - pl.curved_rows]
         gamma = rate0[:, None] * length
         cg, sg = np.cos(gamma)[..., None], np.sin(gamma)[..., None]
-        c0, c1 = steps[:, rr, :3, 0].copy(), steps[:, rr, :3, 1].copy()
-        steps[:, rr, :3, 0] = c0 * cg - c1 * sg
-        steps[:, rr, :3, 1] = c0 * sg + c1 * cg
+        sub = steps[:, rr]
+        c0, c1 = sub[..., :3, 0].copy(), sub[..., :3, 1].copy()
+        sub[..., :3, 0] = c0 * cg - c1 * sg
+        sub[..., :3, 1] = c0 * sg + c1 * cg
+        steps[:, rr] = sub
     chain = steps[:, pl.chain]
     base = None
     if np.any(base_rotation != 0.0):
@@ -627,54 +705,140 @@ def integrate(pl: Plan, u_nodes, u_exact, base_rotation, rate0, curved_scale=Non
     return nodes[:, pl.node_of] @ steps[:, pl.sample_row]
 
 
-def quaternions(rot):
-    """Unit quaternions (x, y, z, w), w >= 0, from rotation matrices (N, 3, 3)."""
-    four_w2 = 1.0 + rot[:, 0, 0] + rot[:, 1, 1] + rot[:, 2, 2]
+def quaternions(flat):
+    """Unit quaternions (x, y, z, w), w >= 0, from homogeneous matrices (N, 16) row-major."""
+    four_w2 = flat[:, 0] + flat[:, 5]
+    four_w2 += flat[:, 10]
+    four_w2 += 1.0
     if four_w2.min() > 0.25:
         # Rotations short of about 150 degrees: w is large, dividing by it is well conditioned.
-        w4 = 2.0 * np.sqrt(four_w2)
-        q = np.empty((rot.shape[0], 4))
-        flat = rot.reshape(-1, 9)
-        q[:, 0] = flat[:, 7] - flat[:, 5]
-        q[:, 1] = flat[:, 2] - flat[:, 6]
-        q[:, 2] = flat[:, 3] - flat[:, 1]
+        w4 = np.sqrt(four_w2)
+        w4 *= 2.0
+        q = np.empty((flat.shape[0], 4))
+        np.subtract(flat[:, _QA], flat[:, _QB], out=q[:, :3])
         q[:, :3] /= w4[:, None]
-        q[:, 3] = 0.25 * w4
+        np.multiply(w4, 0.25, out=q[:, 3])
         return q
     from .shape import quaternions_from_matrices
-    return quaternions_from_matrices(rot)
+    return quaternions_from_matrices(flat.reshape(-1, 4, 4)[:, :3, :3])
+
+
+_QA = np.array([9, 2, 4])   # r21, r02, r10
+_QB = np.array([6, 8, 1])   # r12, r20, r01
+
+
+def _prefix_inplace(out):
+    """Inclusive cumulative products along axis 0, in place (Hillis-Steele)."""
+    n = out.shape[0]
+    shift = 1
+    while shift < n:
+        out[shift:] = out[:-shift] @ out[shift:]
+        shift *= 2
+    return out
+
+
+def _rz(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _turn_rows(steps, pl: Plan, rate):
+    """Right-multiply the rotations of the turning rows by Rz(-rate * length)."""
+    rr = pl.turn_rows
+    gamma = rate * pl.exact_len[rr - pl.curved_rows]
+    cg, sg = np.cos(gamma)[:, None], np.sin(gamma)[:, None]
+    sub = steps[rr]
+    c0, c1 = sub[:, :3, 0].copy(), sub[:, :3, 1].copy()
+    sub[:, :3, 0] = c0 * cg - c1 * sg
+    sub[:, :3, 1] = c0 * sg + c1 * cg
+    steps[rr] = sub
+
+
+def _exact_u(pl: Plan, alpha0: float, rate0: float, alpha_end: float, s_c: float) -> np.ndarray:
+    """u (turned frame) at the start of each exact piece, (E, 3): floats, the pieces are few."""
+    rows = []
+    for kind, s0, w, turning in pl.exact_scalar:
+        if kind == STRAIGHT:
+            a0, r = alpha0 + rate0 * (s0 - s_c), rate0
+        else:
+            a0, r = alpha_end, 0.0
+        ca, sa = math.cos(a0), math.sin(a0)
+        u = [wi[0] + wi[1] * ca + wi[2] * sa + wi[3] * r for wi in w]
+        if turning:
+            u[2] += rate0
+        rows.append(u)
+    return np.array(rows)
 
 
 def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
-               tolerance: float, base_rate: float | None = None):
+               tolerance: float):
     """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
 
-    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the (constant) relative twist when
-    the twist does not vary; a_distal: the shifted distal value a_L of the torsion model.
+    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
+    constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
+    the shifted distal value a_L of the torsion model.
+
+    Written for few numpy calls: for one solve their fixed cost, not the arithmetic, is
+    what a centerline costs.
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     if magnus:
-        n = curved_steps(lay, abs(math.sin(0.5 * (a_distal - math.pi))), tolerance)
-        m = chebyshev_count(lay, tolerance)
+        m = lay.nodes(tolerance)
+        b_distal = a_distal - math.pi
+        turns = round(b_distal / TWO_PI)
+        wrapped = b_distal - TWO_PI * turns
+        k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
+        sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
+        # f = [1, cos b, sin b, alpha'] at the nodes: tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn/dn
+        f = np.empty((m, 4))
+        f[:, 0] = 1.0
+        kcn = cn * k
+        inv = kcn * kcn
+        inv += kp * kp
+        np.reciprocal(inv, out=inv)
+        cos_b, sin_b, rate = f[:, 1], f[:, 2], f[:, 3]
+        np.multiply(kcn, kcn, out=cos_b)
+        np.subtract(kp * kp, cos_b, out=cos_b)
+        cos_b *= inv
+        np.multiply(kcn, inv, out=sin_b)
+        sin_b *= 2.0 * kp
+        np.divide(sn, dn, out=rate)
+        rate *= 2.0 * k * kp * lay.sqrt_c
+        n = curved_steps(lay, max(rate.max(), -rate.min()), max(sin_b.max(), -sin_b.min()), tolerance)
+        pl = plan(lay, samples, n, m, model_kind)
+        alpha_nodes = np.arctan2(kcn, kp)
+        alpha_nodes *= 2.0
+        alpha_nodes += TWO_PI * turns + math.pi - lay.phase
+        alpha0, rate0, alpha_end = float(alpha_nodes[0]), float(rate[0]), a_distal - lay.phase
+        g = pl.pq3 @ (f @ pl.m12)
+        kk = pl.curved_rows
+        omega = g[:kk, 3:6] * g[kk:2 * kk, 6:9]
+        omega -= g[:kk, 6:9] * g[kk:2 * kk, 3:6]
+        omega += g[:kk, 0:3]
+        v = g[2 * kk:, 9:12] + pl.hz
+        if pl.exact_rows:
+            ue = _exact_u(pl, alpha0, rate0, alpha_end, lay.curved_start)
+            omega = np.concatenate([omega, ue[pl.exact_piece_of_row] * pl.exact_len[:, None]])
+            v = np.concatenate([v, pl.v_exact])
+        profile = pl.profile @ np.append(alpha_nodes, rate0)
     else:
-        n = m = 0
-    pl = plan(lay, samples, n, m, model_kind)
-    if magnus:
-        al, rate, cos_a, sin_a, _, _ = curved_features(lay, pl, np.array([a_distal]))
-        f = np.empty((1, m, 4))
-        f[..., 0] = 1.0
-        f[..., 1] = cos_a
-        f[..., 2] = sin_a
-        f[..., 3] = rate
-        u_nodes = f @ lay.curved_piece.w[0].T
-        alpha0, rate0, alpha_end = al[:, 0], rate[:, 0], al[:, -1]
-        profile = pl.profile @ np.append(al[0], rate0)
-    else:
-        u_nodes = None
-        alpha0 = alpha_end = np.array([alpha])
-        rate0 = np.zeros(1)
+        pl = plan(lay, samples, 0, 0, model_kind)
+        rate0 = 0.0
+        ue = _exact_u(pl, alpha, 0.0, alpha, 0.0)
+        omega = ue[pl.exact_piece_of_row] * pl.exact_len[:, None]
+        v = pl.v_exact
         profile = np.full(samples, alpha)
-    u_exact = exact_curvature(pl, alpha0, rate0, alpha_end)
-    base = -lay.outer_transmission * lay.share * rate0
-    poses = integrate(pl, u_nodes, u_exact, base, rate0)[0]
-    return pl.s, profile, poses[:, :3, 3], quaternions(poses[:, :3, :3])
+    steps = exp_se3(omega, v)
+    if len(pl.turn_rows) and rate0 != 0.0:
+        _turn_rows(steps, pl, rate0)
+    nodes = np.empty((len(pl.chain) + 1, 4, 4))
+    np.take(steps, pl.chain, axis=0, out=nodes[1:])
+    theta0 = -lay.outer_transmission * lay.share * rate0
+    if theta0 != 0.0:
+        nodes[0] = _rz(theta0)
+        nodes[1] = nodes[0] @ nodes[1]
+    else:
+        nodes[0] = pl.identity
+    _prefix_inplace(nodes[1:])
+    poses = (nodes[pl.node_of] @ steps[pl.sample_row]).reshape(-1, 16)
+    return pl.s, profile, poses[:, (3, 7, 11)], quaternions(poses)

@@ -187,8 +187,8 @@ def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, prev
     ov = br.ov
     target = rotation + ov.phase
     if br.unique:  # one equilibrium for every input: no history to follow
-        roots, intervals = br.roots(target)
-        return float(roots[0]), int(intervals[0]), (Equilibrium(float(roots[0] - ov.phase), True),), 0, ov
+        root, interval = br.invert(target)
+        return root, interval, (Equilibrium(root - ov.phase, True),), 0, ov
     if previous is not None and previous.state and previous.tubes == tubes and previous.model == 'torsion':
         a_prev, j_prev = previous.state
         t_prev = previous.rotation + ov.phase

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from bisect import bisect_right
 from functools import lru_cache
 
 import numpy as np
@@ -276,6 +277,49 @@ class Branches:
         stable_pts = jacobi_positive(ov, grid[:n])
         self.stable_interval = self.rising & (stable_pts | np.roll(stable_pts, -1))
         self.unique = self.starts is None
+        if self.unique:
+            self._inverse_cubics(values)
+
+    def _inverse_cubics(self, values):
+        """Per grid interval, the cubic a(v) through the four nearest grid points.
+
+        For a monotone input_for the inverse is smooth: the cubic's value is a first guess
+        within about h^4 of the root and its slope is d a_L / d input to about h^3, so one
+        Newton step with it reaches the float's resolution.
+        """
+        n, h = self.GRID, self.h
+        v = np.concatenate([[values[n - 1] - TWO_PI], values, [values[1] + TWO_PI]])  # j = -1 .. n + 1
+        a = self.a0 + h * np.arange(-1, n + 2)
+        j = np.arange(n)
+        idx = j[:, None] + np.arange(4)[None, :]          # points j-1 .. j+2 (shifted by one)
+        z = v[idx] - v[j + 1][:, None]
+        vander = z[..., None] ** np.arange(4)
+        coef = np.linalg.solve(vander, a[idx][..., None])[..., 0]
+        self._cubic = [tuple(c) for c in coef.tolist()]
+        self._pv = values[:n].tolist()
+
+    def invert(self, target: float) -> tuple[float, int]:
+        """The one root of input_for(a) = target (unique case) and its interval index."""
+        turns = math.floor((target - self._pv[0]) / TWO_PI)
+        local = target - TWO_PI * turns
+        j = bisect_right(self._pv, local) - 1
+        j = min(max(j, 0), self.GRID - 1)
+        c0, c1, c2, c3 = self._cubic[j]
+        z = local - self._pv[j]
+        a0 = c0 + z * (c1 + z * (c2 + z * c3))
+        slope = c1 + z * (2.0 * c2 + 3.0 * z * c3)
+        f0 = input_for_scalar(self.ov, a0) - local
+        a1 = a0 - f0 * slope
+        if abs(a1 - a0) > 1e-9:  # a poor guess (steep input_for): a secant step, then check
+            f1 = input_for_scalar(self.ov, a1) - local
+            a2 = a1 - f1 * (a1 - a0) / (f1 - f0) if f1 != f0 else a1
+            if abs(a2 - a1) > 1e-9:
+                jj = j + self.GRID * turns
+                a = self._refine_one(target, jj)
+                return a, jj
+            a1 = a2
+        jj = int(math.floor((a1 - self.a0) / self.h))
+        return a1 + TWO_PI * turns, jj + self.GRID * turns
 
     # -- the grid, extended periodically over all integers j ---------------------------
     def point(self, j):
