@@ -423,134 +423,107 @@ def _total(steps):
 class Plan:
     """Cached arrays for one layout, sample count, step count and node count.
 
-    Rows of the step table: curved coarse steps (n), curved local steps to samples, exact
-    piece steps, exact local steps to samples. The chain runs over the pieces in order
-    (the curved piece as its n coarse steps); sample i is node[node_of[i]] times row
-    sample_row[i].
+    Rows of the step table: the curved piece's steps (its Chebyshev intervals, each cut
+    into equal steps no longer than length / n), then one row per exact piece, then one
+    local row per sample on an exact piece. The chain runs over the pieces in order.
+    Samples on the curved piece are interpolated (barycentric, spectral) from the poses
+    at its Chebyshev nodes, which are chain nodes; the others are a chain node times
+    their local row.
     """
 
     def __init__(self, lay: Layout, samples: int, n: int, m: int, model_kind: int):
-        self.lay = lay
-        self.samples = samples
-        self.n = n
-        self.m = m
-        self.kind = model_kind
+        self.lay, self.samples, self.n, self.m, self.kind = lay, samples, n, m, model_kind
         pieces = lay.pieces
         # Torsion needs the elliptic profile on the curved piece; the other models have
         # constant alpha, so every piece is exact.
         self.magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
         s_out = np.linspace(0.0, lay.tip, samples) if samples else np.empty(0)
         self.s = s_out
-        self.s.flags.writeable = False
         piece_of = np.zeros(len(s_out), dtype=int)
         for k, p in enumerate(pieces):
             piece_of[s_out >= p.s0] = k
-        # ---- curved piece
         cp = lay.curved_piece if self.magnus else None
-        rows_curved = []
-        local_curved = []   # (sample index, coarse node k, dt)
+        on_curved = (piece_of == lay.curved) if cp is not None else np.zeros(len(s_out), bool)
+        self.curved_samples = np.flatnonzero(on_curved)
+        self.exact_samples = np.flatnonzero(~on_curved)
+        self.curved_rows = 0
         if cp is not None:
-            self.cheb_t, self.cheb_w = _cheb_nodes(m)
+            t_nodes, w_nodes = _cheb_nodes(m)
             length = cp.length
-            tk = np.arange(n) / n
-            dt = np.full(n, 1.0 / n)
-            on_c = np.flatnonzero(piece_of == lay.curved)
-            t_s = np.clip((s_out[on_c] - cp.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(on_c))
-            kk = np.minimum((t_s * n).astype(int), n)
-            dts = t_s - kk / n
-            t0 = np.concatenate([tk, kk / n])
-            dtt = np.concatenate([dt, dts])
-            g1 = t0 + _G1 * dtt
-            g2 = t0 + _G2 * dtt
-            i1 = _interp_matrix(self.cheb_t, self.cheb_w, g1)
-            i2 = _interp_matrix(self.cheb_t, self.cheb_w, g2)
-            h = dtt * length
-            # P = h (u1 + u2) / 2 and Q = C12 h (u2 - u1): omega = P + P x Q.
-            self.pq = np.concatenate([0.5 * h[:, None] * (i1 + i2), _C12 * h[:, None] * (i2 - i1)])
+            per = np.maximum(1, np.ceil(np.diff(t_nodes) * n - 1e-9).astype(int))
+            t0 = np.repeat(t_nodes[:-1], per) + (np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)) \
+                * np.repeat(np.diff(t_nodes) / per, per)
+            dt = np.repeat(np.diff(t_nodes) / per, per)
+            g1, g2 = t0 + _G1 * dt, t0 + _G2 * dt
+            i1 = _interp_matrix(t_nodes, w_nodes, g1)
+            i2 = _interp_matrix(t_nodes, w_nodes, g2)
+            h = dt * length
+            kk = len(h)
+            # P = h (u1 + u2) / 2, Q = C12 h (u2 - u1) and h Q: with the column map of
+            # Layout.curved_map one product gives omega = P + P x Q and v = h e_z - h Q x e_z.
+            pq = np.concatenate([0.5 * h[:, None] * (i1 + i2), _C12 * h[:, None] * (i2 - i1)])
+            self.pq3 = np.concatenate([pq, h[:, None] * pq[kk:]])
+            self.hz = np.zeros((kk, 3))
+            self.hz[:, 2] = h
             self.h_curved = h
-            self.curved_rows = len(h)
-            self.t_curved = np.concatenate([g1, g2])  # for the Jacobian: t of each Gauss point
-            self.dt_curved = dtt
-            local_curved = list(zip(on_c, kk))
-            # Twist profile at the samples: alpha at the nodes, and alpha' at t = 0 for the
-            # straight overlap before the curved piece.
+            self.t_gauss = np.concatenate([g1, g2])     # for the Jacobian
+            self.dt_curved = dt
+            self.curved_rows = kk
+            self.m12 = lay.curved_map(model_kind)
+            t_s = np.clip((s_out[self.curved_samples] - cp.s0) / length, 0.0, 1.0) if length > 0.0 \
+                else np.zeros(len(self.curved_samples))
+            self.dense = _interp_matrix(t_nodes, w_nodes, t_s)
+            # Twist profile at the samples from alpha at the nodes (and alpha' at t = 0 for
+            # the straight overlap before the curved piece).
             prof = np.zeros((len(s_out), m + 1))
+            prof[self.curved_samples, :m] = self.dense
             for k, p in enumerate(pieces):
-                sel = piece_of == k
-                if k == lay.curved:
-                    prof[sel, :m] = _interp_matrix(self.cheb_t, self.cheb_w, t_s)
-                elif p.kind == STRAIGHT:
+                sel = (piece_of == k) & ~on_curved
+                if p.kind == STRAIGHT:
                     prof[sel, 0] = 1.0
                     prof[sel, m] = s_out[sel] - cp.s0
-                else:
+                elif p.kind == DISTAL:
                     prof[sel, m - 1] = 1.0
             self.profile = prof
-            k_ = len(h)
-            # One product pq3 @ (F @ m12) gives P, the permuted P and Q for P x Q, and h Q
-            # turned by 90 degrees about z for v (see centerline()).
-            self.pq3 = np.concatenate([self.pq, h[:, None] * self.pq[k_:]])
-            self.hz = np.zeros((k_, 3))
-            self.hz[:, 2] = h
-            self.x_nodes = lay.stability_number * (1.0 - self.cheb_t)
-            self.m12 = lay.curved_map(model_kind)
-        else:
-            self.curved_rows = 0
-        # ---- exact pieces
+            cheb_steps = np.concatenate([[0], np.cumsum(per)])
+        # ---- exact pieces: one row each, then one local row per sample on them
         exact = [k for k, p in enumerate(pieces) if not (cp is not None and k == lay.curved)]
         self.exact_pieces = np.array(exact, dtype=int)
-        ex_piece, ex_len = [], []
-        for k in exact:
-            ex_piece.append(k)
-            ex_len.append(pieces[k].length)
-        local_exact = []
-        for i in range(len(s_out)):
-            k = piece_of[i]
-            if cp is not None and k == lay.curved:
-                continue
-            ex_piece.append(k)
-            ex_len.append(s_out[i] - pieces[k].s0)
-            local_exact.append(i)
+        ex_piece = list(exact) + [int(piece_of[i]) for i in self.exact_samples]
+        ex_len = [pieces[k].length for k in exact] + [float(s_out[i] - pieces[piece_of[i]].s0)
+                                                     for i in self.exact_samples]
         self.exact_piece_of_row = np.array([exact.index(k) for k in ex_piece], dtype=int)
         self.exact_len = np.array(ex_len)
+        self.exact_len_col = self.exact_len[:, None]
         self.exact_rows = len(ex_len)
         self.w_exact = np.array([pieces[k].w[0 if model_kind != 2 else 1] for k in exact]).reshape(-1, 3, 4)
         self.s0_exact = np.array([pieces[k].s0 for k in exact])
         self.kind_exact = np.array([pieces[k].kind for k in exact], dtype=int)
-        self.turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact])
+        self.turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact], dtype=bool)
         self.v_exact = np.zeros((len(ex_len), 3))
         self.v_exact[:, 2] = ex_len
         # The same as floats, for a single solve's few exact pieces.
         self.exact_scalar = tuple((int(pieces[k].kind), float(pieces[k].s0),
                                    tuple(tuple(float(x) for x in row) for row in self.w_exact[j]),
                                    bool(self.turns_exact[j])) for j, k in enumerate(exact))
-        # ---- chain order and nodes
-        chain = []
-        start_node = []
-        base_curved = 0
-        exact_base = self.curved_rows
+        # ---- chain order and nodes (node 0 is the base)
+        chain, start_node = [], []
         for k, p in enumerate(pieces):
             start_node.append(len(chain))
             if cp is not None and k == lay.curved:
-                chain.extend(range(0, n))
+                chain.extend(range(self.curved_rows))
             else:
-                chain.append(exact_base + exact.index(k))
+                chain.append(self.curved_rows + exact.index(k))
         self.chain = np.array(chain, dtype=int)
-        node_of = np.zeros(len(s_out), dtype=int)
-        row_of = np.zeros(len(s_out), dtype=int)
-        for j, (i, kk_) in enumerate(local_curved):
-            node_of[i] = start_node[lay.curved] + kk_
-            row_of[i] = n + j + base_curved
-        for j, i in enumerate(local_exact):
-            node_of[i] = start_node[piece_of[i]]
-            row_of[i] = exact_base + len(exact) + j
-        self.node_of = node_of
-        self.sample_row = row_of
+        if cp is not None:
+            self.cheb_nodes = start_node[lay.curved] + cheb_steps
+        self.exact_node = np.array([start_node[piece_of[i]] for i in self.exact_samples], dtype=int)
+        self.exact_row = self.curved_rows + len(exact) + np.arange(len(self.exact_samples))
         self.rows = self.curved_rows + self.exact_rows
         # Rows whose frame turns at the twist rate (straight overlap with the inner tube
         # curved): their rotation is followed by Rz(-r * length).
         turning = self.turns_exact[self.exact_piece_of_row] if self.exact_rows else np.zeros(0, bool)
-        self.turn_rows = exact_base + np.flatnonzero(turning)
-        self.turn_len = self.exact_len[turning]
+        self.turn_rows = self.curved_rows + np.flatnonzero(turning)
         self.identity = np.eye(4)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
@@ -718,11 +691,13 @@ def quaternions(flat):
         np.subtract(flat[:, _QA], flat[:, _QB], out=q[:, :3])
         q[:, :3] /= w4[:, None]
         np.multiply(w4, 0.25, out=q[:, 3])
+        q /= np.sqrt((q * q) @ _ONES4)[:, None]
         return q
     from .shape import quaternions_from_matrices
     return quaternions_from_matrices(flat.reshape(-1, 4, 4)[:, :3, :3])
 
 
+_ONES4 = np.ones(4)
 _QA = np.array([9, 2, 4])   # r21, r02, r10
 _QB = np.array([6, 8, 1])   # r12, r20, r01
 
@@ -770,7 +745,7 @@ def _exact_u(pl: Plan, alpha0: float, rate0: float, alpha_end: float, s_c: float
     return np.array(rows)
 
 
-def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
+def centerline_chain(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
                tolerance: float):
     """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
 
@@ -840,5 +815,288 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     else:
         nodes[0] = pl.identity
     _prefix_inplace(nodes[1:])
-    poses = (nodes[pl.node_of] @ steps[pl.sample_row]).reshape(-1, 16)
-    return pl.s, profile, poses[:, (3, 7, 11)], quaternions(poses)
+    if not len(pl.exact_samples):
+        poses = pl.dense @ nodes[pl.cheb_nodes].reshape(-1, 16)
+    else:
+        poses = np.empty((samples, 16))
+        poses[pl.exact_samples] = (nodes[pl.exact_node] @ steps[pl.exact_row]).reshape(-1, 16)
+        if len(pl.curved_samples):
+            poses[pl.curved_samples] = pl.dense @ nodes[pl.cheb_nodes].reshape(-1, 16)
+    return pl.s, profile, poses[:, _POS], quaternions(poses)
+
+
+_POS = np.array([3, 7, 11])
+
+
+# --- the spectral frame of the curved piece (single solves) --------------------------------------
+
+SPECTRAL_MAX_NODES = 40   # beyond this the Magnus chain is cheaper than one dense solve
+
+# z = [Re a, Im a, Re b, Im b] (the first row (a, b) of the SU(2) matrix) -> q = (x, y, z, w)
+_Z2Q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
+# monomials of z for R e_z = (-2 Re(ab), 2 Im(ab), |a|^2 - |b|^2)
+_ZSEL = np.zeros((4, 16))
+for _n, (_i, _j) in enumerate(((0, 2), (1, 3), (0, 3), (1, 2), (0, 0), (1, 1), (2, 2), (3, 3))):
+    _ZSEL[_i, _n] = 1.0
+    _ZSEL[_j, 8 + _n] = 1.0
+_ZTAN = np.zeros((8, 3))
+_ZTAN[0, 0], _ZTAN[1, 0] = -2.0, 2.0          # -2 (ar br - ai bi)
+_ZTAN[2, 1], _ZTAN[3, 1] = 2.0, 2.0           # 2 (ar bi + ai br)
+_ZTAN[4:8, 2] = (1.0, 1.0, -1.0, -1.0)
+
+
+class Spectral:
+    """Cached arrays for the spectral frame of one layout's curved piece, m nodes, samples.
+
+    On the curved piece the frame's SU(2) matrix S (R = R(S)) obeys S' = S G(u),
+    G = -i (u . sigma) / 2; its first row y = (a, b) is collocated at the m Chebyshev
+    nodes: D y = length * y G at every node but the first, y(0) = (1, 0). One complex
+    solve gives the relative frame at the nodes, exact up to the spectral error of the
+    nodes; the positions follow by Chebyshev integration of R e_z; the samples by
+    barycentric interpolation.
+    """
+
+    def __init__(self, lay: Layout, m: int, samples: int, model_kind: int):
+        cp = lay.curved_piece
+        length = cp.length
+        t, w = _cheb_nodes(m)
+        d = _diff_matrix(t, w)
+        n2 = 2 * m
+        a0 = np.zeros((n2, n2), dtype=complex)
+        a0[:m, :m] = d
+        a0[m:, m:] = d
+        a0[0, :] = 0.0
+        a0[m, :] = 0.0
+        a0[0, 0] = a0[m, m] = 1.0
+        self.a0 = a0
+        j = np.arange(1, m)
+        self.idx = np.concatenate([j * n2 + j, j * n2 + m + j, (m + j) * n2 + j, (m + j) * n2 + m + j])
+        # columns: G11, G21, G12, G22 (scaled by -length) as linear maps of (ux, uy, uz)
+        self.gmap = -length * np.array([[0.0, -0.5j, -0.5j, 0.0], [0.0, 0.5, -0.5, 0.0],
+                                        [-0.5j, 0.0, 0.0, 0.5j]])
+        self.rhs = np.zeros(n2, dtype=complex)
+        self.rhs[0] = 1.0
+        di = d.copy()
+        di[0] = 0.0
+        di[0, 0] = 1.0
+        e = np.eye(m)
+        e[0] = 0.0
+        self.integ = length * (np.linalg.inv(di) @ e)   # F(t_j) = int_0^t_j f ds
+        self.w_u = lay.curved_map(model_kind)[:, :3]
+        self.m = m
+        s_out = np.linspace(0.0, lay.tip, samples)
+        self.s = s_out
+        piece_of = np.zeros(samples, dtype=int)
+        for k, p in enumerate(lay.pieces):
+            piece_of[s_out >= p.s0] = k
+        pieces = []
+        for k, p in enumerate(lay.pieces):
+            sel = np.flatnonzero(piece_of == k)
+            if k == lay.curved:
+                t_s = np.clip((s_out[sel] - p.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(sel))
+                pieces.append((CURVED, sel, _interp_matrix(t, w, t_s), None))
+            else:
+                deltas = np.append(s_out[sel] - p.s0, p.length)
+                wk = p.w[0 if model_kind != 2 else 1]
+                pieces.append((int(p.kind), sel, deltas,
+                               (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
+                                bool(p.turns and p.kind == STRAIGHT))))
+        self.pieces = tuple(pieces)
+        prof = np.zeros((samples, m + 1))
+        for kind, sel, dense_or_d, _ in pieces:
+            if kind == CURVED:
+                prof[sel, :m] = dense_or_d
+            elif kind == STRAIGHT:
+                prof[sel, 0] = 1.0
+                prof[sel, m] = s_out[sel] - cp.s0
+            else:
+                prof[sel, m - 1] = 1.0
+        self.profile = prof
+        for arr in (self.a0, self.idx, self.gmap, self.rhs, self.integ, self.s, self.profile):
+            arr.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def spectral(lay: Layout, m: int, samples: int, model_kind: int) -> Spectral:
+    return Spectral(lay, m, samples, model_kind)
+
+
+def _left(q) -> np.ndarray:
+    """L(q)^T: r @ L(q)^T = q (x) r for rows r (quaternions x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([[w, z, -y, -x], [-z, w, x, -y], [y, -x, w, -z], [x, y, z, w]])
+
+
+def _rot(q) -> np.ndarray:
+    """R(q)^T for a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)],
+                     [2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)],
+                     [2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _compose(q, p, local):
+    """The poses (q, p) (x) local, local (k, 7) = quaternion and position rows."""
+    out = np.empty_like(local)
+    np.matmul(local[:, :4], _left(q), out=out[:, :4])
+    np.matmul(local[:, 4:], _rot(q), out=out[:, 4:])
+    out[:, 4:] += p
+    return out
+
+
+def _exact_local(u, turn_rate, deltas):
+    """Poses (k, 7) a distance deltas along a piece of constant u (turned frame), exactly:
+    rotation exp(delta [u]) Rz(-turn_rate delta), position V(delta u) delta e_z."""
+    ux, uy, uz = u
+    norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+    k = len(deltas)
+    out = np.zeros((k, 7))
+    if norm == 0.0:
+        out[:, 3] = 1.0
+        out[:, 6] = deltas
+    else:
+        nx, ny, nz = ux / norm, uy / norm, uz / norm
+        half = (0.5 * norm) * deltas
+        sh, ch = np.sin(half), np.cos(half)
+        out[:, 0:3] = np.outer(sh, (nx, ny, nz))
+        out[:, 3] = ch
+        # t = delta e_z + (1 - cos th)/|u| n x e_z + (delta - sin th / |u|) n x (n x e_z)
+        c2 = (2.0 / norm) * sh * sh
+        c3 = deltas - (2.0 / norm) * sh * ch
+        out[:, 4] = c2 * ny + c3 * nx * nz
+        out[:, 5] = -c2 * nx + c3 * ny * nz
+        out[:, 6] = deltas + c3 * (nz * nz - 1.0)
+    if turn_rate != 0.0:
+        g = (-0.5 * turn_rate) * deltas
+        s, c = np.sin(g), np.cos(g)
+        x, y, z, w = out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy(), out[:, 3].copy()
+        out[:, 0] = x * c + y * s
+        out[:, 1] = y * c - x * s
+        out[:, 2] = z * c + w * s
+        out[:, 3] = w * c - z * s
+    return out
+
+
+def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
+               tolerance: float):
+    """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
+
+    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
+    constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
+    the shifted distal value a_L of the torsion model.
+
+    Written for few numpy calls: for one solve their fixed cost, not the arithmetic, is
+    what a centerline costs.
+    """
+    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    rate0 = 0.0
+    alpha0 = alpha_end = alpha
+    s_c = 0.0
+    if magnus:
+        m = lay.nodes(tolerance)
+        if m > SPECTRAL_MAX_NODES:
+            return centerline_chain(lay, model_kind, alpha, a_distal, samples, tolerance)
+        sp = spectral(lay, m, samples, model_kind)
+        b_distal = a_distal - math.pi
+        turns = round(b_distal / TWO_PI)
+        wrapped = b_distal - TWO_PI * turns
+        k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
+        sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
+        # f = [1, cos b, sin b, alpha'] at the nodes: tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn/dn
+        f = np.empty((m, 4))
+        f[:, 0] = 1.0
+        kcn = cn * k
+        inv = kcn * kcn
+        inv += kp * kp
+        np.reciprocal(inv, out=inv)
+        cos_b, sin_b, rate = f[:, 1], f[:, 2], f[:, 3]
+        np.multiply(kcn, kcn, out=cos_b)
+        np.subtract(kp * kp, cos_b, out=cos_b)
+        cos_b *= inv
+        np.multiply(kcn, inv, out=sin_b)
+        sin_b *= 2.0 * kp
+        np.divide(sn, dn, out=rate)
+        rate *= 2.0 * k * kp * lay.sqrt_c
+        u = f @ sp.w_u
+        a = sp.a0.copy()
+        a.ravel()[sp.idx] += (u[1:] @ sp.gmap).T.ravel()
+        y = _zgesv(a, sp.rhs)[2]
+        z = y.view(float).reshape(2, m, 2).transpose(1, 0, 2).reshape(m, 4)
+        zz = z @ _ZSEL
+        frames = np.empty((m, 7))
+        np.matmul(z, _Z2Q, out=frames[:, :4])
+        np.matmul(sp.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:])
+        prof_in = np.empty(m + 1)
+        np.arctan2(kcn, kp, out=prof_in[:m])
+        prof_in[:m] *= 2.0
+        prof_in[:m] += TWO_PI * turns + math.pi - lay.phase
+        rate0 = prof_in[m] = float(rate[0])
+        alpha0, alpha_end = float(prof_in[0]), a_distal - lay.phase
+        s_c = lay.curved_start
+        profile = sp.profile @ prof_in
+    else:
+        sp = spectral_exact(lay, samples, model_kind)
+        profile = np.full(samples, alpha)
+    out = np.empty((samples, 7))
+    theta0 = -lay.outer_transmission * lay.share * rate0
+    q = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0))
+    p = (0.0, 0.0, 0.0)
+    start = theta0 == 0.0   # the pose so far is the identity
+    for kind, sel, extra, info in sp.pieces:
+        if kind == CURVED:
+            local = extra @ frames if len(sel) else None
+            end = frames[-1:]
+        else:
+            s0, w, turning = info
+            if kind == STRAIGHT:
+                a0, r = alpha0 + rate0 * (s0 - s_c), rate0
+            else:
+                a0, r = alpha_end, 0.0
+            ca, sa = math.cos(a0), math.sin(a0)
+            uu = [wi[0] + wi[1] * ca + wi[2] * sa + wi[3] * r for wi in w]
+            if turning:
+                uu[2] += rate0
+            both = _exact_local(uu, rate0 if turning else 0.0, extra)
+            local, end = both[:-1], both[-1:]
+        if start:
+            if len(sel):
+                out[sel] = local
+            q, p = end[0, :4].tolist(), end[0, 4:].tolist()
+            start = False
+        else:
+            if len(sel):
+                out[sel] = _compose(q, p, local)
+            end = _compose(q, p, end)
+            q, p = end[0, :4].tolist(), end[0, 4:].tolist()
+    quat = out[:, :4]
+    norm = np.sqrt((quat * quat) @ _ONES4)
+    norm = np.copysign(norm, quat[:, 3])   # w >= 0
+    quat /= norm[:, None]
+    return sp.s, profile, out[:, 4:], quat
+
+
+class _ExactOnly:
+    """The pieces of a layout without a curved piece (or a model of constant twist)."""
+
+    def __init__(self, lay: Layout, samples: int, model_kind: int):
+        s_out = np.linspace(0.0, lay.tip, samples)
+        self.s = s_out
+        piece_of = np.zeros(samples, dtype=int)
+        for k, p in enumerate(lay.pieces):
+            piece_of[s_out >= p.s0] = k
+        pieces = []
+        for k, p in enumerate(lay.pieces):
+            sel = np.flatnonzero(piece_of == k)
+            wk = p.w[0 if model_kind != 2 else 1]
+            pieces.append((DISTAL if p.kind == CURVED else int(p.kind), sel, np.append(s_out[sel] - p.s0, p.length),
+                           (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk), False)))
+        self.pieces = tuple(pieces)
+        self.s.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def spectral_exact(lay: Layout, samples: int, model_kind: int) -> _ExactOnly:
+    return _ExactOnly(lay, samples, model_kind)
+
+
+from scipy.linalg.lapack import zgesv as _zgesv  # noqa: E402
