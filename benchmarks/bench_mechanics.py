@@ -1,15 +1,19 @@
 #!/usr/bin/env python3
-"""Speed of the mechanics core beside the slow independent solver, in one process.
+"""Speed of the mechanics core as ratios to the slow independent solver, in one process.
 
-Prints a table of medians. The slow solver (tests/reference.py) shoots on alpha'(0)
-with scipy's DOP853 and brentq; for the comparison it is run at a tolerance that gives
-the same 1e-9 accuracy the core is held to, and is handed a bracket of the root (it
-does not have to search for every equilibrium, so the ratio flatters it).
+The slow solver (tests/reference.py, unchanged) shoots on alpha'(0) with scipy's DOP853
+and brentq and integrates R and p as 12 ODEs; for the comparison it is run at a
+tolerance that still meets the 1e-9 the core is held to, and is handed a bracket of the
+root (it does not search for every equilibrium, so the ratio flatters it). Every case
+and the slow solver run interleaved, round after round, and each figure is the median
+over the rounds, so load on a shared machine hits both sides alike. Ratios come first;
+absolute times are what they mean on this machine only.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import platform
 import statistics
 import sys
 import time
@@ -22,80 +26,96 @@ for sub in ('ctr_model', 'tests'):
     sys.path.insert(0, str(ROOT / sub))
 
 from ctr_model.mechanics import solve, sweep  # noqa: E402
-from ctr_model.mechanics.torsion import branches  # noqa: E402
+from ctr_model.mechanics.centerline import clear_caches  # noqa: E402
+from ctr_model.mechanics.shape import quaternions_from_matrices  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 
 import reference  # noqa: E402
 
 
-def timed(func, repeat):
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), max(times)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--params-file', default=str(ROOT / 'config' / 'rig.yaml'))
-    parser.add_argument('--repeat', type=int, default=200)
+    parser.add_argument('--rounds', type=int, default=15, help='interleaved rounds (median over them)')
+    parser.add_argument('--calls', type=int, default=100, help='single solves per case and round')
     args = parser.parse_args()
     tubes = load_tube_set(args.params_file)
     rng = np.random.default_rng(1)
-    inputs = iter(rng.uniform(0, 2 * math.pi, 10 * args.repeat))
+    pool = rng.uniform(0.0, 2.0 * math.pi, 100_000)
+    state = {'i': 0}
 
-    rows = []
-    med, worst = timed(lambda: solve(tubes, next(inputs), samples=101), args.repeat)
-    rows.append(('torsion solve, 101-sample centerline', med, worst, 1))
-    solve_median = med
-    med, worst = timed(lambda: solve(tubes, next(inputs), samples=0), args.repeat)
-    rows.append(('torsion solve, twist only', med, worst, 1))
-    twist_median = med
-
-    def cold():
-        branches.cache_clear()
-        solve(tubes, next(inputs), samples=101)
-    med, worst = timed(cold, max(20, args.repeat // 10))
-    rows.append(('torsion solve, new tube set (cold cache)', med, worst, 1))
+    def nxt() -> float:
+        state['i'] = (state['i'] + 1) % len(pool)
+        return float(pool[state['i']])
 
     grid = np.radians(np.arange(3600) / 10.0)
-    med, worst = timed(lambda: sweep(tubes, grid), 7)
-    rows.append(('sweep of 3600 inputs, twist only', med, worst, 3600))
-    med, worst = timed(lambda: sweep(tubes, grid, with_tips=True), 3)
-    rows.append(('sweep of 3600 inputs, with tip positions', med, worst, 3600))
-
     ref = reference.Reference(tubes, 0.0)
-    saved = reference.RTOL, reference.ATOL
     reference.RTOL, reference.ATOL = 1e-10, 1e-12   # the tolerance that still meets 1e-9
 
     def slow_twist():
-        psi = next(inputs)
-        sol = solve(tubes, psi, samples=0)
-        p0 = _base_slope(ref, psi, sol.distal_twist)
+        psi = nxt()
+        p0 = _base_slope(ref, psi, solve(tubes, psi, samples=0).distal_twist)
         return ref._shoot(psi, p0)[0][0]
 
     def slow_full():
-        psi = next(inputs)
-        sol = solve(tubes, psi, samples=0)
-        p0 = _base_slope(ref, psi, sol.distal_twist)
+        psi = nxt()
+        p0 = _base_slope(ref, psi, solve(tubes, psi, samples=0).distal_twist)
         return ref.tip_pose(psi, p0)
 
-    med, worst = timed(slow_twist, 10)
-    rows.append(('slow solver: twist (shooting, DOP853 + brentq)', med, worst, 1))
-    slow_twist_median = med
-    med, worst = timed(slow_full, 5)
-    rows.append(('slow solver: twist + tip pose (12 ODEs)', med, worst, 1))
-    slow_full_median = med
-    reference.RTOL, reference.ATOL = saved
+    def cold():
+        clear_caches()
+        solve(tubes, nxt(), samples=101)
 
-    print(f'{"case":48s} {"median":>12s} {"max":>12s} {"per input":>12s}')
-    for name, med, worst, count in rows:
-        print(f'{name:48s} {_fmt(med):>12s} {_fmt(worst):>12s} {_fmt(med / count):>12s}')
+    matrices = np.stack([np.eye(3)] * 101)
+    sol = solve(tubes, 1.0)
+    x, y, z, w = sol.quaternions.T
+    matrices = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+                         np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+                         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+    from scipy.spatial.transform import Rotation
+
+    # (name, function, inputs per call, calls per round, baseline)
+    cases = [
+        ('solve, 101-sample centerline', lambda: solve(tubes, nxt(), samples=101), 1, args.calls, 'full'),
+        ('solve, 2-sample centerline (base, tip)', lambda: solve(tubes, nxt(), samples=2), 1, args.calls, 'full'),
+        ('solve, twist only', lambda: solve(tubes, nxt(), samples=0), 1, args.calls, 'twist'),
+        ('solve, cold tube set (caches cleared), 101', cold, 1, 3, 'full'),
+        ('sweep of 3600 inputs, twist only', lambda: sweep(tubes, grid), 3600, 1, 'twist'),
+        ('sweep of 3600 inputs, with tips', lambda: sweep(tubes, grid, with_tips=True), 3600, 1, 'full'),
+        ('solve with jacobian, 101-sample centerline', lambda: solve(tubes, nxt(), samples=101, jacobian=True),
+         1, args.calls, 'full'),
+        ('slow solver: twist (shooting, DOP853 + brentq)', slow_twist, 1, 1, None),
+        ('slow solver: twist + tip pose (12 ODEs)', slow_full, 1, 1, None),
+        ('quaternions of 101 frames: core', lambda: quaternions_from_matrices(matrices), 1, args.calls, None),
+        ('quaternions of 101 frames: scipy Rotation', lambda: Rotation.from_matrix(matrices).as_quat(), 1,
+         args.calls, None),
+    ]
+    for _, func, _, _, _ in cases:   # warm every cache once
+        func()
+    samples = {name: [] for name, *_ in cases}
+    for _ in range(args.rounds):
+        for name, func, per_call, calls, _ in cases:
+            start = time.perf_counter()
+            for _ in range(calls):
+                func()
+            samples[name].append((time.perf_counter() - start) / (calls * per_call))
+    median = {name: statistics.median(v) for name, v in samples.items()}
+    slow = {'twist': median['slow solver: twist (shooting, DOP853 + brentq)'],
+            'full': median['slow solver: twist + tip pose (12 ODEs)']}
+
+    print(f'{"case":46s} {"slow / core":>12s} {"per input on this machine":>27s}')
+    for name, _, _, _, base in cases:
+        ratio = f'{slow[base] / median[name]:10.0f}x' if base else ''
+        print(f'{name:46s} {ratio:>12s} {_fmt(median[name]):>27s}')
     print()
-    print(f'ratio slow/core, twist only:          {slow_twist_median / twist_median:8.0f}x')
-    print(f'ratio slow/core, twist + centerline:  {slow_full_median / solve_median:8.0f}x')
+    solve_101 = median['solve, 101-sample centerline']
+    print(f'jacobian / solve (101 samples):        {median["solve with jacobian, 101-sample centerline"] / solve_101:6.2f}')
+    print(f'solve 2 samples / solve 101 samples:   {median["solve, 2-sample centerline (base, tip)"] / solve_101:6.2f}')
+    print(f'scipy / core quaternions of 101 frames: {median["quaternions of 101 frames: scipy Rotation"] / median["quaternions of 101 frames: core"]:5.2f}'
+          ' (the solve itself builds none: its frames come as quaternions)')
+    print(f'baseline for "twist" rows: slow twist; for the others: slow twist + tip pose. '
+          f'Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}; '
+          f'medians of {args.rounds} interleaved rounds.')
     return 0
 
 
@@ -118,7 +138,7 @@ def _fmt(seconds: float) -> str:
         return f'{seconds:.2f} s'
     if seconds >= 1e-3:
         return f'{seconds * 1e3:.2f} ms'
-    return f'{seconds * 1e6:.0f} us'
+    return f'{seconds * 1e6:.1f} us'
 
 
 if __name__ == '__main__':

@@ -36,7 +36,7 @@ MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
 MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
 SAFETY = 1.0           # on the leading-order Magnus bound
-INTERP_SHARE = 0.01    # of the tolerance, for interpolating u between Chebyshev nodes
+NODE_SHARE = 0.1       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
 
 _SQ3 = math.sqrt(3.0)
 _G1 = 0.5 - _SQ3 / 6.0
@@ -274,11 +274,14 @@ def _ladder(n: int) -> int:
 
 
 def chebyshev_count(lay: Layout, tolerance: float) -> int:
-    """Chebyshev nodes on the curved overlap so that interpolating u costs the tip at most
-    INTERP_SHARE * tolerance. u is analytic but for poles where dn(x|m) = 0, at imaginary
-    distance K'(m) >= pi/2 from the real x axis (x = sqrt(c)(L - s)); the Bernstein
-    ellipse through the nearest possible pole has rho = beta + sqrt(1 + beta^2),
-    beta = pi / lambda, and the error falls like rho^-M.
+    """Chebyshev nodes on the curved overlap for a tip error within NODE_SHARE * tolerance.
+
+    u (and so the frame, which solves a linear equation in u) is analytic but for poles
+    where dn(x|m) = 0, at imaginary distance K'(m) >= pi/2 from the real x axis
+    (x = sqrt(c)(L - s)). The Bernstein ellipse through the nearest possible pole has
+    rho = beta + sqrt(1 + beta^2), beta = pi / lambda, and interpolation (and
+    collocation) errors fall like rho^-(M-1) relative to the size of what is
+    interpolated: |u| (1/m) over the piece, times the piece's length and lever arm (m).
     """
     piece = lay.curved_piece
     if piece is None:
@@ -290,9 +293,8 @@ def chebyshev_count(lay: Layout, tolerance: float) -> int:
     rho = beta + math.sqrt(1.0 + beta * beta)
     w = piece.w[0]
     scale = math.hypot(w[0, 0], w[1, 0]) + math.hypot(w[0, 1], w[1, 1]) + lay.share * 2.0 * lay.sqrt_c
-    allowed = INTERP_SHARE * tolerance / (piece.length * (lay.tip - piece.s0))
-    # Near the pole the interpolated functions grow like 1/distance: a factor 1e3 margin.
-    m = math.ceil(math.log(max(1e3 * scale / allowed, 2.0)) / math.log(rho)) + 2
+    size = scale * piece.length * (lay.tip - piece.s0)     # m: what a relative error costs the tip
+    m = 1 + math.ceil(math.log(max(size / (NODE_SHARE * tolerance), 2.0)) / math.log(rho))
     return int(min(max(m, 4), MAX_NODES))
 
 
@@ -894,18 +896,19 @@ class Spectral:
             sel = np.flatnonzero(piece_of == k)
             if k == lay.curved:
                 t_s = np.clip((s_out[sel] - p.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(sel))
-                pieces.append((CURVED, sel, _interp_matrix(t, w, t_s), None))
+                dense = _interp_matrix(t, w, np.append(t_s, 1.0))
+                dense.flags.writeable = False
+                pieces.append((CURVED, sel, dense, None))
             else:
-                deltas = np.append(s_out[sel] - p.s0, p.length)
                 wk = p.w[0 if model_kind != 2 else 1]
-                pieces.append((int(p.kind), sel, deltas,
+                pieces.append((int(p.kind), sel, _template(s_out[sel] - p.s0, p.length),
                                (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
                                 bool(p.turns and p.kind == STRAIGHT))))
         self.pieces = tuple(pieces)
         prof = np.zeros((samples, m + 1))
         for kind, sel, dense_or_d, _ in pieces:
             if kind == CURVED:
-                prof[sel, :m] = dense_or_d
+                prof[sel, :m] = dense_or_d[:-1]
             elif kind == STRAIGHT:
                 prof[sel, 0] = 1.0
                 prof[sel, m] = s_out[sel] - cp.s0
@@ -921,51 +924,52 @@ def spectral(lay: Layout, m: int, samples: int, model_kind: int) -> Spectral:
     return Spectral(lay, m, samples, model_kind)
 
 
-def _left(q) -> np.ndarray:
-    """L(q)^T: r @ L(q)^T = q (x) r for rows r (quaternions x, y, z, w)."""
+def _pose_map(q, p) -> np.ndarray:
+    """(8, 8): a row [quaternion, position, 1] of a local pose times this matrix is the row
+    of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local."""
     x, y, z, w = q
-    return np.array([[w, z, -y, -x], [-z, w, x, -y], [y, -x, w, -z], [x, y, z, w]])
+    return np.array([
+        [w, z, -y, -x, 0.0, 0.0, 0.0, 0.0],
+        [-z, w, x, -y, 0.0, 0.0, 0.0, 0.0],
+        [y, -x, w, -z, 0.0, 0.0, 0.0, 0.0],
+        [x, y, z, w, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w), 0.0],
+        [0.0, 0.0, 0.0, 0.0, 2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w), 0.0],
+        [0.0, 0.0, 0.0, 0.0, 2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y), 0.0],
+        [0.0, 0.0, 0.0, 0.0, p[0], p[1], p[2], 1.0]])
 
 
-def _rot(q) -> np.ndarray:
-    """R(q)^T for a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)],
-                     [2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)],
-                     [2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def _compose(q, p, local):
-    """The poses (q, p) (x) local, local (k, 7) = quaternion and position rows."""
-    out = np.empty_like(local)
-    np.matmul(local[:, :4], _left(q), out=out[:, :4])
-    np.matmul(local[:, 4:], _rot(q), out=out[:, 4:])
-    out[:, 4:] += p
-    return out
-
-
-def _exact_local(u, turn_rate, deltas):
-    """Poses (k, 7) a distance deltas along a piece of constant u (turned frame), exactly:
-    rotation exp(delta [u]) Rz(-turn_rate delta), position V(delta u) delta e_z."""
+def _exact_local(u, turn_rate, template):
+    """Rows [quaternion, position, 1] of the poses a distance delta (template[:, 4]) along a
+    piece of constant u (turned frame), exactly: rotation exp(delta [u]) Rz(-turn_rate
+    delta), position V(delta u) delta e_z, from f = [sin(th/2), cos(th/2), c2, c3, delta, 1]:
+    q = (sin(th/2) n, cos(th/2)), p = c2 n x e_z + c3 n x (n x e_z) + delta e_z with
+    c2 = (1 - cos th)/|u|, c3 = delta - sin(th)/|u|, th = delta |u|.
+    """
     ux, uy, uz = u
     norm = math.sqrt(ux * ux + uy * uy + uz * uz)
-    k = len(deltas)
-    out = np.zeros((k, 7))
+    f = template.copy()
+    deltas = template[:, 4]
     if norm == 0.0:
-        out[:, 3] = 1.0
-        out[:, 6] = deltas
+        f[:, 0] = 0.0
+        f[:, 1] = 1.0
+        f[:, 2] = 0.0
+        f[:, 3] = 0.0
+        nx = ny = nz = 0.0
     else:
         nx, ny, nz = ux / norm, uy / norm, uz / norm
-        half = (0.5 * norm) * deltas
-        sh, ch = np.sin(half), np.cos(half)
-        out[:, 0:3] = np.outer(sh, (nx, ny, nz))
-        out[:, 3] = ch
-        # t = delta e_z + (1 - cos th)/|u| n x e_z + (delta - sin th / |u|) n x (n x e_z)
-        c2 = (2.0 / norm) * sh * sh
-        c3 = deltas - (2.0 / norm) * sh * ch
-        out[:, 4] = c2 * ny + c3 * nx * nz
-        out[:, 5] = -c2 * nx + c3 * ny * nz
-        out[:, 6] = deltas + c3 * (nz * nz - 1.0)
+        sh, ch = f[:, 0], f[:, 1]
+        np.multiply(deltas, 0.5 * norm, out=sh)
+        np.cos(sh, out=ch)
+        np.sin(sh, out=sh)
+        np.multiply(sh, sh, out=f[:, 2])
+        f[:, 2] *= 2.0 / norm
+        np.multiply(sh, ch, out=f[:, 3])
+        f[:, 3] *= -2.0 / norm
+        f[:, 3] += deltas
+    out = f @ np.array([[nx, ny, nz, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+                        [0.0, 0.0, 0.0, 0.0, ny, -nx, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, nx * nz, ny * nz, nz * nz - 1.0, 0.0],
+                        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
     if turn_rate != 0.0:
         g = (-0.5 * turn_rate) * deltas
         s, c = np.sin(g), np.cos(g)
@@ -1023,9 +1027,10 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         y = _zgesv(a, sp.rhs)[2]
         z = y.view(float).reshape(2, m, 2).transpose(1, 0, 2).reshape(m, 4)
         zz = z @ _ZSEL
-        frames = np.empty((m, 7))
+        frames = np.empty((m, 8))
         np.matmul(z, _Z2Q, out=frames[:, :4])
-        np.matmul(sp.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:])
+        np.matmul(sp.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:7])
+        frames[:, 7] = 1.0
         prof_in = np.empty(m + 1)
         np.arctan2(kcn, kp, out=prof_in[:m])
         prof_in[:m] *= 2.0
@@ -1037,15 +1042,14 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     else:
         sp = spectral_exact(lay, samples, model_kind)
         profile = np.full(samples, alpha)
-    out = np.empty((samples, 7))
+    out = np.empty((samples, 8))
     theta0 = -lay.outer_transmission * lay.share * rate0
-    q = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0))
-    p = (0.0, 0.0, 0.0)
-    start = theta0 == 0.0   # the pose so far is the identity
-    for kind, sel, extra, info in sp.pieces:
+    pose = None if theta0 == 0.0 else _pose_map((0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0)),
+                                                 (0.0, 0.0, 0.0))
+    last = len(sp.pieces) - 1
+    for n_piece, (kind, sel, extra, info) in enumerate(sp.pieces):
         if kind == CURVED:
-            local = extra @ frames if len(sel) else None
-            end = frames[-1:]
+            both = extra @ frames    # the samples and, last, the piece's end
         else:
             s0, w, turning = info
             if kind == STRAIGHT:
@@ -1057,22 +1061,28 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             if turning:
                 uu[2] += rate0
             both = _exact_local(uu, rate0 if turning else 0.0, extra)
-            local, end = both[:-1], both[-1:]
-        if start:
-            if len(sel):
-                out[sel] = local
-            q, p = end[0, :4].tolist(), end[0, 4:].tolist()
-            start = False
-        else:
-            if len(sel):
-                out[sel] = _compose(q, p, local)
-            end = _compose(q, p, end)
-            q, p = end[0, :4].tolist(), end[0, 4:].tolist()
+        if pose is not None:
+            both = both @ pose
+        if len(sel):
+            out[sel] = both[:-1]
+        if n_piece < last:
+            end = both[-1].tolist()
+            pose = _pose_map(end[:4], end[4:7])
     quat = out[:, :4]
     norm = np.sqrt((quat * quat) @ _ONES4)
     norm = np.copysign(norm, quat[:, 3])   # w >= 0
     quat /= norm[:, None]
-    return sp.s, profile, out[:, 4:], quat
+    return sp.s, profile, out[:, 4:7], quat
+
+
+def _template(deltas, length):
+    """(k + 1, 6) rows [., ., ., ., delta, 1] for the sample distances and the piece's end."""
+    f = np.zeros((len(deltas) + 1, 6))
+    f[:-1, 4] = deltas
+    f[-1, 4] = length
+    f[:, 5] = 1.0
+    f.flags.writeable = False
+    return f
 
 
 class _ExactOnly:
@@ -1088,7 +1098,7 @@ class _ExactOnly:
         for k, p in enumerate(lay.pieces):
             sel = np.flatnonzero(piece_of == k)
             wk = p.w[0 if model_kind != 2 else 1]
-            pieces.append((DISTAL if p.kind == CURVED else int(p.kind), sel, np.append(s_out[sel] - p.s0, p.length),
+            pieces.append((DISTAL if p.kind == CURVED else int(p.kind), sel, _template(s_out[sel] - p.s0, p.length),
                            (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk), False)))
         self.pieces = tuple(pieces)
         self.s.flags.writeable = False
