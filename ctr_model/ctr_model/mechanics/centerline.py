@@ -1110,3 +1110,190 @@ def spectral_exact(lay: Layout, samples: int, model_kind: int) -> _ExactOnly:
 
 
 from scipy.linalg.lapack import zgesv as _zgesv  # noqa: E402
+
+
+# --- batches: tip poses for a sweep (and the Jacobian's tangents) ---------------------------------
+
+def _qmul(q1, q2):
+    """Hamilton products of quaternion arrays (..., 4), (x, y, z, w)."""
+    x1, y1, z1, w1 = np.moveaxis(q1, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(q2, -1, 0)
+    return np.stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+                     w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2], -1)
+
+
+def _qrot(q, v):
+    """R(q) v for quaternion arrays (..., 4) and vectors (..., 3)."""
+    qv = q[..., :3]
+    t = 2.0 * np.cross(qv, v)
+    return v + q[..., 3:4] * t + np.cross(qv, t)
+
+
+def _exact_end(u, rate, length):
+    """Poses (q (B, 4), p (B, 3)) after a piece of constant u (B, 3) (turned frame) and
+    length (B,) m, followed by the turn Rz(-rate * length) (rate (B,) or 0)."""
+    norm = np.sqrt(np.einsum('...i,...i->...', u, u))
+    safe = np.where(norm > 0.0, norm, 1.0)
+    n = u / safe[..., None]
+    half = 0.5 * norm * length
+    sh, ch = np.sin(half), np.cos(half)
+    q = np.concatenate([n * sh[..., None], ch[..., None]], -1)
+    c2 = np.where(norm > 0.0, 2.0 * sh * sh / safe, 0.0)
+    c3 = np.where(norm > 0.0, length - 2.0 * sh * ch / safe, 0.0)
+    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
+    p = np.stack([c2 * ny + c3 * nx * nz, -c2 * nx + c3 * ny * nz, length + c3 * (nz * nz - 1.0)], -1)
+    g = -0.5 * rate * length
+    turn = np.stack([np.zeros_like(g), np.zeros_like(g), np.sin(g), np.cos(g)], -1)
+    return _qmul(q, turn), p
+
+
+def _features(lay: Layout, m: int, a_distal):
+    """Batch of twists at the m nodes: f = [1, cos b, sin b, alpha'] (B, m, 4), alpha (B, m),
+    and the elliptic pieces (B, m) the Jacobian needs: slope = b'/sqrt(c), sin b."""
+    a_distal = np.asarray(a_distal, dtype=float)
+    b_distal = a_distal - math.pi
+    turns = np.round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = np.sin(0.5 * wrapped)[:, None]
+    kp = np.cos(0.5 * wrapped)[:, None]
+    sn, cn, dn, _ = ellipj(lay.nodes_x(m)[None, :], np.minimum(k * k, 1.0))
+    kcn = k * cn
+    inv = 1.0 / (kp * kp + kcn * kcn)
+    f = np.empty(sn.shape + (4,))
+    f[..., 0] = 1.0
+    f[..., 1] = (kp * kp - kcn * kcn) * inv
+    f[..., 2] = 2.0 * kp * kcn * inv
+    slope = 2.0 * k * kp * sn / dn
+    f[..., 3] = lay.sqrt_c * slope
+    alpha = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns + math.pi - lay.phase)[:, None]
+    return f, alpha, slope
+
+
+def spectral_frames(lay: Layout, m: int, u, tangents=None):
+    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3).
+
+    Returns q (B, m, 4) and p (B, m, 3); with tangents du (B, D, m, 3) (derivatives of u
+    along D directions) also their derivatives dq (B, D, m, 4), dp (B, D, m, 3), by
+    differentiating the collocation equations: A dy = -dA y with the same matrix.
+    """
+    sp = _colloc(lay, m)
+    b = u.shape[0]
+    n2 = 2 * m
+    a = np.broadcast_to(sp.a0, (b, n2, n2)).copy()
+    a.reshape(b, -1)[:, sp.idx] += np.swapaxes(u[:, 1:] @ sp.gmap, 1, 2).reshape(b, -1)
+    rhs = np.broadcast_to(sp.rhs, (b, n2))
+    if tangents is None:
+        y = np.linalg.solve(a, rhs[..., None])[..., 0]
+        return _frames_of(sp, y, m)
+    lu_y = np.linalg.solve(a, rhs[..., None])[..., 0]
+    d = tangents.shape[1]
+    da = np.zeros((b, d, n2 * n2), dtype=complex)
+    da[:, :, sp.idx] = np.swapaxes(tangents[:, :, 1:] @ sp.gmap, 2, 3).reshape(b, d, -1)
+    da = da.reshape(b, d, n2, n2)
+    forcing = -(da @ lu_y[:, None, :, None])[..., 0]                   # (B, D, 2m)
+    dy = np.linalg.solve(a, np.swapaxes(forcing, 1, 2))                 # (B, 2m, D)
+    dy = np.swapaxes(dy, 1, 2)
+    q, p, dq, dp = _frames_of(sp, lu_y, m, dy)
+    return q, p, dq, dp
+
+
+def _frames_of(sp, y, m, dy=None):
+    """q and p at the nodes from the SU(2) first rows y (B, 2m) (and their tangents dy)."""
+    z = np.stack([y[:, :m].real, y[:, :m].imag, y[:, m:].real, y[:, m:].imag], -1)      # (B, m, 4)
+    q = z @ _Z2Q
+    zz = z @ _ZSEL
+    tan = (zz[..., :8] * zz[..., 8:]) @ _ZTAN
+    p = sp.integ @ tan
+    if dy is None:
+        return q, p
+    dz = np.stack([dy[..., :m].real, dy[..., :m].imag, dy[..., m:].real, dy[..., m:].imag], -1)  # (B, D, m, 4)
+    dq = dz @ _Z2Q
+    dzz = dz @ _ZSEL
+    dtan = (dzz[..., :8] * zz[:, None, :, 8:] + zz[:, None, :, :8] * dzz[..., 8:]) @ _ZTAN
+    dp = sp.integ @ dtan
+    return q, p, dq, dp
+
+
+class _Colloc:
+    def __init__(self, lay: Layout, m: int):
+        cp = lay.curved_piece
+        length = cp.length
+        t, w = _cheb_nodes(m)
+        d = _diff_matrix(t, w)
+        n2 = 2 * m
+        a0 = np.zeros((n2, n2), dtype=complex)
+        a0[:m, :m] = d
+        a0[m:, m:] = d
+        a0[0, :] = 0.0
+        a0[m, :] = 0.0
+        a0[0, 0] = a0[m, m] = 1.0
+        self.a0 = a0
+        j = np.arange(1, m)
+        self.idx = np.concatenate([j * n2 + j, j * n2 + m + j, (m + j) * n2 + j, (m + j) * n2 + m + j])
+        self.gmap = -length * np.array([[0.0, -0.5j, -0.5j, 0.0], [0.0, 0.5, -0.5, 0.0],
+                                        [-0.5j, 0.0, 0.0, 0.5j]])
+        self.rhs = np.zeros(n2, dtype=complex)
+        self.rhs[0] = 1.0
+        di = d.copy()
+        di[0] = 0.0
+        di[0, 0] = 1.0
+        e = np.eye(m)
+        e[0] = 0.0
+        self.integ = length * (np.linalg.inv(di) @ e)
+        for arr in (self.a0, self.idx, self.gmap, self.rhs, self.integ):
+            arr.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def _colloc(lay: Layout, m: int) -> _Colloc:
+    return _Colloc(lay, m)
+
+
+def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
+    """Tip frames (q (B, 4), p (B, 3)) for a batch: alpha (B,) the constant relative twist
+    (rigid, in_plane, or torsion with c = 0), a_distal (B,) the torsion model's a_L."""
+    alpha = np.asarray(alpha, dtype=float)
+    b = alpha.shape[0]
+    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    rate0 = np.zeros(b)
+    alpha0 = alpha_end = alpha
+    s_c = 0.0
+    curved = None
+    if magnus:
+        m = lay.nodes(tolerance)
+        if m > SPECTRAL_MAX_NODES:  # long curved overlap: the Magnus chain, one input at a time
+            out = [centerline_chain(lay, model_kind, float(x), float(a), 2, tolerance) for x, a in
+                   zip(alpha, np.asarray(a_distal, dtype=float))]
+            return np.array([o[3][-1] for o in out]), np.array([o[2][-1] for o in out])
+        f, al, _ = _features(lay, m, a_distal)
+        u = f @ lay.curved_map(model_kind)[:, :3]
+        q_c, p_c = spectral_frames(lay, m, u)
+        curved = (q_c[:, -1], p_c[:, -1])
+        rate0 = f[:, 0, 3]
+        alpha0 = al[:, 0]
+        alpha_end = np.asarray(a_distal, dtype=float) - lay.phase
+        s_c = lay.curved_start
+    theta0 = -lay.outer_transmission * lay.share * rate0
+    q = np.stack([np.zeros(b), np.zeros(b), np.sin(0.5 * theta0), np.cos(0.5 * theta0)], -1)
+    p = np.zeros((b, 3))
+    for n_piece, piece in enumerate(lay.pieces):
+        if magnus and n_piece == lay.curved:
+            ql, pl_ = curved
+        else:
+            w = piece.w[0 if model_kind != 2 else 1]
+            if piece.kind == STRAIGHT:
+                a0, r = alpha0 + rate0 * (piece.s0 - s_c), rate0
+            else:
+                a0, r = alpha_end, np.zeros(b)
+            f0 = np.stack([np.ones(b), np.cos(a0), np.sin(a0), r], -1)
+            uu = f0 @ w.T
+            turning = piece.turns and piece.kind == STRAIGHT
+            if turning:
+                uu[:, 2] += rate0
+            ql, pl_ = _exact_end(uu, rate0 if turning else np.zeros(b), np.full(b, piece.length))
+        p = p + _qrot(q, pl_)
+        q = _qmul(q, ql)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q * np.where(q[:, 3:4] < 0.0, -1.0, 1.0), p

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import shape
-from .models import MAX_ABS_ROTATION, Solution, _check_model, curvature_field
-from .torsion import branches, twist_state
+from .centerline import TIP_TOLERANCE, check_tolerance, layout, tip_poses
+from .models import MAX_ABS_ROTATION, MODEL_KINDS, Solution, _check_model
+from .torsion import branches
 from .tubes import TubeError, TubeSet
 
 __all__ = ['Sweep', 'sweep']
@@ -40,26 +40,18 @@ class Sweep:
     stability_margin: float
 
 
-def _tips(ov, model, profile_of, base_rotation, count, tip_steps):
-    nodes, _ = shape.integration_grid(
-        ov.tip_length, 2, (ov.outer_curved_start, ov.inner_curved_start, ov.curved_start,
-                           ov.overlap_length), ov.tip_length / tip_steps)
-    out = np.empty((count, 3))
-    for lo in range(0, count, _TIP_BATCH):
-        sl = slice(lo, min(lo + _TIP_BATCH, count))
-        u = curvature_field(ov, lambda s: profile_of(sl, s), model)
-        out[sl] = shape.integrate(nodes, u, base_rotation[sl], tip_only=True)[:, :3, 3]
-    return out
-
-
 def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = 'torsion',
-          with_tips: bool = False, tip_steps: int = 64, start: Solution | None = None) -> Sweep:
+          with_tips: bool = False, tip_steps: int | None = None, start: Solution | None = None,
+          tip_tolerance: float = TIP_TOLERANCE) -> Sweep:
     """Solve for every input in ``rotations`` (rad), in order, following the branch.
 
     The first input is reached from rotation 0 (or from ``start``, a Solution), each
-    next input from the previous one. with_tips adds the tip positions (m).
+    next input from the previous one. with_tips adds the tip positions (m), integrated
+    like solve's to within tip_tolerance (m). tip_steps is accepted for compatibility and
+    ignored: the discretisation follows tip_tolerance.
     """
     _check_model(model)
+    tolerance = check_tolerance(tip_tolerance)
     d = tubes.check_translation(translation)
     psi = np.asarray(rotations, dtype=float).ravel()
     if psi.size == 0:
@@ -90,21 +82,13 @@ def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = '
     distal = a_l - ov.phase
     tips = None
     if with_tips:
-        share = ov.torque_share_outer
-        if model == 'torsion':
-            def profile_of(sl, s):
-                a, rate = twist_state(ov, a_l[sl, None], np.minimum(s, ov.overlap_length)[None, :])
-                return a - ov.phase, rate
-
-            base_rate = twist_state(ov, a_l, 0.0)[1]
-            base_rotation = -tubes.outer.transmission_length * share * base_rate
-        else:
-            def profile_of(sl, s):
-                shape_ = (len(psi[sl]), len(s))
-                return np.broadcast_to(psi[sl, None], shape_), np.zeros(shape_)
-
-            base_rotation = np.zeros(count)
-        tips = _tips(ov, model, profile_of, base_rotation, count, tip_steps)
+        lay = layout(tubes, d)
+        kind = MODEL_KINDS[model]
+        tips = np.empty((count, 3))
+        constant = distal if model == 'torsion' else psi
+        for lo in range(0, count, _TIP_BATCH):
+            sl = slice(lo, min(lo + _TIP_BATCH, count))
+            tips[sl] = tip_poses(lay, kind, constant[sl], a_l[sl], tolerance)[1]
     return Sweep(model, d, psi, distal, n_eq, np.asarray(stable, dtype=bool), snapped, tips,
                  ov.stability_number, ov.stability_margin)
 
