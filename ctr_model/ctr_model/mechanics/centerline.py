@@ -36,7 +36,7 @@ MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
 MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
 SAFETY = 1.0           # on the leading-order Magnus bound
-NODE_SHARE = 0.1       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
+NODE_SHARE = 0.5       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
 
 _SQ3 = math.sqrt(3.0)
 _G1 = 0.5 - _SQ3 / 6.0
@@ -762,7 +762,7 @@ def centerline_chain(lay: Layout, model_kind: int, alpha: float, a_distal: float
     if magnus:
         m = lay.nodes(tolerance)
         b_distal = a_distal - math.pi
-        turns = round(b_distal / TWO_PI)
+        turns = math.floor(b_distal / TWO_PI + 0.5)
         wrapped = b_distal - TWO_PI * turns
         k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
         sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
@@ -847,83 +847,6 @@ _ZTAN[2, 1], _ZTAN[3, 1] = 2.0, 2.0           # 2 (ar bi + ai br)
 _ZTAN[4:8, 2] = (1.0, 1.0, -1.0, -1.0)
 
 
-class Spectral:
-    """Cached arrays for the spectral frame of one layout's curved piece, m nodes, samples.
-
-    On the curved piece the frame's SU(2) matrix S (R = R(S)) obeys S' = S G(u),
-    G = -i (u . sigma) / 2; its first row y = (a, b) is collocated at the m Chebyshev
-    nodes: D y = length * y G at every node but the first, y(0) = (1, 0). One complex
-    solve gives the relative frame at the nodes, exact up to the spectral error of the
-    nodes; the positions follow by Chebyshev integration of R e_z; the samples by
-    barycentric interpolation.
-    """
-
-    def __init__(self, lay: Layout, m: int, samples: int, model_kind: int):
-        cp = lay.curved_piece
-        length = cp.length
-        t, w = _cheb_nodes(m)
-        d = _diff_matrix(t, w)
-        n2 = 2 * m
-        a0 = np.zeros((n2, n2), dtype=complex)
-        a0[:m, :m] = d
-        a0[m:, m:] = d
-        a0[0, :] = 0.0
-        a0[m, :] = 0.0
-        a0[0, 0] = a0[m, m] = 1.0
-        self.a0 = a0
-        j = np.arange(1, m)
-        self.idx = np.concatenate([j * n2 + j, j * n2 + m + j, (m + j) * n2 + j, (m + j) * n2 + m + j])
-        # columns: G11, G21, G12, G22 (scaled by -length) as linear maps of (ux, uy, uz)
-        self.gmap = -length * np.array([[0.0, -0.5j, -0.5j, 0.0], [0.0, 0.5, -0.5, 0.0],
-                                        [-0.5j, 0.0, 0.0, 0.5j]])
-        self.rhs = np.zeros(n2, dtype=complex)
-        self.rhs[0] = 1.0
-        di = d.copy()
-        di[0] = 0.0
-        di[0, 0] = 1.0
-        e = np.eye(m)
-        e[0] = 0.0
-        self.integ = length * (np.linalg.inv(di) @ e)   # F(t_j) = int_0^t_j f ds
-        self.w_u = lay.curved_map(model_kind)[:, :3]
-        self.m = m
-        s_out = np.linspace(0.0, lay.tip, samples)
-        self.s = s_out
-        piece_of = np.zeros(samples, dtype=int)
-        for k, p in enumerate(lay.pieces):
-            piece_of[s_out >= p.s0] = k
-        pieces = []
-        for k, p in enumerate(lay.pieces):
-            sel = np.flatnonzero(piece_of == k)
-            if k == lay.curved:
-                t_s = np.clip((s_out[sel] - p.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(sel))
-                dense = _interp_matrix(t, w, np.append(t_s, 1.0))
-                dense.flags.writeable = False
-                pieces.append((CURVED, sel, dense, None))
-            else:
-                wk = p.w[0 if model_kind != 2 else 1]
-                pieces.append((int(p.kind), sel, _template(s_out[sel] - p.s0, p.length),
-                               (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
-                                bool(p.turns and p.kind == STRAIGHT))))
-        self.pieces = tuple(pieces)
-        prof = np.zeros((samples, m + 1))
-        for kind, sel, dense_or_d, _ in pieces:
-            if kind == CURVED:
-                prof[sel, :m] = dense_or_d[:-1]
-            elif kind == STRAIGHT:
-                prof[sel, 0] = 1.0
-                prof[sel, m] = s_out[sel] - cp.s0
-            else:
-                prof[sel, m - 1] = 1.0
-        self.profile = prof
-        for arr in (self.a0, self.idx, self.gmap, self.rhs, self.integ, self.s, self.profile):
-            arr.flags.writeable = False
-
-
-@lru_cache(maxsize=128)
-def spectral(lay: Layout, m: int, samples: int, model_kind: int) -> Spectral:
-    return Spectral(lay, m, samples, model_kind)
-
-
 def _pose_map(q, p) -> np.ndarray:
     """(8, 8): a row [quaternion, position, 1] of a local pose times this matrix is the row
     of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local."""
@@ -1002,7 +925,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             return centerline_chain(lay, model_kind, alpha, a_distal, samples, tolerance)
         sp = spectral(lay, m, samples, model_kind)
         b_distal = a_distal - math.pi
-        turns = round(b_distal / TWO_PI)
+        turns = math.floor(b_distal / TWO_PI + 0.5)
         wrapped = b_distal - TWO_PI * turns
         k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
         sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
@@ -1021,29 +944,36 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sin_b *= 2.0 * kp
         np.divide(sn, dn, out=rate)
         rate *= 2.0 * k * kp * lay.sqrt_c
-        u = f @ sp.w_u
-        a = sp.a0.copy()
-        a.ravel()[sp.idx] += (u[1:] @ sp.gmap).T.ravel()
-        y = _zgesv(a, sp.rhs)[2]
-        z = y.view(float).reshape(2, m, 2).transpose(1, 0, 2).reshape(m, 4)
+        co = sp.colloc
+        at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
+        at.ravel()[co.idx_t] = co.base + ((f @ sp.w_u)[1:] @ co.gmap).ravel()
+        y = _zgesv(at.T, co.rhs, overwrite_a=1)[2]
+        z = y.view(float).reshape(m, 4)
         zz = z @ _ZSEL
         frames = np.empty((m, 8))
         np.matmul(z, _Z2Q, out=frames[:, :4])
-        np.matmul(sp.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:7])
+        np.matmul(co.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:7])
         frames[:, 7] = 1.0
-        prof_in = np.empty(m + 1)
+        prof_in = np.empty(m + 2)
         np.arctan2(kcn, kp, out=prof_in[:m])
-        prof_in[:m] *= 2.0
-        prof_in[:m] += TWO_PI * turns + math.pi - lay.phase
-        rate0 = prof_in[m] = float(rate[0])
-        alpha0, alpha_end = float(prof_in[0]), a_distal - lay.phase
+        offset = TWO_PI * turns + math.pi - lay.phase
+        prof_in[m] = offset
+        rate0 = prof_in[m + 1] = float(rate[0])
+        alpha0, alpha_end = 2.0 * float(prof_in[0]) + offset, a_distal - lay.phase
         s_c = lay.curved_start
         profile = sp.profile @ prof_in
     else:
         sp = spectral_exact(lay, samples, model_kind)
         profile = np.full(samples, alpha)
-    out = np.empty((samples, 8))
     theta0 = -lay.outer_transmission * lay.share * rate0
+    if magnus and sp.single and theta0 == 0.0:   # the curved piece is the whole robot
+        out = sp.pieces[0][2][:-1] @ frames
+        quat = out[:, :4]
+        norm = np.sqrt((quat * quat) @ _ONES4)
+        norm = np.copysign(norm, quat[:, 3])   # w >= 0
+        quat /= norm[:, None]
+        return sp.s, profile, out[:, 4:7], quat
+    out = np.empty((samples, 8))
     pose = None if theta0 == 0.0 else _pose_map((0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0)),
                                                  (0.0, 0.0, 0.0))
     last = len(sp.pieces) - 1
@@ -1171,67 +1101,32 @@ def _features(lay: Layout, m: int, a_distal):
     return f, alpha, slope
 
 
-def spectral_frames(lay: Layout, m: int, u, tangents=None):
-    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3).
-
-    Returns q (B, m, 4) and p (B, m, 3); with tangents du (B, D, m, 3) (derivatives of u
-    along D directions) also their derivatives dq (B, D, m, 4), dp (B, D, m, 3), by
-    differentiating the collocation equations: A dy = -dA y with the same matrix.
-    """
-    sp = _colloc(lay, m)
-    b = u.shape[0]
-    n2 = 2 * m
-    a = np.broadcast_to(sp.a0, (b, n2, n2)).copy()
-    a.reshape(b, -1)[:, sp.idx] += np.swapaxes(u[:, 1:] @ sp.gmap, 1, 2).reshape(b, -1)
-    rhs = np.broadcast_to(sp.rhs, (b, n2))
-    if tangents is None:
-        y = np.linalg.solve(a, rhs[..., None])[..., 0]
-        return _frames_of(sp, y, m)
-    lu_y = np.linalg.solve(a, rhs[..., None])[..., 0]
-    d = tangents.shape[1]
-    da = np.zeros((b, d, n2 * n2), dtype=complex)
-    da[:, :, sp.idx] = np.swapaxes(tangents[:, :, 1:] @ sp.gmap, 2, 3).reshape(b, d, -1)
-    da = da.reshape(b, d, n2, n2)
-    forcing = -(da @ lu_y[:, None, :, None])[..., 0]                   # (B, D, 2m)
-    dy = np.linalg.solve(a, np.swapaxes(forcing, 1, 2))                 # (B, 2m, D)
-    dy = np.swapaxes(dy, 1, 2)
-    q, p, dq, dp = _frames_of(sp, lu_y, m, dy)
-    return q, p, dq, dp
-
-
-def _frames_of(sp, y, m, dy=None):
-    """q and p at the nodes from the SU(2) first rows y (B, 2m) (and their tangents dy)."""
-    z = np.stack([y[:, :m].real, y[:, :m].imag, y[:, m:].real, y[:, m:].imag], -1)      # (B, m, 4)
-    q = z @ _Z2Q
-    zz = z @ _ZSEL
-    tan = (zz[..., :8] * zz[..., 8:]) @ _ZTAN
-    p = sp.integ @ tan
-    if dy is None:
-        return q, p
-    dz = np.stack([dy[..., :m].real, dy[..., :m].imag, dy[..., m:].real, dy[..., m:].imag], -1)  # (B, D, m, 4)
-    dq = dz @ _Z2Q
-    dzz = dz @ _ZSEL
-    dtan = (dzz[..., :8] * zz[:, None, :, 8:] + zz[:, None, :, :8] * dzz[..., 8:]) @ _ZTAN
-    dp = sp.integ @ dtan
-    return q, p, dq, dp
-
-
 class _Colloc:
+    """The collocation of the SU(2) frame equation on one layout's curved piece, m nodes.
+
+    Unknowns interleaved (a_0, b_0, a_1, b_1, ...); rows 2j, 2j+1: the equations for a, b
+    at node j (j = 0: the initial values a = 1, b = 0). A = kron(D, I2) - length G(u_j) on
+    the 2 x 2 diagonal blocks; the per-solve part is the 4 (m - 1) block entries.
+    """
+
     def __init__(self, lay: Layout, m: int):
         cp = lay.curved_piece
         length = cp.length
         t, w = _cheb_nodes(m)
         d = _diff_matrix(t, w)
         n2 = 2 * m
-        a0 = np.zeros((n2, n2), dtype=complex)
-        a0[:m, :m] = d
-        a0[m:, m:] = d
-        a0[0, :] = 0.0
-        a0[m, :] = 0.0
-        a0[0, 0] = a0[m, m] = 1.0
-        self.a0 = a0
+        a0 = np.kron(d, np.eye(2)).astype(complex)
+        a0[0:2, :] = 0.0
+        a0[0, 0] = a0[1, 1] = 1.0
         j = np.arange(1, m)
-        self.idx = np.concatenate([j * n2 + j, j * n2 + m + j, (m + j) * n2 + j, (m + j) * n2 + m + j])
+        rows = np.stack([2 * j, 2 * j, 2 * j + 1, 2 * j + 1], 1).ravel()
+        cols = np.stack([2 * j, 2 * j + 1, 2 * j, 2 * j + 1], 1).ravel()
+        self.idx = rows * n2 + cols             # into A (C order), matching (u[1:] @ gmap).ravel()
+        self.idx_t = cols * n2 + rows           # into A^T (C order) = A in Fortran order
+        self.base = a0.ravel()[self.idx]
+        self.a0 = a0
+        self.a0t = np.ascontiguousarray(a0.T)
+        # columns G11, G21, G12, G22 of G = -i (u . sigma)/2, times -length, as maps of u
         self.gmap = -length * np.array([[0.0, -0.5j, -0.5j, 0.0], [0.0, 0.5, -0.5, 0.0],
                                         [-0.5j, 0.0, 0.0, 0.5j]])
         self.rhs = np.zeros(n2, dtype=complex)
@@ -1241,14 +1136,116 @@ class _Colloc:
         di[0, 0] = 1.0
         e = np.eye(m)
         e[0] = 0.0
-        self.integ = length * (np.linalg.inv(di) @ e)
-        for arr in (self.a0, self.idx, self.gmap, self.rhs, self.integ):
+        self.integ = length * (np.linalg.inv(di) @ e)   # F(t_j) = int_0^t_j f ds
+        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in (0, 1, 2)}
+        for arr in (self.idx, self.idx_t, self.base, self.a0, self.a0t, self.gmap, self.rhs, self.integ):
             arr.flags.writeable = False
 
 
 @lru_cache(maxsize=128)
 def _colloc(lay: Layout, m: int) -> _Colloc:
     return _Colloc(lay, m)
+
+
+class Spectral:
+    """Cached arrays for one layout's samples with the spectral frame on the curved piece.
+
+    On the curved piece the frame's SU(2) matrix S (R = R(S)) obeys S' = S G(u),
+    G = -i (u . sigma) / 2; its first row y = (a, b) is collocated at the m Chebyshev
+    nodes (see _Colloc): one complex solve gives the relative frame at the nodes, exact
+    up to the spectral error of the nodes; the positions follow by Chebyshev integration
+    of R e_z; the samples by barycentric interpolation.
+    """
+
+    def __init__(self, lay: Layout, m: int, samples: int, model_kind: int):
+        cp = lay.curved_piece
+        length = cp.length
+        t, w = _cheb_nodes(m)
+        self.colloc = _colloc(lay, m)
+        self.w_u = self.colloc.w_u[model_kind]
+        self.m = m
+        s_out = np.linspace(0.0, lay.tip, samples)
+        self.s = s_out
+        piece_of = np.zeros(samples, dtype=int)
+        for k, p in enumerate(lay.pieces):
+            piece_of[s_out >= p.s0] = k
+        pieces = []
+        for k, p in enumerate(lay.pieces):
+            sel = np.flatnonzero(piece_of == k)
+            if k == lay.curved:
+                t_s = np.clip((s_out[sel] - p.s0) / length, 0.0, 1.0) if length > 0.0 else np.zeros(len(sel))
+                dense = _interp_matrix(t, w, np.append(t_s, 1.0))
+                dense.flags.writeable = False
+                pieces.append((CURVED, sel, dense, None))
+            else:
+                wk = p.w[0 if model_kind != 2 else 1]
+                pieces.append((int(p.kind), sel, _template(s_out[sel] - p.s0, p.length),
+                               (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
+                                bool(p.turns and p.kind == STRAIGHT))))
+        self.pieces = tuple(pieces)
+        self.single = len(pieces) == 1
+        # alpha at the samples = profile @ [atan2(k cn, k') at the nodes, offset, alpha'(s_c)]
+        # with alpha_node = 2 atan2(.) + offset (and the straight overlap linear before s_c).
+        prof = np.zeros((samples, m + 2))
+        for kind, sel, dense_or_d, _ in pieces:
+            if kind == CURVED:
+                prof[sel, :m] = 2.0 * dense_or_d[:-1]
+                prof[sel, m] = dense_or_d[:-1].sum(axis=1)
+            elif kind == STRAIGHT:
+                prof[sel, 0] = 2.0
+                prof[sel, m] = 1.0
+                prof[sel, m + 1] = s_out[sel] - cp.s0
+            else:
+                prof[sel, m - 1] = 2.0
+                prof[sel, m] = 1.0
+        self.profile = prof
+        for arr in (self.s, self.profile):
+            arr.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def spectral(lay: Layout, m: int, samples: int, model_kind: int) -> Spectral:
+    return Spectral(lay, m, samples, model_kind)
+
+
+def spectral_frames(lay: Layout, m: int, u, tangents=None):
+    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3).
+
+    Returns q (B, m, 4) and p (B, m, 3); with tangents du (B, D, m, 3) (derivatives of u
+    along D directions) also their derivatives dq (B, D, m, 4), dp (B, D, m, 3), by
+    differentiating the collocation equations: A dy = -dA y with the same matrix.
+    """
+    co = _colloc(lay, m)
+    b = u.shape[0]
+    n2 = 2 * m
+    a = np.broadcast_to(co.a0, (b, n2, n2)).copy()
+    a.reshape(b, -1)[:, co.idx] = co.base + (u[:, 1:] @ co.gmap).reshape(b, -1)
+    rhs = np.broadcast_to(co.rhs, (b, n2))
+    y = np.linalg.solve(a, rhs[..., None])[..., 0]
+    if tangents is None:
+        return _frames_of(co, y)
+    d = tangents.shape[1]
+    da = np.zeros((b, d, n2 * n2), dtype=complex)
+    da[:, :, co.idx] = (tangents[:, :, 1:] @ co.gmap).reshape(b, d, -1)
+    forcing = -(da.reshape(b, d, n2, n2) @ y[:, None, :, None])[..., 0]     # (B, D, 2m)
+    dy = np.swapaxes(np.linalg.solve(a, np.swapaxes(forcing, 1, 2)), 1, 2)  # (B, D, 2m)
+    return _frames_of(co, y, dy)
+
+
+def _frames_of(co, y, dy=None):
+    """q and p at the nodes from the SU(2) first rows y (B, 2m) (and their tangents dy)."""
+    z = y.view(float).reshape(y.shape[:-1] + (-1, 4))        # (B, m, 4): Re a, Im a, Re b, Im b
+    q = z @ _Z2Q
+    zz = z @ _ZSEL
+    p = co.integ @ ((zz[..., :8] * zz[..., 8:]) @ _ZTAN)
+    if dy is None:
+        return q, p
+    dz = np.ascontiguousarray(dy).view(float).reshape(dy.shape[:-1] + (-1, 4))
+    dq = dz @ _Z2Q
+    dzz = dz @ _ZSEL
+    dtan = (dzz[..., :8] * zz[:, None, :, 8:] + zz[:, None, :, :8] * dzz[..., 8:]) @ _ZTAN
+    dp = co.integ @ dtan
+    return q, p, dq, dp
 
 
 def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
