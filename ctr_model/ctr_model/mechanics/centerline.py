@@ -851,15 +851,43 @@ def _pose_map(q, p) -> np.ndarray:
     """(8, 8): a row [quaternion, position, 1] of a local pose times this matrix is the row
     of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local."""
     x, y, z, w = q
-    return np.array([
-        [w, z, -y, -x, 0.0, 0.0, 0.0, 0.0],
-        [-z, w, x, -y, 0.0, 0.0, 0.0, 0.0],
-        [y, -x, w, -z, 0.0, 0.0, 0.0, 0.0],
-        [x, y, z, w, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w), 0.0],
-        [0.0, 0.0, 0.0, 0.0, 2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w), 0.0],
-        [0.0, 0.0, 0.0, 0.0, 2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y), 0.0],
-        [0.0, 0.0, 0.0, 0.0, p[0], p[1], p[2], 1.0]])
+    out = _POSE_ZERO.copy()
+    out.flat[_POSE_IDX] = (w, z, -y, -x, -z, w, x, -y, y, -x, w, -z, x, y, z, w,
+                           1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w),
+                           2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w),
+                           2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y),
+                           p[0], p[1], p[2])
+    return out
+
+
+_POSE_ZERO = np.zeros((8, 8))
+_POSE_ZERO[7, 7] = 1.0
+_POSE_IDX = np.array([0, 1, 2, 3, 8, 9, 10, 11, 16, 17, 18, 19, 24, 25, 26, 27,
+                      36, 37, 38, 44, 45, 46, 52, 53, 54, 60, 61, 62])
+_LOCAL_ZERO = np.zeros((6, 8))
+_LOCAL_ZERO[1, 3] = _LOCAL_ZERO[4, 6] = _LOCAL_ZERO[5, 7] = 1.0
+_LOCAL_IDX = np.array([0, 1, 2, 20, 21, 28, 29, 30])
+
+
+def _adjoint_t(q, p, out):
+    """Fill out (6, 6) with Ad^T of the pose (q, p): a twist row (w, v) @ Ad^T is
+    (R w, R v + p x R w): blocks R^T, (skew(p) R)^T above, R^T below right."""
+    x, y, z, w = q
+    px, py, pz = p
+    r = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+         2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+         2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+    rt = (r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8])
+    up = []
+    for i in range(3):   # row i: p x (column i of R)
+        cx, cy, cz = r[i], r[3 + i], r[6 + i]
+        up += (py * cz - pz * cy, pz * cx - px * cz, px * cy - py * cx)
+    out.flat[_ADT_IDX] = rt + rt + tuple(up)
+
+
+_ADT_IDX = np.array([6 * i + j for i in range(3) for j in range(3)] + [6 * (3 + i) + 3 + j for i in range(3)
+                                                                        for j in range(3)]
+                    + [6 * i + 3 + j for i in range(3) for j in range(3)])
 
 
 def _exact_local(u, turn_rate, template):
@@ -890,9 +918,9 @@ def _exact_local(u, turn_rate, template):
         np.multiply(sh, ch, out=f[:, 3])
         f[:, 3] *= -2.0 / norm
         f[:, 3] += deltas
-    out = f @ np.array([[nx, ny, nz, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-                        [0.0, 0.0, 0.0, 0.0, ny, -nx, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, nx * nz, ny * nz, nz * nz - 1.0, 0.0],
-                        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+    basis = _LOCAL_ZERO.copy()
+    basis.flat[_LOCAL_IDX] = (nx, ny, nz, ny, -nx, nx * nz, ny * nz, nz * nz - 1.0)
+    out = f @ basis
     if turn_rate != 0.0:
         g = (-0.5 * turn_rate) * deltas
         s, c = np.sin(g), np.cos(g)
@@ -905,12 +933,13 @@ def _exact_local(u, turn_rate, template):
 
 
 def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
-               tolerance: float):
+               tolerance: float, keep: dict | None = None):
     """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
 
     model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
     constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
-    the shifted distal value a_L of the torsion model.
+    the shifted distal value a_L of the torsion model. keep: a dict to fill with what
+    the Jacobian reuses (the collocation's factors, the pieces' end poses).
 
     Written for few numpy calls: for one solve their fixed cost, not the arithmetic, is
     what a centerline costs.
@@ -921,7 +950,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     s_c = 0.0
     if magnus:
         m = lay.nodes(tolerance)
-        if m > SPECTRAL_MAX_NODES:
+        if m > SPECTRAL_MAX_NODES and keep is None:
             return centerline_chain(lay, model_kind, alpha, a_distal, samples, tolerance)
         sp = spectral(lay, m, samples, model_kind)
         b_distal = a_distal - math.pi
@@ -946,8 +975,9 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         rate *= 2.0 * k * kp * lay.sqrt_c
         co = sp.colloc
         at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
-        at.ravel()[co.idx_t] = co.base + ((f @ sp.w_u)[1:] @ co.gmap).ravel()
-        y = _zgesv(at.T, co.rhs, overwrite_a=1)[2]
+        u_nodes = f @ sp.w_u
+        at.ravel()[co.idx_t] = co.base + (u_nodes[1:] @ co.gmap).ravel()
+        lu, piv, y, _ = _zgesv(at.T, co.rhs, overwrite_a=1)
         z = y.view(float).reshape(m, 4)
         zz = z @ _ZSEL
         frames = np.empty((m, 8))
@@ -966,7 +996,15 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sp = spectral_exact(lay, samples, model_kind)
         profile = np.full(samples, alpha)
     theta0 = -lay.outer_transmission * lay.share * rate0
-    if magnus and sp.single and theta0 == 0.0:   # the curved piece is the whole robot
+    if keep is not None:
+        base_q = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0))
+        adt = np.zeros((len(sp.pieces) + 1, 6, 6))
+        _adjoint_t(base_q, (0.0, 0.0, 0.0), adt[0])
+        keep.update(magnus=magnus, rate0=rate0, alpha0=alpha0, alpha_end=alpha_end, theta0=theta0, ends=[],
+                    exact_u=[], adt=adt)
+        if magnus:
+            keep.update(m=m, f=f, lu=lu, piv=piv, y=y, frames=frames, z=z, u=u_nodes)
+    if magnus and sp.single and theta0 == 0.0 and keep is None:   # the curved piece is the whole robot
         out = sp.pieces[0][2][:-1] @ frames
         quat = out[:, :4]
         norm = np.sqrt((quat * quat) @ _ONES4)
@@ -980,6 +1018,8 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     for n_piece, (kind, sel, extra, info) in enumerate(sp.pieces):
         if kind == CURVED:
             both = extra @ frames    # the samples and, last, the piece's end
+            if keep is not None:
+                keep['exact_u'].append(None)
         else:
             s0, w, turning = info
             if kind == STRAIGHT:
@@ -991,13 +1031,21 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             if turning:
                 uu[2] += rate0
             both = _exact_local(uu, rate0 if turning else 0.0, extra)
+            if keep is not None:
+                keep['exact_u'].append(uu)
+        if keep is not None:
+            keep['ends'].append(both[-1].copy())
         if pose is not None:
             both = both @ pose
         if len(sel):
             out[sel] = both[:-1]
-        if n_piece < last:
+        if n_piece < last or keep is not None:
             end = both[-1].tolist()
             pose = _pose_map(end[:4], end[4:7])
+            if keep is not None:
+                _adjoint_t(end[:4], end[4:7], keep['adt'][n_piece + 1])
+                px, py, pz = end[4:7]
+                keep['tip_skew_t'] = np.array([[0.0, pz, -py], [-pz, 0.0, px], [py, -px, 0.0]])
     quat = out[:, :4]
     norm = np.sqrt((quat * quat) @ _ONES4)
     norm = np.copysign(norm, quat[:, 3])   # w >= 0
@@ -1063,19 +1111,23 @@ def _qrot(q, v):
 
 def _exact_end(u, rate, length):
     """Poses (q (B, 4), p (B, 3)) after a piece of constant u (B, 3) (turned frame) and
-    length (B,) m, followed by the turn Rz(-rate * length) (rate (B,) or 0)."""
-    norm = np.sqrt(np.einsum('...i,...i->...', u, u))
-    safe = np.where(norm > 0.0, norm, 1.0)
-    n = u / safe[..., None]
+    length (B,) m, followed by the turn Rz(-rate * length) (rate (B,) or 0).
+
+    Analytic in its arguments (no branches, complex-safe): u = 0 is reached through
+    |u| = 1e-150, where every coefficient is finite and the limit is exact.
+    """
+    norm = np.sqrt(np.einsum('...i,...i->...', u, u) + 1e-300)
+    n = u / norm[..., None]
     half = 0.5 * norm * length
     sh, ch = np.sin(half), np.cos(half)
     q = np.concatenate([n * sh[..., None], ch[..., None]], -1)
-    c2 = np.where(norm > 0.0, 2.0 * sh * sh / safe, 0.0)
-    c3 = np.where(norm > 0.0, length - 2.0 * sh * ch / safe, 0.0)
+    c2 = 2.0 * sh * sh / norm
+    c3 = length - 2.0 * sh * ch / norm
     nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
     p = np.stack([c2 * ny + c3 * nx * nz, -c2 * nx + c3 * ny * nz, length + c3 * (nz * nz - 1.0)], -1)
     g = -0.5 * rate * length
-    turn = np.stack([np.zeros_like(g), np.zeros_like(g), np.sin(g), np.cos(g)], -1)
+    zero = np.zeros_like(g)
+    turn = np.stack([zero, zero, np.sin(g), np.cos(g)], -1)
     return _qmul(q, turn), p
 
 

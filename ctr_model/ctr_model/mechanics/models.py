@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .centerline import TIP_TOLERANCE, centerline, check_tolerance, layout
+from .jacobian import Jacobian, jacobian as _jacobian
 from .torsion import Equilibrium, Overlap, branches, twist_state
 from .tubes import TubeError, TubeSet
 
@@ -118,6 +119,8 @@ class Solution:
     tubes: TubeSet = field(repr=False)
     # Continuation state (distal value a_L and its grid interval), for ``previous=``.
     state: tuple = field(default=(), repr=False)
+    # solve(..., jacobian=True): d (tip pose, distal twist) / d (rotation, translation).
+    jacobian: Jacobian | None = field(default=None, repr=False)
 
     @property
     def stable(self) -> bool:
@@ -155,6 +158,7 @@ class Solution:
             'centerline': self.positions.tolist(),
             'orientations': self.quaternions.tolist(),
             'solve_time': self.solve_time,
+            **({} if self.jacobian is None else {'jacobian': self.jacobian.as_dict()}),
         }
 
 
@@ -211,12 +215,14 @@ def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, prev
 
 def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples: int = 101,
           model: str = 'torsion', previous: Solution | None = None,
-          tip_tolerance: float = TIP_TOLERANCE) -> Solution:
+          tip_tolerance: float = TIP_TOLERANCE, jacobian: bool = False) -> Solution:
     """Predict the distal twist and centerline for one input.
 
     rotation: inner tube's base rotation psi (rad). translation: d (m), within the limits.
     samples: centerline points, base to tip (0: no centerline, fastest). tip_tolerance:
-    bound (m) on the integration error of every centerline point (the steps follow it).
+    bound (m) on the integration error of every centerline point (the discretisation
+    follows it). jacobian: also d (tip pose, distal twist) / d (rotation, translation)
+    (Solution.jacobian, see mechanics.jacobian.Jacobian).
     Raises TubeError (one line naming the parameter) on bad input.
     """
     started = time.perf_counter()
@@ -236,13 +242,17 @@ def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples:
         ov = branches(tubes, translation).ov
         a_l = alpha_l = rotation
         equilibria, branch, state = (Equilibrium(rotation, True),), 0, ()
-    if samples:
+    if not isinstance(jacobian, bool):
+        raise TubeError('jacobian', f'expected True or False, got {jacobian!r}')
+    keep = {} if jacobian else None
+    if samples or jacobian:
         lay = layout(tubes, translation)
         s_out, twist_profile, positions, quaternions = centerline(
-            lay, MODEL_KINDS[model], alpha_l, a_l, int(samples), tolerance)
-    else:
+            lay, MODEL_KINDS[model], alpha_l, a_l, int(samples) or 2, tolerance, keep)
+    if not samples:
         s_out = twist_profile = _EMPTY
         positions, quaternions = _EMPTY3, _EMPTY4
+    jac = _jacobian(tubes, translation, MODEL_KINDS[model], keep) if jacobian else None
     return Solution(model, rotation, translation, float(alpha_l), equilibria, branch,
                     ov.stability_number, ov.stability_margin, s_out, twist_profile, positions,
-                    quaternions, time.perf_counter() - started, tubes, state)
+                    quaternions, time.perf_counter() - started, tubes, state, jac)

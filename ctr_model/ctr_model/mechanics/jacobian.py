@@ -1,0 +1,364 @@
+"""Derivatives of the distal twist and the tip pose with respect to the inputs (see
+docs/model_jacobian_and_steps.md).
+
+Columns: rotation psi (per rad) and translation d (per m). Tip rows: x, y, z of the tip
+position in the base frame (m per input unit), then wx, wy, wz, the tip frame's spatial
+angular velocity in the base frame (rad per input unit): d R_tip R_tip^T = [w]x.
+
+The translation moves the ends of the pieces. Where two of those ends meet (at d = 0 the
+inner tube's end passes the outer tube's; elsewhere a curved section's start passes
+another's or the base plate) the pieces on either side differ, and the derivative with
+respect to d is one-sided: *extending* is the derivative for increasing d (from d + 0),
+*retracting* the one for decreasing d (from d - 0), both per m of d. Away from such
+points they are equal.
+
+How: the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
+w(0) - tau w'(0) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's Chebyshev
+nodes; the frame's from differentiating its collocation equations (A dy = -dA y, with
+the solve's own factors); each exact piece's from its closed form (evaluated with a
+complex perturbation of 1e-30, which is its exact derivative); and the pieces add up as
+spatial twists (tangent of the product of poses).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg.lapack import dgesv, zgetrs
+
+from .centerline import (CURVED, DISTAL, STRAIGHT, _ZSEL, _ZTAN, _Z2Q, _cheb_nodes, _colloc, _diff_matrix,
+                         _exact_end, layout)
+
+__all__ = ['Jacobian', 'jacobian']
+
+_EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
+ROWS = ('x', 'y', 'z', 'wx', 'wy', 'wz')
+COLUMNS = ('rotation', 'translation')
+
+
+@dataclass(frozen=True, eq=False)
+class Jacobian:
+    """d (tip pose, distal twist) / d (rotation, translation); see the module docstring.
+
+    tip_extending, tip_retracting: (6, 2), rows x y z (m per rad, m per m) and wx wy wz
+    (rad per rad, rad per m), columns rotation, translation; the rotation columns are
+    equal, the translation ones are the one-sided derivatives for increasing (extending)
+    and decreasing (retracting) translation. distal_twist_extending, _retracting: (2,),
+    d alpha_L / d rotation (rad/rad) and / d translation (rad/m). one_sided: whether the
+    two sides differ here (the translation sits where two piece ends meet, e.g. d = 0).
+    """
+
+    tip_extending: np.ndarray
+    tip_retracting: np.ndarray
+    distal_twist_extending: np.ndarray
+    distal_twist_retracting: np.ndarray
+    one_sided: bool
+
+    @property
+    def tip(self) -> np.ndarray:
+        """The convention: the derivative for increasing translation (extending)."""
+        return self.tip_extending
+
+    @property
+    def distal_twist(self) -> np.ndarray:
+        return self.distal_twist_extending
+
+    def as_dict(self) -> dict:
+        return {
+            'rows': list(ROWS), 'columns': list(COLUMNS),
+            'tip': self.tip_extending.tolist(),
+            'tip_extending': self.tip_extending.tolist(),
+            'tip_retracting': self.tip_retracting.tolist(),
+            'distal_twist': self.distal_twist_extending.tolist(),
+            'distal_twist_extending': self.distal_twist_extending.tolist(),
+            'distal_twist_retracting': self.distal_twist_retracting.tolist(),
+            'one_sided': self.one_sided,
+            'translation_column': 'tip and distal_twist: for increasing translation (extending); '
+                                  '*_retracting: for decreasing translation',
+        }
+
+
+def _rotations(q):
+    """R(q) (P, 3, 3) for quaternions (P, 4)."""
+    x, y, z, w = q.T
+    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1).reshape(-1, 3, 3)
+
+
+_SKEWP = np.zeros((3, 9))   # skew(p).ravel() = p @ _SKEWP
+for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0),
+                          (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
+    _SKEWP[_k, 3 * _i + _j] = _sign
+
+
+class _Plan:
+    """Per translation: the contributions to the tip's tangent on both sides.
+
+    Directions: 0 rotation, 1 translation extending (side d + 0), 2 translation
+    retracting (side d - 0). Each contribution is a piece (or the base) at the start of
+    the solve's piece k0: 'curved', 'exact' (positive length, shared by both sides, its
+    end moving at the side's rates) or 'zero' (zero length, one side only).
+    """
+
+    def __init__(self, lay0, plus, minus):
+        self.contrib = []
+        self.lenq = np.zeros(3)
+        self.scq = np.zeros(3)
+        self.taueff_d = np.zeros(3)
+        self.curved_in = [None, None, None]
+        for side, lay_s in ((1, plus), (2, minus)):
+            cps = lay_s.curved_piece
+            if cps is not None:
+                self.lenq[side] = cps.slope1 - cps.slope0
+                self.scq[side] = cps.slope0
+                self.taueff_d[side] = lay_s.tau_slope + cps.slope0
+                self.curved_in[side] = (lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
+        shared = {}
+        for side, lay_s in ((1, plus), (2, minus)):
+            k0 = 0
+            for piece in lay_s.pieces:
+                if piece.s1 == piece.s0:
+                    d_len = np.zeros(3)
+                    d_len[side] = piece.slope1 - piece.slope0
+                    self.contrib.append(('zero', k0, piece, d_len, None))
+                else:
+                    entry = shared.setdefault(k0, [piece, np.zeros(3), np.zeros(3)])
+                    entry[1][side] = piece.slope1 - piece.slope0
+                    entry[2][side] = piece.slope0
+                    k0 += 1
+        for k0 in sorted(shared):
+            piece, d_len, d_s0 = shared[k0]
+            kind = 'curved' if piece.kind == CURVED else 'exact'
+            self.contrib.append((kind, k0, piece, d_len, d_s0))
+        self.lenq_list, self.scq_list = self.lenq.tolist(), self.scq.tolist()
+        self.moves_length = bool(np.any(self.lenq != 0.0))
+        self.tau_eff = lay0.tau + (lay0.curved_piece.s0 if lay0.curved_piece is not None else 0.0)
+        self.rows = list(range(len(self.contrib)))
+        self.row_curved = next((n for n, c in enumerate(self.contrib) if c[0] == 'curved'), None)
+        self.order = np.array([c[1] for c in self.contrib], dtype=int)
+        self.taueff_d = self.taueff_d.tolist()
+        self.curved_k0 = next((k0 for kind, k0, *_ in self.contrib if kind == 'curved'), None)
+        self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
+            (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
+
+
+    def lenq_over(self, length: float) -> np.ndarray:
+        return self.lenq / length
+
+
+_PLANS = {}
+
+
+def _plan(tubes, d, lay0):
+    key = (lay0, d)
+    pl = _PLANS.get(key)
+    if pl is None:
+        if len(_PLANS) > 256:
+            _PLANS.clear()
+        pl = _PLANS[key] = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1))
+    return pl
+
+
+class _Nodes:
+    """Per layout and node count: the Jacobi field's collocation and the maps that turn
+    the tangents of u at the nodes into the curved piece's end-frame tangent."""
+
+    def __init__(self, lay, m: int, model_kind: int):
+        t, wts = _cheb_nodes(m)
+        d = _diff_matrix(t, wts)
+        tmpl = d @ d
+        tmpl[m - 1] = 0.0
+        tmpl[m - 1, m - 1] = 1.0
+        tmpl[0] = d[m - 1]
+        lam = lay.stability_number
+        mask = np.full(m, lam * lam)
+        mask[0] = mask[m - 1] = 0.0
+        self.tmpl, self.lam2, self.d = tmpl, mask, d
+        self.unit = np.zeros(m)
+        self.unit[m - 1] = 1.0
+        self.one_t = 1.0 - t
+        co = _colloc(lay, m)
+        self.co = co
+        w_u = co.w_u[model_kind]
+        self.w_cs = np.stack([w_u[2], -w_u[1]])            # [cos b, sin b] -> d u / d alpha
+        self.w3 = w_u[3]
+        # forcing of the tangent solve: rhs_j = H_j du_j, H_j from (a_j, b_j):
+        # rows 2j, 2j+1 = -(G11 a + G21 b), -(G12 a + G22 b) as maps of du_j
+        g = co.gmap
+        self.h_map = -np.concatenate([np.stack([g[:, 0], g[:, 2]]), np.stack([g[:, 1], g[:, 3]])])  # (4, 3)
+        self.integ_end = co.integ[-1].copy()
+        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.integ_end):
+            arr.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def _nodes(lay, m: int, model_kind: int) -> _Nodes:
+    return _Nodes(lay, m, model_kind)
+
+
+# d tan / d z as a linear map of z: tan = (-2(ar br - ai bi), 2(ar bi + ai br), |a|^2 - |b|^2)
+_DTAN = np.zeros((4, 12))    # z @ _DTAN -> (4 x 3) Jacobian rows ar, ai, br, bi, flattened
+for (_row, _col), _coef in {((0, 0), (2, -2.0)), ((1, 0), (3, 2.0)), ((2, 0), (0, -2.0)), ((3, 0), (1, 2.0)),
+                            ((0, 1), (3, 2.0)), ((1, 1), (2, 2.0)), ((2, 1), (1, 2.0)), ((3, 1), (0, 2.0)),
+                            ((0, 2), (0, 2.0)), ((1, 2), (1, 2.0)), ((2, 2), (2, -2.0)), ((3, 2), (3, -2.0))}:
+    _DTAN[_coef[0], 3 * _row + _col] = _coef[1]
+
+
+def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian:
+    """The Jacobian at a solved input; keep: what centerline() kept of the solve."""
+    d = float(translation)
+    lay0 = layout(tubes, d)
+    pl = _plan(tubes, d, lay0)
+    rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
+    lenq = pl.lenq_list
+    gam = np.zeros((len(pl.rows), 3, 6))     # body tangents (w, v) of each contribution
+    if keep['magnus']:
+        m = keep['m']
+        f = keep['f']
+        nd = _nodes(lay0, m, model_kind)
+        length = lay0.curved_piece.length
+        # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
+        a = nd.tmpl.copy()
+        a.flat[::m + 1] += nd.lam2 * f[:, 1]
+        scal = np.empty((4, m))                  # w, alpha' (1 - t), w_t, c sin b (1 - t)
+        scal[0] = dgesv(a, nd.unit)[2]
+        np.matmul(nd.d, scal[0], out=scal[2])
+        np.multiply(f[:, 3], nd.one_t, out=scal[1])
+        np.multiply(f[:, 2], nd.one_t, out=scal[3])
+        scal[3] *= lay0.c
+        jw0, jt0 = float(scal[0, 0]), float(scal[2, 0])
+        tau_eff = pl.tau_eff
+        d_input = jw0 - tau_eff * jt0 / length     # d input / d a_L = w(s_c) - tau_eff w'(s_c)
+        # input = a(s_c) - tau_eff a'(s_c), a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda):
+        # at fixed a_L it moves with lambda and tau_eff.
+        k_in = lay0.c * float(f[0, 2]) * tau_eff
+        dal = [1.0 / d_input] + [(rate0 * (lenq[n] + pl.taueff_d[n]) + k_in * lenq[n]) / d_input for n in (1, 2)]
+        # Tangents of u at the nodes (at fixed t, as the nodes ride with s_c and L):
+        # d alpha = w d a_L - alpha' (1 - t) d length, d alpha' = w' d a_L / length + c sin b (1 - t) d length,
+        # d u = d alpha d u/d alpha + d alpha' w3 + (d length / length) u (A holds length G(u)).
+        coef = np.array([dal[0], 0.0, dal[0] / length, 0.0, dal[1], -lenq[1], dal[1] / length, lenq[1],
+                         dal[2], -lenq[2], dal[2] / length, lenq[2]]).reshape(3, 4)
+        dalpha = coef[:, :2] @ scal[:2]
+        drate = coef[:, 2:] @ scal[2:]
+        du = dalpha[..., None] * (f[:, 1:3] @ nd.w_cs)
+        du += drate[..., None] * nd.w3
+        if pl.moves_length:
+            du += pl.lenq_over(length)[:, None, None] * keep['u']
+        # tangent of the collocation: A dy = -dA y (the rows of node 0 stay 0)
+        y = keep['y']
+        hh = (y.reshape(m, 2)[1:] @ nd.h_map.reshape(2, 6)).reshape(m - 1, 2, 3)
+        rhs = np.zeros((m, 2, 3), dtype=complex)
+        np.matmul(hh, du[:, 1:].transpose(1, 2, 0), out=rhs[1:])
+        dy = zgetrs(keep['lu'], keep['piv'], rhs.reshape(2 * m, 3))[0]
+        frames = keep['frames']
+        # p_end = sum_j integ_end_j tan(z_j): its tangent is linear in dz through d tan / d z;
+        # the last column carries the length's share.
+        dz = np.empty((3, 4 * m + 1))
+        dz[:, :4 * m] = dy.T.view(float) if dy.T.flags.c_contiguous else np.ascontiguousarray(dy.T).view(float)
+        dz[:, 4 * m] = pl.lenq_over(length)
+        kmat = np.empty((4 * m + 1, 3))
+        np.multiply(keep['z'] @ _DTAN, nd.integ_end[:, None], out=kmat[:4 * m].reshape(m, 12))
+        kmat[4 * m] = frames[-1, 4:7]
+        dqp = np.empty((3, 7))
+        np.matmul(dz[:, 4 * m - 4:4 * m], _Z2Q, out=dqp[:, :4])
+        np.matmul(dz, kmat, out=dqp[:, 4:])
+        np.matmul(dqp, _trivialise(frames[-1, :4], frames[-1, 4:7]), out=gam[pl.row_curved])
+        dalpha0 = dalpha[:, 0].tolist()
+        drate0 = drate[:, 0].tolist()
+        s_c = lay0.curved_piece.s0
+        curved_done = True
+    else:
+        dal = [1.0, 0.0, 0.0]
+        if model_kind == 0:
+            for side in (1, 2):
+                if pl.curved_in[side] is not None and pl.curved_in[side][0] > 0.0:
+                    # A curved overlap of zero length starts here: with w = 1 the input moves
+                    # by -tau_eff sqrt(c) sin(b_L) d lambda (the slope is 0 at the turning point).
+                    c_s, tau_eff_s, phase_s = pl.curved_in[side]
+                    dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
+        dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
+        s_c = 0.0
+        curved_done = False
+    for row, (kind, k0, piece, d_len, d_s0) in zip(pl.rows, pl.contrib):
+        if kind == 'zero':
+            # Zero length here: the identity, growing at d_len along its body twist (u, e_z).
+            u = _body_u(piece, model_kind, rate0, alpha0, alpha_end, s_c)
+            gam[row] = [[dl * u[0], dl * u[1], dl * u[2], 0.0, 0.0, dl] for dl in d_len]
+        elif not (kind == 'curved' and curved_done):
+            end = keep['ends'][k0]
+            np.matmul(_exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, np.array(dal),
+                                     np.array(dalpha0), np.array(drate0), pl.scq, d_len, d_s0),
+                      _trivialise(end[:4], end[4:7]), out=gam[row])
+    # Spatial twists: (w, v) at the pose of the piece's start is (w, v) @ Ad^T, the solve
+    # having kept Ad^T of every piece's start pose; then the tip's velocity v + w x p_tip.
+    spatial = (gam @ keep['adt'][pl.order]).sum(axis=0)      # (3, 6)
+    if lay0.outer_transmission:
+        spatial[:, 2] += (-lay0.outer_transmission * lay0.share) * np.array(drate0)   # the base's Rz(theta0)
+    tip = np.empty((6, 3))
+    tip[:3] = (spatial[:, 3:] - spatial[:, :3] @ keep['tip_skew_t']).T
+    tip[3:] = spatial[:, :3].T
+    tip.flags.writeable = False
+    dal = np.array(dal)
+    dal.flags.writeable = False
+    return Jacobian(tip[:, :2], tip[:, ::2], dal[:2], dal[::2], pl.one_sided)
+
+
+def _trivialise(q, p):
+    """(7, 6) T: [dq, dp] @ T = (w, v) = (d T) T^-1 at the pose (q, p):
+    w = 2 vec(dq (x) conj q), v = dp - w x p."""
+    x, y, z, w = q
+    px, py, pz = p
+    m = (2 * w, 2 * z, -2 * y, -2 * z, 2 * w, 2 * x, 2 * y, -2 * x, 2 * w, -2 * x, -2 * y, -2 * z)
+    out = _TRIV.copy()
+    # rows of w @ skew(p)^T = p x w: (py w2 - pz w1, pz w0 - px w2, px w1 - py w0)
+    out.flat[_TRIV_IDX] = m + tuple(v for i in range(4) for v in (
+        py * m[3 * i + 2] - pz * m[3 * i + 1], pz * m[3 * i] - px * m[3 * i + 2], px * m[3 * i + 1] - py * m[3 * i]))
+    return out
+
+
+_TRIV = np.zeros((7, 6))
+_TRIV[4:, 3:] = np.eye(3)
+_TRIV_IDX = np.array([6 * r + c for r in range(4) for c in range(3)] + [6 * r + 3 + c for r in range(4) for c in range(3)])
+
+
+def _cross(a, b):
+    """a x b along the last axis (np.cross costs more for small arrays)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
+
+
+def _alpha_at(piece, rate0, alpha0, alpha_end, s_c):
+    if piece.kind == STRAIGHT:
+        return alpha0 + rate0 * (piece.s0 - s_c), rate0
+    return alpha_end, 0.0    # beyond the overlap, or a curved piece of zero length at its end
+
+
+def _body_u(piece, model_kind, rate0, alpha0, alpha_end, s_c):
+    """The body curvature u at the piece's start (1/m)."""
+    a, r = _alpha_at(piece, rate0, alpha0, alpha_end, s_c)
+    w = piece.w[0 if model_kind != 2 else 1]
+    return w @ np.array([1.0, math.cos(a), math.sin(a), r])
+
+
+def _exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, dal, da0, dr0, dsc, d_len, d_s0):
+    """[dq, dp] (3, 7) of an exact piece's end pose along the three directions, from its
+    closed form at a complex perturbation of the inputs."""
+    w = piece.w[0 if model_kind != 2 else 1]
+    turning = piece.turns and piece.kind == STRAIGHT
+    if piece.kind == STRAIGHT:
+        a = alpha0 + rate0 * (piece.s0 - s_c) + 1j * _EPS * (da0 + dr0 * (piece.s0 - s_c) + rate0 * (d_s0 - dsc))
+        r = rate0 + 1j * _EPS * dr0
+    else:
+        a = alpha_end + 1j * _EPS * dal
+        r = np.zeros(3, dtype=complex)
+    f = np.stack([np.ones(3, dtype=complex), np.cos(a), np.sin(a), r], -1)
+    u = f @ w.T
+    if turning:
+        u[:, 2] += r
+    length = piece.length + 1j * _EPS * d_len
+    q, p = _exact_end(u, r if turning else np.zeros(3), length)
+    return np.concatenate([q.imag, p.imag], 1) / _EPS
