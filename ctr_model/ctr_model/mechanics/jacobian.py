@@ -252,12 +252,18 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         hh = (y.reshape(m, 2)[1:] @ nd.h_map.reshape(2, 6)).reshape(m - 1, 2, 3)
         rhs = np.zeros((m, 2, 3), dtype=complex)
         np.matmul(hh, du[:, 1:].transpose(1, 2, 0), out=rhs[1:])
-        dy = zgetrs(keep['lu'], keep['piv'], rhs.reshape(2 * m, 3))[0]
+        # One right-hand side a call: OpenBLAS threads its multi-column triangular solves,
+        # and waking those threads for a 2m x 2m system costs milliseconds on a busy machine.
+        rhs = rhs.reshape(2 * m, 3)
+        lu, piv = keep['lu'], keep['piv']
+        dy = np.empty((3, 2 * m), dtype=complex)
+        for q in range(3):
+            dy[q] = zgetrs(lu, piv, rhs[:, q])[0]
         frames = keep['frames']
         # p_end = sum_j integ_end_j tan(z_j): its tangent is linear in dz through d tan / d z;
         # the last column carries the length's share.
         dz = np.empty((3, 4 * m + 1))
-        dz[:, :4 * m] = dy.T.view(float) if dy.T.flags.c_contiguous else np.ascontiguousarray(dy.T).view(float)
+        dz[:, :4 * m] = dy.view(float)
         dz[:, 4 * m] = pl.lenq_over(length)
         kmat = np.empty((4 * m + 1, 3))
         np.multiply(keep['z'] @ _DTAN, nd.integ_end[:, None], out=kmat[:4 * m].reshape(m, 12))
