@@ -136,7 +136,14 @@ class _Plan:
         self.lenq_list, self.scq_list = self.lenq.tolist(), self.scq.tolist()
         self.moves_length = bool(np.any(self.lenq != 0.0))
         self.tau_eff = lay0.tau + (lay0.curved_piece.s0 if lay0.curved_piece is not None else 0.0)
+        # zero-length contributions last, so that their rows are one slice
+        self.contrib.sort(key=lambda c: c[0] == 'zero')
         self.rows = list(range(len(self.contrib)))
+        n_zero = sum(1 for c in self.contrib if c[0] == 'zero')
+        self.zero_rows = slice(len(self.contrib) - n_zero, len(self.contrib))
+        self.w_rows = [(tuple(tuple(float(v) for v in row) for row in c[2].w[0]),
+                        tuple(tuple(float(v) for v in row) for row in c[2].w[1])) for c in self.contrib]
+        self.d_len_lists = [c[3].tolist() for c in self.contrib]
         self.row_curved = next((n for n, c in enumerate(self.contrib) if c[0] == 'curved'), None)
         self.order = np.array([c[1] for c in self.contrib], dtype=int)
         self.taueff_d = self.taueff_d.tolist()
@@ -189,9 +196,30 @@ class _Nodes:
         # rows 2j, 2j+1 = -(G11 a + G21 b), -(G12 a + G22 b) as maps of du_j
         g = co.gmap
         self.h_map = -np.concatenate([np.stack([g[:, 0], g[:, 2]]), np.stack([g[:, 1], g[:, 3]])])  # (4, 3)
-        self.integ_end = co.integ[-1].copy()
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.integ_end):
+        self.quad = co.integ[-1] / cp_length(lay)
+        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.quad):
             arr.flags.writeable = False
+
+
+def cp_length(lay) -> float:
+    return lay.curved_piece.length
+
+
+# quaternion monomials q_i q_j (i <= j) -> R (row major)
+_QI = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
+_QJ = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
+_QSEL = np.zeros((4, 20))
+_QSEL[_QI, np.arange(10)] = 1.0
+_QSEL[_QJ, 10 + np.arange(10)] = 1.0
+_Q2R = np.zeros((10, 9))
+for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
+    _pair = (int(_i), int(_j))
+    _terms = {(0, 0): [(0, 1), (4, -1), (8, -1)], (1, 1): [(0, -1), (4, 1), (8, -1)], (2, 2): [(0, -1), (4, -1), (8, 1)],
+              (3, 3): [(0, 1), (4, 1), (8, 1)], (0, 1): [(1, 2), (3, 2)], (0, 2): [(2, 2), (6, 2)],
+              (1, 2): [(5, 2), (7, 2)], (2, 3): [(1, -2), (3, 2)], (1, 3): [(2, 2), (6, -2)],
+              (0, 3): [(5, -2), (7, 2)]}[_pair]
+    for _e, _c in _terms:
+        _Q2R[_n, _e] = _c
 
 
 @lru_cache(maxsize=128)
@@ -247,31 +275,21 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         du += drate[..., None] * nd.w3
         if pl.moves_length:
             du += pl.lenq_over(length)[:, None, None] * keep['u']
-        # tangent of the collocation: A dy = -dA y (the rows of node 0 stay 0)
-        y = keep['y']
-        hh = (y.reshape(m, 2)[1:] @ nd.h_map.reshape(2, 6)).reshape(m - 1, 2, 3)
-        rhs = np.zeros((m, 2, 3), dtype=complex)
-        np.matmul(hh, du[:, 1:].transpose(1, 2, 0), out=rhs[1:])
-        # One right-hand side a call: OpenBLAS threads its multi-column triangular solves,
-        # and waking those threads for a 2m x 2m system costs milliseconds on a busy machine.
-        rhs = rhs.reshape(2 * m, 3)
-        lu, piv = keep['lu'], keep['piv']
-        dy = np.empty((3, 2 * m), dtype=complex)
-        for q in range(3):
-            dy[q] = zgetrs(lu, piv, rhs[:, q])[0]
+        # The end frame's tangent, right-trivialised in the piece's start frame, is the
+        # variational integral  int_0^1 Ad_T(t) (length du + d length u, d length e_z) dt
+        # (T(t) the frame relative to the start), by the quadrature of the same nodes.
         frames = keep['frames']
-        # p_end = sum_j integ_end_j tan(z_j): its tangent is linear in dz through d tan / d z;
-        # the last column carries the length's share.
-        dz = np.empty((3, 4 * m + 1))
-        dz[:, :4 * m] = dy.view(float)
-        dz[:, 4 * m] = pl.lenq_over(length)
-        kmat = np.empty((4 * m + 1, 3))
-        np.multiply(keep['z'] @ _DTAN, nd.integ_end[:, None], out=kmat[:4 * m].reshape(m, 12))
-        kmat[4 * m] = frames[-1, 4:7]
-        dqp = np.empty((3, 7))
-        np.matmul(dz[:, 4 * m - 4:4 * m], _Z2Q, out=dqp[:, :4])
-        np.matmul(dz, kmat, out=dqp[:, 4:])
-        np.matmul(dqp, _trivialise(frames[-1, :4], frames[-1, 4:7]), out=gam[pl.row_curved])
+        quad = nd.quad                                      # weights (m,), sum 1
+        mono = frames[:, :4] @ _QSEL
+        rot = ((mono[:, :10] * mono[:, 10:]) @ _Q2R).reshape(m, 3, 3)
+        kern = np.empty((m, 6, 3))
+        kern[:, :3] = rot
+        np.matmul((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), rot, out=kern[:, 3:])
+        kern *= quad[:, None, None]
+        np.einsum('jab,qjb->qa', kern, du, out=gam[pl.row_curved])
+        gam[pl.row_curved] *= length
+        if pl.moves_length:
+            gam[pl.row_curved, :, 3:] += np.outer(pl.lenq_over(length), frames[-1, 4:7])
         dalpha0 = dalpha[:, 0].tolist()
         drate0 = drate[:, 0].tolist()
         s_c = lay0.curved_piece.s0
@@ -288,16 +306,25 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
         s_c = 0.0
         curved_done = False
+    zero = []
     for row, (kind, k0, piece, d_len, d_s0) in zip(pl.rows, pl.contrib):
         if kind == 'zero':
             # Zero length here: the identity, growing at d_len along its body twist (u, e_z).
-            u = _body_u(piece, model_kind, rate0, alpha0, alpha_end, s_c)
-            gam[row] = [[dl * u[0], dl * u[1], dl * u[2], 0.0, 0.0, dl] for dl in d_len]
+            if piece.kind == STRAIGHT:
+                a, r = alpha0 + rate0 * (piece.s0 - s_c), rate0
+            else:
+                a, r = alpha_end, 0.0    # beyond the overlap, or a curved piece of zero length at its end
+            ca, sa = math.cos(a), math.sin(a)
+            u = [w0 + w1 * ca + w2 * sa + w3 * r for w0, w1, w2, w3 in pl.w_rows[row][model_kind == 2]]
+            zero.extend([dl * u[0], dl * u[1], dl * u[2], 0.0, 0.0, dl] for dl in pl.d_len_lists[row])
         elif not (kind == 'curved' and curved_done):
             end = keep['ends'][k0]
+            end = end[:7].tolist()
             np.matmul(_exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, np.array(dal),
                                      np.array(dalpha0), np.array(drate0), pl.scq, d_len, d_s0),
-                      _trivialise(end[:4], end[4:7]), out=gam[row])
+                      _trivialise(end[:4], end[4:]), out=gam[row])
+    if zero:
+        gam[pl.zero_rows] = np.array(zero).reshape(-1, 3, 6)
     # Spatial twists: (w, v) at the pose of the piece's start is (w, v) @ Ad^T, the solve
     # having kept Ad^T of every piece's start pose; then the tip's velocity v + w x p_tip.
     spatial = (gam @ keep['adt'][pl.order]).sum(axis=0)      # (3, 6)
