@@ -828,6 +828,8 @@ def centerline_chain(lay: Layout, model_kind: int, alpha: float, a_distal: float
 
 
 _POS = np.array([3, 7, 11])
+_IDENTITY_ADT = np.eye(6)
+_IDENTITY_ADT.flags.writeable = False
 
 
 # --- the spectral frame of the curved piece (single solves) --------------------------------------
@@ -996,6 +998,23 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sp = spectral_exact(lay, samples, model_kind)
         profile = np.full(samples, alpha)
     theta0 = -lay.outer_transmission * lay.share * rate0
+    if magnus and sp.single and theta0 == 0.0:   # the curved piece is the whole robot
+        out = sp.pieces[0][2] @ frames
+        if keep is not None:
+            keep.update(magnus=True, rate0=rate0, alpha0=alpha0, alpha_end=alpha_end, theta0=0.0,
+                        ends=[frames[-1]], exact_u=[None], m=m, f=f, y=y, frames=frames, z=z, u=u_nodes)
+            end = frames[-1, :7].tolist()
+            adt = np.zeros((2, 6, 6))
+            adt[0] = _IDENTITY_ADT
+            _adjoint_t(end[:4], end[4:], adt[1])
+            px, py, pz = end[4:]
+            keep.update(adt=adt, tip_skew_t=np.array([[0.0, pz, -py], [-pz, 0.0, px], [py, -px, 0.0]]))
+        out = out[:-1]
+        quat = out[:, :4]
+        norm = np.sqrt((quat * quat) @ _ONES4)
+        norm = np.copysign(norm, quat[:, 3])   # w >= 0
+        quat /= norm[:, None]
+        return sp.s, profile, out[:, 4:7], quat
     if keep is not None:
         base_q = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0))
         adt = np.zeros((len(sp.pieces) + 1, 6, 6))
@@ -1003,14 +1022,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         keep.update(magnus=magnus, rate0=rate0, alpha0=alpha0, alpha_end=alpha_end, theta0=theta0, ends=[],
                     exact_u=[], adt=adt)
         if magnus:
-            keep.update(m=m, f=f, lu=lu, piv=piv, y=y, frames=frames, z=z, u=u_nodes)
-    if magnus and sp.single and theta0 == 0.0 and keep is None:   # the curved piece is the whole robot
-        out = sp.pieces[0][2][:-1] @ frames
-        quat = out[:, :4]
-        norm = np.sqrt((quat * quat) @ _ONES4)
-        norm = np.copysign(norm, quat[:, 3])   # w >= 0
-        quat /= norm[:, None]
-        return sp.s, profile, out[:, 4:7], quat
+            keep.update(m=m, f=f, y=y, frames=frames, z=z, u=u_nodes)
     out = np.empty((samples, 8))
     pose = None if theta0 == 0.0 else _pose_map((0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0)),
                                                  (0.0, 0.0, 0.0))

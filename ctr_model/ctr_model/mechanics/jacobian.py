@@ -135,6 +135,7 @@ class _Plan:
             self.contrib.append((kind, k0, piece, d_len, d_s0))
         self.lenq_list, self.scq_list = self.lenq.tolist(), self.scq.tolist()
         self.moves_length = bool(np.any(self.lenq != 0.0))
+        self.lenq_over_len = self.lenq / lay0.curved_piece.length if lay0.curved_piece is not None else self.lenq
         self.tau_eff = lay0.tau + (lay0.curved_piece.s0 if lay0.curved_piece is not None else 0.0)
         # zero-length contributions last, so that their rows are one slice
         self.contrib.sort(key=lambda c: c[0] == 'zero')
@@ -151,9 +152,6 @@ class _Plan:
         self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
             (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
 
-
-    def lenq_over(self, length: float) -> np.ndarray:
-        return self.lenq / length
 
 
 _PLANS = {}
@@ -196,8 +194,8 @@ class _Nodes:
         # rows 2j, 2j+1 = -(G11 a + G21 b), -(G12 a + G22 b) as maps of du_j
         g = co.gmap
         self.h_map = -np.concatenate([np.stack([g[:, 0], g[:, 2]]), np.stack([g[:, 1], g[:, 3]])])  # (4, 3)
-        self.quad = co.integ[-1] / cp_length(lay)
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.quad):
+        self.quad_length = co.integ[-1][:, None]           # quadrature weights times length, (m, 1)
+        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.quad_length):
             arr.flags.writeable = False
 
 
@@ -212,6 +210,7 @@ _QSEL = np.zeros((4, 20))
 _QSEL[_QI, np.arange(10)] = 1.0
 _QSEL[_QJ, 10 + np.arange(10)] = 1.0
 _Q2R = np.zeros((10, 9))
+_Q2RT = None
 for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
     _pair = (int(_i), int(_j))
     _terms = {(0, 0): [(0, 1), (4, -1), (8, -1)], (1, 1): [(0, -1), (4, 1), (8, -1)], (2, 2): [(0, -1), (4, -1), (8, 1)],
@@ -220,6 +219,7 @@ for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
               (0, 3): [(5, -2), (7, 2)]}[_pair]
     for _e, _c in _terms:
         _Q2R[_n, _e] = _c
+_Q2RT = _Q2R.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
 
 
 @lru_cache(maxsize=128)
@@ -274,22 +274,20 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         du = dalpha[..., None] * (f[:, 1:3] @ nd.w_cs)
         du += drate[..., None] * nd.w3
         if pl.moves_length:
-            du += pl.lenq_over(length)[:, None, None] * keep['u']
+            du += pl.lenq_over_len[:, None, None] * keep['u']
         # The end frame's tangent, right-trivialised in the piece's start frame, is the
         # variational integral  int_0^1 Ad_T(t) (length du + d length u, d length e_z) dt
         # (T(t) the frame relative to the start), by the quadrature of the same nodes.
         frames = keep['frames']
-        quad = nd.quad                                      # weights (m,), sum 1
         mono = frames[:, :4] @ _QSEL
-        rot = ((mono[:, :10] * mono[:, 10:]) @ _Q2R).reshape(m, 3, 3)
-        kern = np.empty((m, 6, 3))
-        kern[:, :3] = rot
-        np.matmul((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), rot, out=kern[:, 3:])
-        kern *= quad[:, None, None]
-        np.einsum('jab,qjb->qa', kern, du, out=gam[pl.row_curved])
-        gam[pl.row_curved] *= length
+        rot_t = ((mono[:, :10] * mono[:, 10:]) @ _Q2RT).reshape(m, 3, 3)          # R^T at the nodes
+        kern = np.empty((m, 3, 6))                                                 # (R | skew(p) R)^T
+        kern[:, :, :3] = rot_t
+        np.matmul(rot_t, np.swapaxes((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), 1, 2), out=kern[:, :, 3:])
+        du *= nd.quad_length
+        np.matmul(du.reshape(3, 3 * m), kern.reshape(3 * m, 6), out=gam[pl.row_curved])
         if pl.moves_length:
-            gam[pl.row_curved, :, 3:] += np.outer(pl.lenq_over(length), frames[-1, 4:7])
+            gam[pl.row_curved, :, 3:] += pl.lenq_over_len[:, None] * frames[-1, 4:7]
         dalpha0 = dalpha[:, 0].tolist()
         drate0 = drate[:, 0].tolist()
         s_c = lay0.curved_piece.s0
