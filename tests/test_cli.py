@@ -6,6 +6,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import CONFIG, ROOT, node_env
@@ -105,3 +106,20 @@ def test_mixed_integer_float_array_is_refused_like_rcl_does(tmp_path):
     assert out.returncode == 2
     assert out.stderr.strip() == (f'ctr_model: params-file {path}: translation_limits: [-0.1, 0] mixes '
                                   'integers and floats (write 0 as 0.0: ROS arrays hold one type)')
+
+
+def test_solve_prints_the_jacobian():
+    out = run('solve', '--params-file', str(CONFIG), '--rotation', '1.0', '--samples', '2', '--jacobian')
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    jac = result['jacobian']
+    assert jac['rows'] == ['x', 'y', 'z', 'wx', 'wy', 'wz'] and jac['columns'] == ['rotation', 'translation']
+    assert len(jac['tip']) == 6 and all(len(row) == 2 for row in jac['tip'])
+    expected = solve(load_tube_set(CONFIG), 1.0, samples=2, jacobian=True).jacobian
+    assert np.array_equal(np.array(jac['tip']), expected.tip)
+    assert np.array_equal(np.array(jac['tip_retracting']), expected.tip_retracting)
+    assert jac['distal_twist'] == pytest.approx(expected.distal_twist.tolist(), abs=1e-15)
+    assert jac['one_sided'] is True        # translation 0: the tube ends meet
+    assert 'extending' in jac['translation_column']
+    plain = json.loads(run('solve', '--params-file', str(CONFIG), '--rotation', '1.0', '--samples', '2').stdout)
+    assert 'jacobian' not in plain

@@ -398,3 +398,148 @@ def test_rotations_beyond_what_a_float_resolves_are_refused():
         solve(PAPER, 1.7e308)
     with pytest.raises(TubeError, match=r'^rotations: beyond'):
         sweep(PAPER, [0.0, 1e10])
+
+
+# --- Jacobians (solve(..., jacobian=True)) ----------------------------------------------
+
+NEAR_FOLD = TubeSet(replace(OUTER, precurvature=1.61 / 0.236), replace(INNER, precurvature=1.61 / 0.294))
+JACOBIAN_CASES = {name: CASES[name] for name in
+                  ('paper', 'extension', 'retraction', 'transmission', 'partial curved sections')}
+JACOBIAN_CASES['near a fold'] = (NEAR_FOLD, 0.0)
+
+
+def _spatial_rates(before, after, step):
+    """Tip position and spatial angular velocity rates between two solutions (per step)."""
+    q0, q1 = np.asarray(before.tip_orientation), np.asarray(after.tip_orientation)
+    if np.dot(q0, q1) < 0.0:
+        q1 = -q1
+    dq = (q1 - q0) / step
+    q = (q0 + q1) / np.linalg.norm(q0 + q1)
+    # w = 2 vec(dq (x) conj(q))
+    w = 2.0 * (q[3] * dq[:3] - dq[3] * q[:3] - np.cross(dq[:3], q[:3]))
+    return np.concatenate([(after.tip_position - before.tip_position) / step, w,
+                           [(after.distal_twist - before.distal_twist) / step]])
+
+
+def _differences(tubes, rotation, translation, side, model='torsion', step=1e-5):
+    """(7, 2) central differences (rows x y z wx wy wz, distal twist; columns rotation,
+    translation), the translation one-sided (second order) for side +1 / -1."""
+    def at(dr, dd):
+        return solve(tubes, rotation + dr, translation + dd, samples=2, model=model, tip_tolerance=1e-13)
+    rot = _spatial_rates(at(-step, 0.0), at(step, 0.0), 2 * step)
+    if side == 0:
+        trans = _spatial_rates(at(0.0, -step), at(0.0, step), 2 * step)
+    else:
+        # f'(0) = (4 (f(h) - f(0)) - (f(2h) - f(0))) / (2h), along the side's direction
+        h = side * step
+        near, far = _spatial_rates(at(0.0, 0.0), at(0.0, h), h), _spatial_rates(at(0.0, 0.0), at(0.0, 2 * h), 2 * h)
+        trans = 2.0 * near - far
+    return np.stack([rot, trans], 1)
+
+
+def _jacobian_error(sol, tubes, rotation, translation, model='torsion'):
+    """Largest column-wise relative difference over both translation sides."""
+    jac = sol.jacobian
+    worst = 0.0
+    for side, tip, twist in ((1, jac.tip_extending, jac.distal_twist_extending),
+                             (-1, jac.tip_retracting, jac.distal_twist_retracting)):
+        mine = np.vstack([tip, twist[None, :]])
+        theirs = _differences(tubes, rotation, translation, side if jac.one_sided else 0, model)
+        scale = np.max(np.abs(theirs), axis=0)
+        worst = max(worst, float(np.max(np.max(np.abs(mine - theirs), axis=0) / scale)))
+    return worst
+
+
+@pytest.mark.parametrize('name', list(JACOBIAN_CASES))
+def test_jacobian_matches_differences(name):
+    tubes, translation = JACOBIAN_CASES[name]
+    assert overlap(tubes, translation).stability_margin > 0.05 or name == 'transmission'
+    for degrees in (37.0, 170.0, 251.0):
+        psi = degrees * DEG
+        sol = solve(tubes, psi, translation, samples=11, jacobian=True)
+        if len(sol.equilibria) > 1:
+            continue
+        assert _jacobian_error(sol, tubes, psi, translation) < 1e-6, (name, degrees)
+
+
+@pytest.mark.parametrize('model', ['rigid', 'in_plane'])
+def test_jacobian_of_the_simpler_models(model):
+    for tubes, translation in (CASES['paper'], CASES['partial curved sections']):
+        sol = solve(tubes, 1.2, translation, model=model, jacobian=True)
+        assert _jacobian_error(sol, tubes, 1.2, translation, model) < 1e-6
+        assert sol.jacobian.distal_twist[0] == 1.0 and sol.jacobian.distal_twist[1] == 0.0
+
+
+def test_jacobian_near_a_fold_is_large_but_right():
+    """Near the fold d input / d a_L is small: the distal twist moves fast with the input."""
+    assert 0.05 < overlap(NEAR_FOLD, 0.0).stability_margin < 0.07
+    steep = solve(NEAR_FOLD, 180 * DEG, jacobian=True)
+    assert steep.jacobian.distal_twist[0] > 10.0
+    assert _jacobian_error(steep, NEAR_FOLD, 180 * DEG, 0.0) < 1e-6
+
+
+def test_jacobian_is_one_sided_where_the_tube_ends_pass():
+    at_zero = solve(PAPER, 1.0, 0.0, jacobian=True).jacobian
+    assert at_zero.one_sided
+    assert np.array_equal(at_zero.tip_extending[:, 0], at_zero.tip_retracting[:, 0])
+    assert np.max(np.abs(at_zero.tip_extending[:, 1] - at_zero.tip_retracting[:, 1])) > 0.1
+    # Extending from 0 the tip moves on, mostly along its tangent; retracting, it is the
+    # inner tube's end that withdraws inside the outer one, which stays.
+    x, y, z, w = solve(PAPER, 1.0, 0.0).quaternions[-1]
+    ez = np.array([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)])
+    assert np.dot(at_zero.tip_extending[:3, 1], ez) > 0.9
+    assert abs(np.dot(at_zero.tip_retracting[:3, 1], ez)) < 0.5
+    away = solve(PAPER, 1.0, 0.05, jacobian=True).jacobian
+    assert not away.one_sided
+    assert np.array_equal(away.tip_extending, away.tip_retracting)
+    assert away.tip is away.tip_extending
+
+
+def test_jacobian_is_off_by_default_and_checked():
+    assert solve(PAPER, 1.0).jacobian is None
+    assert 'jacobian' not in solve(PAPER, 1.0).as_dict()
+    sol = solve(PAPER, 1.0, samples=0, jacobian=True)
+    assert sol.jacobian.tip.shape == (6, 2) and len(sol.positions) == 0
+    assert np.allclose(sol.jacobian.tip, solve(PAPER, 1.0, jacobian=True).jacobian.tip, rtol=0, atol=1e-12)
+    d = sol.as_dict()['jacobian']
+    assert d['rows'] == ['x', 'y', 'z', 'wx', 'wy', 'wz'] and d['columns'] == ['rotation', 'translation']
+    with pytest.raises(TubeError, match=r'^jacobian: expected True or False'):
+        solve(PAPER, 1.0, jacobian=1)
+
+
+# --- accuracy follows the tolerance ------------------------------------------------------
+
+@pytest.mark.parametrize('name', list(CASES))
+def test_tip_tolerance_is_met(name):
+    tubes, translation = CASES[name]
+    for degrees in (37.0, 170.0, 251.0):
+        fine = solve(tubes, degrees * DEG, translation, samples=31, tip_tolerance=1e-13)
+        for tolerance in (1e-6, 1e-9):
+            sol = solve(tubes, degrees * DEG, translation, samples=31, tip_tolerance=tolerance)
+            assert np.max(np.abs(sol.positions - fine.positions)) < tolerance
+            assert np.max(np.abs(np.linalg.norm(sol.quaternions, axis=1) - 1.0)) < 1e-14
+
+
+def test_tip_tolerance_errors():
+    with pytest.raises(TubeError, match=r'^tip_tolerance: expected a length >= 1e-13 m'):
+        solve(PAPER, 0.0, tip_tolerance=0.0)
+    with pytest.raises(TubeError, match=r'^tip_tolerance: expected a number'):
+        solve(PAPER, 0.0, tip_tolerance='x')
+    with pytest.raises(TubeError, match=r'^tip_tolerance'):
+        sweep(PAPER, [0.0], with_tips=True, tip_tolerance=float('nan'))
+
+
+def test_long_curved_overlaps_take_the_magnus_chain_and_agree():
+    """Past SPECTRAL_MAX_NODES nodes the frame is integrated by the Magnus chain instead."""
+    from ctr_model.mechanics import centerline
+    spectral = solve(BISTABLE, 0.7, samples=21)
+    saved = centerline.SPECTRAL_MAX_NODES
+    centerline.SPECTRAL_MAX_NODES = 0
+    try:
+        chain = solve(BISTABLE, 0.7, samples=21)
+        tips = sweep(BISTABLE, [0.7], with_tips=True).tip_position
+    finally:
+        centerline.SPECTRAL_MAX_NODES = saved
+    assert np.max(np.abs(chain.positions - spectral.positions)) < 1e-9
+    assert np.max(np.abs(chain.quaternions - spectral.quaternions)) < 1e-9
+    assert np.max(np.abs(tips[0] - spectral.tip_position)) < 1e-9

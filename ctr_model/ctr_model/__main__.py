@@ -1,7 +1,10 @@
 """Command line: ``python -m ctr_model solve|sweep ...``, JSON out, for people and scripts.
 
 solve  prints one JSON object: distal_twist (rad), tip pose, centerline, twist profile,
-       lambda and every equilibrium.
+       lambda and every equilibrium; with --jacobian also "jacobian": d (tip pose, distal
+       twist) / d (rotation, translation), rows x y z wx wy wz, columns rotation
+       translation, the translation column for increasing translation (extending) and
+       "tip_retracting" for decreasing (they differ only where tube ends meet, e.g. 0).
 sweep  prints one JSON line per input, following the branch in the sweep's direction.
 Bad input exits with status 2 and one line naming the parameter and the reason.
 """
@@ -46,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     one = sub.add_parser('solve', parents=[common], help='one input')
     one.add_argument('--rotation', type=_number, required=True, help='inner tube rotation, rad')
     one.add_argument('--samples', type=int, default=101, help='centerline points (0: none)')
+    one.add_argument('--jacobian', action='store_true',
+                     help='also print d (tip pose, distal twist) / d (rotation, translation)')
     many = sub.add_parser('sweep', parents=[common], help='a sweep of inputs')
     many.add_argument('--start', type=_number, required=True, help='first rotation, rad')
     many.add_argument('--stop', type=_number, required=True, help='last rotation, rad (included)')
@@ -68,7 +73,8 @@ def main(argv=None) -> int:
     try:
         tubes = load_tube_set(args.params_file, args.node_name)
         if args.command == 'solve':
-            result = solve(tubes, args.rotation, args.translation, samples=args.samples, model=args.model)
+            result = solve(tubes, args.rotation, args.translation, samples=args.samples, model=args.model,
+                           jacobian=args.jacobian)
             json.dump(result.as_dict(), sys.stdout)
             sys.stdout.write('\n')
         else:
