@@ -8,14 +8,16 @@ matrix and f = (1, cos alpha, sin alpha, alpha'):
 * on the overlap where c = 0 alpha is linear; u is constant or (inner tube curved, outer
   straight) turns about z at the twist rate r, which is constant in the frame turned
   back by Rz(-r s): again one exact exponential, followed by that turn;
-* on the curved overlap (c > 0) alpha is the elliptic closed form. There u is
-  interpolated from M Chebyshev nodes (one elliptic evaluation per node, M from the
-  distance of the nearest pole) and integrated by fourth-order Magnus with N uniform
-  steps, N from a bound on u's derivatives and the tolerance.
+* on the curved overlap (c > 0) alpha is the elliptic closed form, evaluated at M
+  Chebyshev nodes (M from the distance of u's nearest pole and the tolerance). There the
+  frame's SU(2) equation is collocated at the nodes (one complex linear solve: spectral
+  accuracy), the positions follow by Chebyshev integration and the samples by
+  barycentric interpolation (see Spectral). For a long curved overlap (more than
+  SPECTRAL_MAX_NODES nodes) a fourth-order Magnus chain takes over, its step count from
+  a bound on u's derivatives and the tolerance (see curved_steps, Plan).
 
-Centerline samples are reached by one local step from the node before them, so their
-count adds exponentials but no chained products. Everything is vectorised: a single
-solve and a batch of solutions (a sweep) run the same array code.
+Written for few numpy calls: for one solve their fixed cost, not the arithmetic, is what
+a centerline costs. Sweeps run the same collocation batched (tip_poses).
 """
 from __future__ import annotations
 
@@ -396,30 +398,6 @@ def exp_se3(omega, v):
     return out
 
 
-def _prefix(steps):
-    """Inclusive cumulative products along axis -3 (Hillis-Steele: log2 n matmul levels)."""
-    out = steps.copy()
-    n = out.shape[-3]
-    shift = 1
-    while shift < n:
-        out[..., shift:, :, :] = out[..., :-shift, :, :] @ out[..., shift:, :, :]
-        shift *= 2
-    return out
-
-
-def _total(steps):
-    """Product of all matrices along axis -3 (pairwise tree)."""
-    out = steps
-    while out.shape[-3] > 1:
-        n = out.shape[-3]
-        if n % 2:
-            out = np.concatenate([out[..., 0:n - 1:2, :, :] @ out[..., 1:n:2, :, :], out[..., -1:, :, :]],
-                                 axis=-3)
-        else:
-            out = out[..., 0::2, :, :] @ out[..., 1::2, :, :]
-    return out[..., 0, :, :]
-
-
 # --- the plan: everything that depends on the grid, not on the input -----------------------
 
 class Plan:
@@ -468,8 +446,6 @@ class Plan:
             self.hz = np.zeros((kk, 3))
             self.hz[:, 2] = h
             self.h_curved = h
-            self.t_gauss = np.concatenate([g1, g2])     # for the Jacobian
-            self.dt_curved = dt
             self.curved_rows = kk
             self.m12 = lay.curved_map(model_kind)
             t_s = np.clip((s_out[self.curved_samples] - cp.s0) / length, 0.0, 1.0) if length > 0.0 \
@@ -543,141 +519,6 @@ def clear_caches():
     layout.cache_clear()
     plan.cache_clear()
     branches.cache_clear()
-
-
-# --- the twist on the curved piece ------------------------------------------------------------
-
-def curved_features(lay: Layout, m: int, a_distal):
-    """Twist at the Chebyshev nodes for distal values a_distal (shape (B,)).
-
-    Returns alpha (B, M), alpha' (B, M), cos alpha, sin alpha, and the elliptic pieces
-    (slope = b'/sqrt(c), sin b) the Jacobian needs. alpha = a - phase.
-    """
-    a_distal = np.asarray(a_distal, dtype=float)
-    lam = lay.stability_number
-    x = lam * (1.0 - _cheb_nodes(m)[0])
-    b_distal = a_distal - math.pi
-    turns = np.round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    k = np.sin(0.5 * wrapped)[:, None]
-    kp = np.cos(0.5 * wrapped)[:, None]
-    m = np.minimum(k * k, 1.0)
-    sn, cn, dn, _ = ellipj(x[None, :], m)
-    kcn = k * cn
-    dn2 = kp * kp + kcn * kcn
-    cos_b = (kp * kp - kcn * kcn) / dn2
-    sin_b = 2.0 * kp * kcn / dn2
-    slope = 2.0 * k * kp * sn / dn
-    b = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns)[:, None]
-    alpha = b + (math.pi - lay.phase)
-    rate = lay.sqrt_c * slope
-    # alpha = b + pi - phase: cos alpha = -cos(b - phase), sin alpha = -sin(b - phase)
-    cp, sp = math.cos(lay.phase), math.sin(lay.phase)
-    cos_a = -(cos_b * cp + sin_b * sp)
-    sin_a = -(sin_b * cp - cos_b * sp)
-    return alpha, rate, cos_a, sin_a, slope, sin_b
-
-
-# --- integration -------------------------------------------------------------------------------
-
-def exact_curvature(pl: Plan, alpha0, rate0, alpha_end):
-    """u (turned frame) at the start of each exact piece, (B, E, 3), and the twist rate r.
-
-    alpha0, rate0: alpha and alpha' at the start of the curved overlap (B,), the straight
-    overlap's twist being alpha0 + rate0 (s - s_c); alpha_end: alpha beyond the overlap.
-    """
-    lay = pl.lay
-    e = len(pl.exact_pieces)
-    b = np.shape(alpha0)[0]
-    s_c = lay.curved_start if lay.curved is not None else 0.0
-    straight = pl.kind_exact == STRAIGHT
-    alpha = np.where(straight[None, :], alpha0[:, None] + rate0[:, None] * (pl.s0_exact - s_c)[None, :],
-                     alpha_end[:, None])
-    f = np.empty((b, e, 4), dtype=np.result_type(alpha, rate0))
-    f[..., 0] = 1.0
-    f[..., 1] = np.cos(alpha)
-    f[..., 2] = np.sin(alpha)
-    f[..., 3] = np.where(straight[None, :], rate0[:, None], 0.0)
-    u = (pl.w_exact[None] @ f[..., None])[..., 0]
-    u[..., 2] += np.where(pl.turns_exact[None, :], rate0[:, None], 0.0)
-    return u
-
-
-def integrate(pl: Plan, u_nodes, u_exact, base_rotation, rate0, curved_scale=None, exact_len=None,
-              tip_only=False):
-    """Frames for a batch of B solutions on one plan.
-
-    u_nodes: (B, M, 3) u at the Chebyshev nodes of the curved piece (None without one);
-    u_exact: (B, E, 3) from exact_curvature; base_rotation: (B,) rad; rate0: (B,) the
-    straight overlap's twist rate (turning pieces). curved_scale (B,) and exact_len
-    (B, rows) override the step lengths (the Jacobian's tangents ride on them).
-    Returns (B, samples, 4, 4) poses at pl.s, or (B, 4, 4) at the tip.
-    """
-    b = np.shape(base_rotation)[0]
-    parts_w, parts_v = [], []
-    dtype = np.result_type(u_exact, base_rotation, rate0,
-                           u_nodes if u_nodes is not None else 0.0,
-                           curved_scale if curved_scale is not None else 0.0,
-                           exact_len if exact_len is not None else 0.0)
-    if pl.curved_rows:
-        g = pl.pq @ u_nodes                                  # (B, 2K, 3)
-        k = pl.curved_rows
-        p, q = g[:, :k], g[:, k:]
-        h = pl.h_curved[None, :]
-        if curved_scale is not None:
-            p = p * curved_scale[:, None, None]
-            q = q * curved_scale[:, None, None]
-            h = h * curved_scale[:, None]
-        skew = (p @ _SKEW).reshape(b, k, 3, 3)
-        omega = p + (skew @ q[..., None])[..., 0]
-        v = np.empty((b, k, 3), dtype=dtype)
-        v[..., 0] = -h * q[..., 1]
-        v[..., 1] = h * q[..., 0]
-        v[..., 2] = h
-        parts_w.append(omega)
-        parts_v.append(v)
-    if pl.exact_rows:
-        length = pl.exact_len[None, :] if exact_len is None else exact_len
-        length = np.broadcast_to(length, (b, pl.exact_rows))
-        omega = u_exact[:, pl.exact_piece_of_row] * length[..., None]
-        v = np.zeros((b, pl.exact_rows, 3), dtype=dtype)
-        v[..., 2] = length
-        parts_w.append(omega)
-        parts_v.append(v)
-    if len(parts_w) == 1:
-        omega, v = parts_w[0], parts_v[0]
-    else:
-        omega, v = np.concatenate(parts_w, axis=1), np.concatenate(parts_v, axis=1)
-    rows = omega.shape[1]
-    steps = exp_se3(omega.reshape(b * rows, 3).astype(dtype, copy=False),
-                    v.reshape(b * rows, 3)).reshape(b, rows, 4, 4)
-    if len(pl.turn_rows):
-        rr = pl.turn_rows
-        length = pl.exact_len[None, rr - pl.curved_rows] if exact_len is None else exact_len[:, rr - pl.curved_rows]
-        gamma = rate0[:, None] * length
-        cg, sg = np.cos(gamma)[..., None], np.sin(gamma)[..., None]
-        sub = steps[:, rr]
-        c0, c1 = sub[..., :3, 0].copy(), sub[..., :3, 1].copy()
-        sub[..., :3, 0] = c0 * cg - c1 * sg
-        sub[..., :3, 1] = c0 * sg + c1 * cg
-        steps[:, rr] = sub
-    chain = steps[:, pl.chain]
-    base = None
-    if np.any(base_rotation != 0.0):
-        base = np.zeros((b, 4, 4), dtype=dtype)
-        cz, sz = np.cos(base_rotation), np.sin(base_rotation)
-        base[:, 0, 0], base[:, 0, 1], base[:, 1, 0], base[:, 1, 1] = cz, -sz, sz, cz
-        base[:, 2, 2] = base[:, 3, 3] = 1.0
-        chain[:, 0] = base @ chain[:, 0]
-    if tip_only:
-        return _total(chain)
-    nodes = np.empty((b, chain.shape[1] + 1, 4, 4), dtype=dtype)
-    if base is None:
-        nodes[:, 0] = np.eye(4)
-    else:
-        nodes[:, 0] = base
-    nodes[:, 1:] = _prefix(chain)
-    return nodes[:, pl.node_of] @ steps[:, pl.sample_row]
 
 
 def quaternions(flat):
@@ -1272,44 +1113,18 @@ def spectral(lay: Layout, m: int, samples: int, model_kind: int) -> Spectral:
     return Spectral(lay, m, samples, model_kind)
 
 
-def spectral_frames(lay: Layout, m: int, u, tangents=None):
-    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3).
-
-    Returns q (B, m, 4) and p (B, m, 3); with tangents du (B, D, m, 3) (derivatives of u
-    along D directions) also their derivatives dq (B, D, m, 4), dp (B, D, m, 3), by
-    differentiating the collocation equations: A dy = -dA y with the same matrix.
-    """
+def spectral_frames(lay: Layout, m: int, u):
+    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3):
+    q (B, m, 4) and p (B, m, 3), one collocation solve each."""
     co = _colloc(lay, m)
     b = u.shape[0]
     n2 = 2 * m
     a = np.broadcast_to(co.a0, (b, n2, n2)).copy()
     a.reshape(b, -1)[:, co.idx] = co.base + (u[:, 1:] @ co.gmap).reshape(b, -1)
-    rhs = np.broadcast_to(co.rhs, (b, n2))
-    y = np.linalg.solve(a, rhs[..., None])[..., 0]
-    if tangents is None:
-        return _frames_of(co, y)
-    d = tangents.shape[1]
-    da = np.zeros((b, d, n2 * n2), dtype=complex)
-    da[:, :, co.idx] = (tangents[:, :, 1:] @ co.gmap).reshape(b, d, -1)
-    forcing = -(da.reshape(b, d, n2, n2) @ y[:, None, :, None])[..., 0]     # (B, D, 2m)
-    dy = np.swapaxes(np.linalg.solve(a, np.swapaxes(forcing, 1, 2)), 1, 2)  # (B, D, 2m)
-    return _frames_of(co, y, dy)
-
-
-def _frames_of(co, y, dy=None):
-    """q and p at the nodes from the SU(2) first rows y (B, 2m) (and their tangents dy)."""
-    z = y.view(float).reshape(y.shape[:-1] + (-1, 4))        # (B, m, 4): Re a, Im a, Re b, Im b
-    q = z @ _Z2Q
+    y = np.linalg.solve(a, np.broadcast_to(co.rhs, (b, n2))[..., None])[..., 0]
+    z = y.view(float).reshape(b, m, 4)        # Re a, Im a, Re b, Im b per node
     zz = z @ _ZSEL
-    p = co.integ @ ((zz[..., :8] * zz[..., 8:]) @ _ZTAN)
-    if dy is None:
-        return q, p
-    dz = np.ascontiguousarray(dy).view(float).reshape(dy.shape[:-1] + (-1, 4))
-    dq = dz @ _Z2Q
-    dzz = dz @ _ZSEL
-    dtan = (dzz[..., :8] * zz[:, None, :, 8:] + zz[:, None, :, :8] * dzz[..., 8:]) @ _ZTAN
-    dp = co.integ @ dtan
-    return q, p, dq, dp
+    return z @ _Z2Q, co.integ @ ((zz[..., :8] * zz[..., 8:]) @ _ZTAN)
 
 
 def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):

@@ -13,11 +13,12 @@ respect to d is one-sided: *extending* is the derivative for increasing d (from 
 points they are equal.
 
 How: the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
-w(0) - tau w'(0) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's Chebyshev
-nodes; the frame's from differentiating its collocation equations (A dy = -dA y, with
-the solve's own factors); each exact piece's from its closed form (evaluated with a
-complex perturbation of 1e-30, which is its exact derivative); and the pieces add up as
-spatial twists (tangent of the product of poses).
+w(s_c) - tau_eff w'(s_c) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's
+Chebyshev nodes; the curved piece's end-frame tangent is the variational integral
+int Ad_T(s) du ds along the frame (plus the terms of its moving ends), by the same nodes'
+quadrature; each exact piece's from its closed form (evaluated at a complex perturbation
+of 1e-30, which is its exact derivative); and the pieces add up as spatial twists
+(the tangent of a product of poses).
 """
 from __future__ import annotations
 
@@ -26,10 +27,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg.lapack import dgesv, zgetrs
+from scipy.linalg.lapack import dgesv
 
-from .centerline import (CURVED, DISTAL, STRAIGHT, _ZSEL, _ZTAN, _Z2Q, _cheb_nodes, _colloc, _diff_matrix,
-                         _exact_end, layout)
+from .centerline import CURVED, STRAIGHT, _cheb_nodes, _colloc, _diff_matrix, _exact_end, layout
 
 __all__ = ['Jacobian', 'jacobian']
 
@@ -78,14 +78,6 @@ class Jacobian:
             'translation_column': 'tip and distal_twist: for increasing translation (extending); '
                                   '*_retracting: for decreasing translation',
         }
-
-
-def _rotations(q):
-    """R(q) (P, 3, 3) for quaternions (P, 4)."""
-    x, y, z, w = q.T
-    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1).reshape(-1, 3, 3)
 
 
 _SKEWP = np.zeros((3, 9))   # skew(p).ravel() = p @ _SKEWP
@@ -186,21 +178,12 @@ class _Nodes:
         self.unit[m - 1] = 1.0
         self.one_t = 1.0 - t
         co = _colloc(lay, m)
-        self.co = co
         w_u = co.w_u[model_kind]
         self.w_cs = np.stack([w_u[2], -w_u[1]])            # [cos b, sin b] -> d u / d alpha
         self.w3 = w_u[3]
-        # forcing of the tangent solve: rhs_j = H_j du_j, H_j from (a_j, b_j):
-        # rows 2j, 2j+1 = -(G11 a + G21 b), -(G12 a + G22 b) as maps of du_j
-        g = co.gmap
-        self.h_map = -np.concatenate([np.stack([g[:, 0], g[:, 2]]), np.stack([g[:, 1], g[:, 3]])])  # (4, 3)
         self.quad_length = co.integ[-1][:, None]           # quadrature weights times length, (m, 1)
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.h_map, self.quad_length):
+        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.quad_length):
             arr.flags.writeable = False
-
-
-def cp_length(lay) -> float:
-    return lay.curved_piece.length
 
 
 # quaternion monomials q_i q_j (i <= j) -> R (row major)
@@ -210,7 +193,6 @@ _QSEL = np.zeros((4, 20))
 _QSEL[_QI, np.arange(10)] = 1.0
 _QSEL[_QJ, 10 + np.arange(10)] = 1.0
 _Q2R = np.zeros((10, 9))
-_Q2RT = None
 for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
     _pair = (int(_i), int(_j))
     _terms = {(0, 0): [(0, 1), (4, -1), (8, -1)], (1, 1): [(0, -1), (4, 1), (8, -1)], (2, 2): [(0, -1), (4, -1), (8, 1)],
@@ -225,14 +207,6 @@ _Q2RT = _Q2R.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
 @lru_cache(maxsize=128)
 def _nodes(lay, m: int, model_kind: int) -> _Nodes:
     return _Nodes(lay, m, model_kind)
-
-
-# d tan / d z as a linear map of z: tan = (-2(ar br - ai bi), 2(ar bi + ai br), |a|^2 - |b|^2)
-_DTAN = np.zeros((4, 12))    # z @ _DTAN -> (4 x 3) Jacobian rows ar, ai, br, bi, flattened
-for (_row, _col), _coef in {((0, 0), (2, -2.0)), ((1, 0), (3, 2.0)), ((2, 0), (0, -2.0)), ((3, 0), (1, 2.0)),
-                            ((0, 1), (3, 2.0)), ((1, 1), (2, 2.0)), ((2, 1), (1, 2.0)), ((3, 1), (0, 2.0)),
-                            ((0, 2), (0, 2.0)), ((1, 2), (1, 2.0)), ((2, 2), (2, -2.0)), ((3, 2), (3, -2.0))}:
-    _DTAN[_coef[0], 3 * _row + _col] = _coef[1]
 
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian:
@@ -353,26 +327,6 @@ def _trivialise(q, p):
 _TRIV = np.zeros((7, 6))
 _TRIV[4:, 3:] = np.eye(3)
 _TRIV_IDX = np.array([6 * r + c for r in range(4) for c in range(3)] + [6 * r + 3 + c for r in range(4) for c in range(3)])
-
-
-def _cross(a, b):
-    """a x b along the last axis (np.cross costs more for small arrays)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
-
-
-def _alpha_at(piece, rate0, alpha0, alpha_end, s_c):
-    if piece.kind == STRAIGHT:
-        return alpha0 + rate0 * (piece.s0 - s_c), rate0
-    return alpha_end, 0.0    # beyond the overlap, or a curved piece of zero length at its end
-
-
-def _body_u(piece, model_kind, rate0, alpha0, alpha_end, s_c):
-    """The body curvature u at the piece's start (1/m)."""
-    a, r = _alpha_at(piece, rate0, alpha0, alpha_end, s_c)
-    w = piece.w[0 if model_kind != 2 else 1]
-    return w @ np.array([1.0, math.cos(a), math.sin(a), r])
 
 
 def _exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, dal, da0, dr0, dsc, d_len, d_s0):

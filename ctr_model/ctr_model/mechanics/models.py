@@ -18,7 +18,7 @@ import numpy as np
 
 from .centerline import TIP_TOLERANCE, centerline, check_tolerance, layout
 from .jacobian import Jacobian, jacobian as _jacobian
-from .torsion import Equilibrium, Overlap, branches, twist_state
+from .torsion import Equilibrium, Overlap, branches
 from .tubes import TubeError, TubeSet
 
 __all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature', 'curvature_field']
