@@ -515,10 +515,11 @@ def plan(lay: Layout, samples: int, n: int, m: int, model_kind: int) -> Plan:
 
 def clear_caches():
     """Forget every cached layout and plan (and the twist branches): a cold start."""
+    from . import jacobian
     from .torsion import branches
-    layout.cache_clear()
-    plan.cache_clear()
-    branches.cache_clear()
+    for cached in (layout, plan, spectral, spectral_exact, _colloc, _cheb_nodes, branches, jacobian._nodes):
+        cached.cache_clear()
+    jacobian._PLANS.clear()
 
 
 def quaternions(flat):
