@@ -169,6 +169,7 @@ class Layout:
             pieces.append(Piece(kind, a[0], b[0], a[1], b[1], w, kap2 > 0.0))
         self.pieces = tuple(pieces)
         self._nodes, self._nodes_x = {}, {}
+        self.jacobian_plan = None   # mechanics.jacobian fills it on first use
         curved = [n for n, p in enumerate(pieces) if p.kind == CURVED]
         self.curved = curved[0] if curved else None
         if self.curved is None:
@@ -515,11 +516,9 @@ def plan(lay: Layout, samples: int, n: int, m: int, model_kind: int) -> Plan:
 
 def clear_caches():
     """Forget every cached layout and plan (and the twist branches): a cold start."""
-    from . import jacobian
     from .torsion import branches
-    for cached in (layout, plan, spectral, spectral_exact, _colloc, _cheb_nodes, branches, jacobian._nodes):
+    for cached in (layout, plan, spectral, spectral_exact, _colloc, _cheb_nodes, branches):
         cached.cache_clear()
-    jacobian._PLANS.clear()
 
 
 def quaternions(flat):

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import dgesv
@@ -141,22 +140,10 @@ class _Plan:
         self.order = np.array([c[1] for c in self.contrib], dtype=int)
         self.taueff_d = self.taueff_d.tolist()
         self.curved_k0 = next((k0 for kind, k0, *_ in self.contrib if kind == 'curved'), None)
+        self.nodes = {}
         self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
             (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
 
-
-
-_PLANS = {}
-
-
-def _plan(tubes, d, lay0):
-    key = (lay0, d)
-    pl = _PLANS.get(key)
-    if pl is None:
-        if len(_PLANS) > 256:
-            _PLANS.clear()
-        pl = _PLANS[key] = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1))
-    return pl
 
 
 class _Nodes:
@@ -181,8 +168,13 @@ class _Nodes:
         w_u = co.w_u[model_kind]
         self.w_cs = np.stack([w_u[2], -w_u[1]])            # [cos b, sin b] -> d u / d alpha
         self.w3 = w_u[3]
-        self.quad_length = co.integ[-1][:, None]           # quadrature weights times length, (m, 1)
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.quad_length):
+        qw = co.integ[-1]                                   # quadrature weights times length
+        self.qw = qw
+        self.one_t_qw = self.one_t * qw
+        self.c_one_t_qw = lay.c * self.one_t_qw
+        self.dqw = qw[:, None] * d
+        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.qw, self.one_t_qw,
+                    self.c_one_t_qw, self.dqw):
             arr.flags.writeable = False
 
 
@@ -204,34 +196,37 @@ for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
 _Q2RT = _Q2R.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
 
 
-@lru_cache(maxsize=128)
-def _nodes(lay, m: int, model_kind: int) -> _Nodes:
-    return _Nodes(lay, m, model_kind)
-
-
-def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian:
-    """The Jacobian at a solved input; keep: what centerline() kept of the solve."""
+def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) -> Jacobian:
+    """The Jacobian at a solved input; keep: what centerline() kept of the solve (on the
+    layout lay0 of these tubes at this translation)."""
     d = float(translation)
-    lay0 = layout(tubes, d)
-    pl = _plan(tubes, d, lay0)
+    if lay0 is None:
+        lay0 = layout(tubes, d)
+    pl = lay0.jacobian_plan
+    if pl is None:
+        pl = lay0.jacobian_plan = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1))
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
     lenq = pl.lenq_list
     gam = np.zeros((len(pl.rows), 3, 6))     # body tangents (w, v) of each contribution
     if keep['magnus']:
         m = keep['m']
         f = keep['f']
-        nd = _nodes(lay0, m, model_kind)
+        nd = pl.nodes.get((m, model_kind))
+        if nd is None:
+            nd = pl.nodes[(m, model_kind)] = _Nodes(lay0, m, model_kind)
         length = lay0.curved_piece.length
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
         a = nd.tmpl.copy()
         a.flat[::m + 1] += nd.lam2 * f[:, 1]
-        scal = np.empty((4, m))                  # w, alpha' (1 - t), w_t, c sin b (1 - t)
-        scal[0] = dgesv(a, nd.unit)[2]
-        np.matmul(nd.d, scal[0], out=scal[2])
-        np.multiply(f[:, 3], nd.one_t, out=scal[1])
-        np.multiply(f[:, 2], nd.one_t, out=scal[3])
-        scal[3] *= lay0.c
-        jw0, jt0 = float(scal[0, 0]), float(scal[2, 0])
+        jw = dgesv(a, nd.unit)[2]
+        # rows w, alpha' (1 - t), w_t, c sin b (1 - t), each times the quadrature weight and
+        # the length (what the variational integral below needs)
+        scal = np.empty((4, m))
+        np.multiply(jw, nd.qw, out=scal[0])
+        np.multiply(f[:, 3], nd.one_t_qw, out=scal[1])
+        np.matmul(nd.dqw, jw, out=scal[2])
+        np.multiply(f[:, 2], nd.c_one_t_qw, out=scal[3])
+        jw0, jt0 = float(jw[0]), float(nd.d[0] @ jw)
         tau_eff = pl.tau_eff
         d_input = jw0 - tau_eff * jt0 / length     # d input / d a_L = w(s_c) - tau_eff w'(s_c)
         # input = a(s_c) - tau_eff a'(s_c), a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda):
@@ -248,7 +243,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         du = dalpha[..., None] * (f[:, 1:3] @ nd.w_cs)
         du += drate[..., None] * nd.w3
         if pl.moves_length:
-            du += pl.lenq_over_len[:, None, None] * keep['u']
+            du += pl.lenq_over_len[:, None, None] * (keep['u'] * nd.qw[:, None])
         # The end frame's tangent, right-trivialised in the piece's start frame, is the
         # variational integral  int_0^1 Ad_T(t) (length du + d length u, d length e_z) dt
         # (T(t) the frame relative to the start), by the quadrature of the same nodes.
@@ -258,12 +253,12 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict) -> Jacobian
         kern = np.empty((m, 3, 6))                                                 # (R | skew(p) R)^T
         kern[:, :, :3] = rot_t
         np.matmul(rot_t, np.swapaxes((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), 1, 2), out=kern[:, :, 3:])
-        du *= nd.quad_length
         np.matmul(du.reshape(3, 3 * m), kern.reshape(3 * m, 6), out=gam[pl.row_curved])
         if pl.moves_length:
             gam[pl.row_curved, :, 3:] += pl.lenq_over_len[:, None] * frames[-1, 4:7]
-        dalpha0 = dalpha[:, 0].tolist()
-        drate0 = drate[:, 0].tolist()
+        sin_b0 = float(f[0, 2])
+        dalpha0 = [dal[q] * jw0 - lenq[q] * rate0 for q in range(3)]
+        drate0 = [dal[q] * jt0 / length + lenq[q] * lay0.c * sin_b0 for q in range(3)]
         s_c = lay0.curved_piece.s0
         curved_done = True
     else:

@@ -252,7 +252,7 @@ def solve(tubes: TubeSet, rotation: float, translation: float = 0.0, *, samples:
     if not samples:
         s_out = twist_profile = _EMPTY
         positions, quaternions = _EMPTY3, _EMPTY4
-    jac = _jacobian(tubes, translation, MODEL_KINDS[model], keep) if jacobian else None
+    jac = _jacobian(tubes, translation, MODEL_KINDS[model], keep, lay) if jacobian else None
     return Solution(model, rotation, translation, float(alpha_l), equilibria, branch,
                     ov.stability_number, ov.stability_margin, s_out, twist_profile, positions,
                     quaternions, time.perf_counter() - started, tubes, state, jac)
