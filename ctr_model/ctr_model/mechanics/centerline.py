@@ -36,6 +36,7 @@ TIP_TOLERANCE = 1e-9   # m: default bound on the tip position's integration erro
 MIN_TOLERANCE = 1e-13  # m: below this rounding, not the steps, limits the tip
 MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
+MIN_NODES = 6          # and at least
 MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
 SAFETY = 1.0           # on the leading-order Magnus bound
 NODE_SHARE = 0.5       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
@@ -297,8 +298,17 @@ def chebyshev_count(lay: Layout, tolerance: float) -> int:
     w = piece.w[0]
     scale = math.hypot(w[0, 0], w[1, 0]) + math.hypot(w[0, 1], w[1, 1]) + lay.share * 2.0 * lay.sqrt_c
     size = scale * piece.length * (lay.tip - piece.s0)     # m: what a relative error costs the tip
-    m = 1 + math.ceil(math.log(max(size / (NODE_SHARE * tolerance), 2.0)) / math.log(rho))
-    return int(min(max(m, 4), MAX_NODES))
+    allowed = NODE_SHARE * tolerance / size
+    m = 1 + math.ceil(math.log(max(1.0 / allowed, 2.0)) / math.log(rho))
+    # The frame also turns on the piece, by theta <= |u| length even where u hardly varies:
+    # every derivative of it in t is bounded by theta^k, so interpolating it on m nodes of
+    # [0, 1] errs by at most theta^m / (2^(2m - 1) m!).
+    theta = scale * piece.length
+    m_turn, bound = 1, theta / 2.0
+    while bound > allowed and m_turn < MAX_NODES:
+        m_turn += 1
+        bound *= theta / (4.0 * m_turn)
+    return int(min(max(m, m_turn + 2, MIN_NODES), MAX_NODES))
 
 
 @lru_cache(maxsize=64)

@@ -70,14 +70,15 @@ def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = '
         snapped = np.zeros(count, dtype=bool)
     else:
         target = psi + ov.phase
-        rows, j = br.brackets(target)
-        roots = br.refine(target[rows], j)
-        n_eq = np.bincount(rows, minlength=count)
-        if br.unique:
-            a_l = roots
+        if br.unique:   # one root an input: the cached inverse cubic and Newton steps
+            a_l, j = br.invert_many(target)
+            n_eq = np.ones(count, dtype=int)
             stable = br.is_stable(j)
             snapped = np.zeros(count, dtype=bool)
         else:
+            rows, j = br.brackets(target)
+            roots = br.refine(target[rows], j)
+            n_eq = np.bincount(rows, minlength=count)
             a_l, stable, snapped = _follow_branch(br, tubes, psi, target, rows, j, roots, n_eq, start)
     distal = a_l - ov.phase
     tips = None

@@ -296,7 +296,36 @@ class Branches:
         vander = z[..., None] ** np.arange(4)
         coef = np.linalg.solve(vander, a[idx][..., None])[..., 0]
         self._cubic = [tuple(c) for c in coef.tolist()]
+        self._cubic_array = coef
         self._pv = values[:n].tolist()
+        self._pv_array = values[:n].copy()
+
+    def invert_many(self, target) -> tuple[np.ndarray, np.ndarray]:
+        """invert for an array of targets: the roots and their interval indices.
+
+        Cubic guess, a Newton step with its slope, a secant step; inputs whose last step
+        was not at the float's resolution are refined by regula falsi in their interval.
+        """
+        target = np.asarray(target, dtype=float)
+        turns = np.floor((target - self._pv[0]) / TWO_PI)
+        local = target - TWO_PI * turns
+        j = np.clip(np.searchsorted(self._pv_array, local, side='right') - 1, 0, self.GRID - 1)
+        c = self._cubic_array[j]
+        z = local - self._pv_array[j]
+        a0 = c[:, 0] + z * (c[:, 1] + z * (c[:, 2] + z * c[:, 3]))
+        slope = c[:, 1] + z * (2.0 * c[:, 2] + 3.0 * z * c[:, 3])
+        f0 = input_for(self.ov, a0) - local
+        a1 = a0 - f0 * slope
+        f1 = input_for(self.ov, a1) - local
+        denom = f1 - f0
+        step = np.where(denom != 0.0, f1 * (a1 - a0) / np.where(denom != 0.0, denom, 1.0), 0.0)
+        a2 = a1 - step
+        bad = np.abs(step) > 1e-12 * (1.0 + np.abs(a2))
+        jj = j + self.GRID * turns.astype(np.int64)
+        if np.any(bad):
+            a2[bad] = self.refine(local[bad] + TWO_PI * turns[bad], jj[bad]) - TWO_PI * turns[bad]
+        jj = np.floor((a2 - self.a0) / self.h).astype(np.int64) + self.GRID * turns.astype(np.int64)
+        return a2 + TWO_PI * turns, jj
 
     def invert(self, target: float) -> tuple[float, int]:
         """The one root of input_for(a) = target (unique case) and its interval index."""
