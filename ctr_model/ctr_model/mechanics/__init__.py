@@ -2,6 +2,8 @@
 
 See ../shared/MODEL.md for the equations and conventions and README.md (Python API) for the calls.
 """
+from .centerline import TIP_TOLERANCE
+from .jacobian import Jacobian
 from .models import MODELS, Solution, in_plane_curvature, rigid_curvature, solve
 from .sweep import Sweep, sweep
 from .torsion import Equilibrium, Overlap, branches, overlap
@@ -9,4 +11,4 @@ from .tubes import TUBE_FIELDS, Tube, TubeError, TubeSet
 
 __all__ = ['MODELS', 'Solution', 'solve', 'Sweep', 'sweep', 'Equilibrium', 'Overlap', 'overlap',
            'branches', 'Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'in_plane_curvature',
-           'rigid_curvature']
+           'rigid_curvature', 'Jacobian', 'TIP_TOLERANCE']

@@ -24,7 +24,6 @@ from .tubes import TubeError, TubeSet
 __all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature', 'curvature_field']
 
 MODELS = ('torsion', 'rigid', 'in_plane')
-MAX_STEP_FRACTION = 1.0 / 100.0  # longest integration step, as a fraction of the robot's length
 MAX_ABS_ROTATION = 1.0e9         # rad; the float step there is 1e-7 rad
 MODEL_KINDS = {'torsion': 0, 'rigid': 1, 'in_plane': 2}
 _EMPTY = np.empty(0)
