@@ -543,3 +543,13 @@ def test_long_curved_overlaps_take_the_magnus_chain_and_agree():
     assert np.max(np.abs(chain.positions - spectral.positions)) < 1e-9
     assert np.max(np.abs(chain.quaternions - spectral.quaternions)) < 1e-9
     assert np.max(np.abs(tips[0] - spectral.tip_position)) < 1e-9
+
+
+def test_jacobian_is_one_sided_where_curved_sections_start_together():
+    """Other meeting points: the inner curved start passes the outer's (partial sections at
+    d = -0.03, within rounding) or the base plate; each side matches its one-sided difference."""
+    shorter = TubeSet(OUTER, replace(INNER, curved_length=0.15, straight_length=0.05))
+    for tubes, translation in ((PARTIAL, -0.03), (shorter, -0.05)):
+        sol = solve(tubes, 1.0, translation, jacobian=True)
+        assert sol.jacobian.one_sided
+        assert _jacobian_error(sol, tubes, 1.0, translation) < 1e-6

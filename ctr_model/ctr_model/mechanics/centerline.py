@@ -37,6 +37,7 @@ MIN_TOLERANCE = 1e-13  # m: below this rounding, not the steps, limits the tip
 MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
 MIN_NODES = 6          # and at least
+SNAP = 1e-12           # m: piece ends closer than this are the same point
 MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with SAFETY)
 SAFETY = 1.0           # on the leading-order Magnus bound
 NODE_SHARE = 0.5       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
@@ -126,6 +127,13 @@ class Layout:
         def key(mark):
             return (mark[0], side * mark[1])
 
+        # Ends closer than rounding (e.g. 0.2 - 0.03 - 0.12 against 0.05) are one point:
+        # a piece of length 1e-17 m would hide that the pieces differ on either side.
+        snapped = []
+        for value in (0.0, st1, l1, st2, l2):
+            near = [v for v in snapped if abs(v - value) <= SNAP]
+            snapped.append(near[0] if near else value)
+        _, st1, l1, st2, l2 = snapped
         marks = [(0.0, 0.0), (st1, 0.0), (l1, 0.0), (st2, 1.0), (l2, 1.0)]
         first, last = key((0.0, 0.0)), max(key((l1, 0.0)), key((l2, 1.0)))
         self.tip = max(l1, l2)
