@@ -291,11 +291,18 @@ class Branches:
         v = np.concatenate([[values[n - 1] - TWO_PI], values, [values[1] + TWO_PI]])  # j = -1 .. n + 1
         a = self.a0 + h * np.arange(-1, n + 2)
         j = np.arange(n)
-        idx = j[:, None] + np.arange(4)[None, :]          # points j-1 .. j+2 (shifted by one)
-        z = v[idx] - v[j + 1][:, None]
-        vander = z[..., None] ** np.arange(4)
-        coef = np.linalg.solve(vander, a[idx][..., None])[..., 0]
-        self._cubic = [tuple(c) for c in coef.tolist()]
+        z = [v[j + i] - v[j + 1] for i in range(4)]     # the four abscissae, relative to v_j
+        y = [a[j + i] for i in range(4)]
+        # Newton's divided differences, then expanded to powers of z
+        d1 = [(y[i + 1] - y[i]) / (z[i + 1] - z[i]) for i in range(3)]
+        d2 = [(d1[i + 1] - d1[i]) / (z[i + 2] - z[i]) for i in range(2)]
+        d3 = (d2[1] - d2[0]) / (z[3] - z[0])
+        z0, z1, z2 = z[0], z[1], z[2]
+        coef = np.stack([y[0] - d1[0] * z0 + d2[0] * z0 * z1 - d3 * z0 * z1 * z2,
+                         d1[0] - d2[0] * (z0 + z1) + d3 * (z0 * z1 + z0 * z2 + z1 * z2),
+                         d2[0] - d3 * (z0 + z1 + z2),
+                         d3], 1)
+        self._cubic = coef.tolist()
         self._cubic_array = coef
         self._pv = values[:n].tolist()
         self._pv_array = values[:n].copy()
