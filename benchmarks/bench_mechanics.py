@@ -5,9 +5,10 @@ The slow solver (tests/reference.py, unchanged) shoots on alpha'(0) with scipy's
 and brentq and integrates R and p as 12 ODEs; for the comparison it is run at a
 tolerance that still meets the 1e-9 the core is held to, and is handed a bracket of the
 root (it does not search for every equilibrium, so the ratio flatters it). Every case
-and the slow solver run interleaved, round after round, and each figure is the median
-over the rounds, so load on a shared machine hits both sides alike. Ratios come first;
-absolute times are what they mean on this machine only.
+and the slow solver run interleaved, round after round, each timed in this process's CPU
+time (time spent descheduled on a shared machine does not count), and each figure is
+the median over the rounds, so load hits both sides alike. Ratios come first; absolute
+times are what they mean on this machine only.
 """
 from __future__ import annotations
 
@@ -95,10 +96,10 @@ def main() -> int:
     samples = {name: [] for name, *_ in cases}
     for _ in range(args.rounds):
         for name, func, per_call, calls, _ in cases:
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(calls):
                 func()
-            samples[name].append((time.perf_counter() - start) / (calls * per_call))
+            samples[name].append((time.process_time() - start) / (calls * per_call))
     median = {name: statistics.median(v) for name, v in samples.items()}
     slow = {'twist': median['slow solver: twist (shooting, DOP853 + brentq)'],
             'full': median['slow solver: twist + tip pose (12 ODEs)']}
@@ -109,13 +110,15 @@ def main() -> int:
         print(f'{name:46s} {ratio:>12s} {_fmt(median[name]):>27s}')
     print()
     solve_101 = median['solve, 101-sample centerline']
-    print(f'jacobian / solve (101 samples):        {median["solve with jacobian, 101-sample centerline"] / solve_101:6.2f}')
+    with_jac = median['solve with jacobian, 101-sample centerline']
+    print(f'solve with jacobian / solve (101 samples): {with_jac / solve_101:6.2f}'
+          f'   (the jacobian alone / solve: {(with_jac - solve_101) / solve_101:.2f})')
     print(f'solve 2 samples / solve 101 samples:   {median["solve, 2-sample centerline (base, tip)"] / solve_101:6.2f}')
     print(f'scipy / core quaternions of 101 frames: {median["quaternions of 101 frames: scipy Rotation"] / median["quaternions of 101 frames: core"]:5.2f}'
           ' (the solve itself builds none: its frames come as quaternions)')
     print(f'baseline for "twist" rows: slow twist; for the others: slow twist + tip pose. '
           f'Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}; '
-          f'medians of {args.rounds} interleaved rounds.')
+          f'CPU time, medians of {args.rounds} interleaved rounds.')
     return 0
 
 

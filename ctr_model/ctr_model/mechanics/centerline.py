@@ -751,6 +751,18 @@ _ADT_IDX = np.array([6 * i + j for i in range(3) for j in range(3)] + [6 * (3 + 
                     + [6 * i + 3 + j for i in range(3) for j in range(3)])
 
 
+def _tip_map(p) -> np.ndarray:
+    """(6, 6): a spatial twist row (w, v) @ map = (v + w x p, w), the velocity of the
+    point p and the angular velocity (the Jacobian's rows)."""
+    px, py, pz = p
+    out = np.zeros((6, 6))
+    out[3:, :3] = np.eye(3)
+    out[:3, 3:] = np.eye(3)
+    # w x p as a row: w @ skew(p), skew(p) = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
+    out[:3, :3] = [[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]
+    return out
+
+
 def _exact_local(u, turn_rate, template):
     """Rows [quaternion, position, 1] of the poses a distance delta (template[:, 4]) along a
     piece of constant u (turned frame), exactly: rotation exp(delta [u]) Rz(-turn_rate
@@ -866,8 +878,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             adt = np.zeros((2, 6, 6))
             adt[0] = _IDENTITY_ADT
             _adjoint_t(end[:4], end[4:], adt[1])
-            px, py, pz = end[4:]
-            keep.update(adt=adt, tip_skew_t=np.array([[0.0, pz, -py], [-pz, 0.0, px], [py, -px, 0.0]]))
+            keep.update(adt=adt, tip_map=_tip_map(end[4:]))
         out = out[:-1]
         quat = out[:, :4]
         norm = np.sqrt((quat * quat) @ _ONES4)
@@ -915,8 +926,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             pose = _pose_map(end[:4], end[4:7])
             if keep is not None:
                 _adjoint_t(end[:4], end[4:7], keep['adt'][n_piece + 1])
-                px, py, pz = end[4:7]
-                keep['tip_skew_t'] = np.array([[0.0, pz, -py], [-pz, 0.0, px], [py, -px, 0.0]])
+                keep['tip_map'] = _tip_map(end[4:7])
     quat = out[:, :4]
     norm = np.sqrt((quat * quat) @ _ONES4)
     norm = np.copysign(norm, quat[:, 3])   # w >= 0

@@ -297,9 +297,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) 
     spatial = (gam @ keep['adt'][pl.order]).sum(axis=0)      # (3, 6)
     if lay0.outer_transmission:
         spatial[:, 2] += (-lay0.outer_transmission * lay0.share) * np.array(drate0)   # the base's Rz(theta0)
-    tip = np.empty((6, 3))
-    tip[:3] = (spatial[:, 3:] - spatial[:, :3] @ keep['tip_skew_t']).T
-    tip[3:] = spatial[:, :3].T
+    tip = (spatial @ keep['tip_map']).T                   # rows x y z wx wy wz
     tip.flags.writeable = False
     dal = np.array(dal)
     dal.flags.writeable = False
