@@ -1,7 +1,10 @@
 """The mechanics of a two-tube concentric-tube robot: plain numpy/scipy, no ROS.
 
-See ../shared/MODEL.md for the equations and conventions and README.md (Python API) for the calls.
+docs/model.md holds the equations and conventions (cited as docs/model.md §N); README.md
+(Python API) shows the calls.
 """
+from .centerline import TIP_TOLERANCE
+from .jacobian import Jacobian
 from .models import MODELS, Solution, in_plane_curvature, rigid_curvature, solve
 from .reading import (READING_KINDS, SCALINGS, MomentContact, ReadingModel, ReadingState, advance,
                       elastic_for_reading, reading_slope, readings_along, relaxed_state)
@@ -13,7 +16,8 @@ from .tubes import TUBE_FIELDS, Tube, TubeError, TubeSet
 
 __all__ = ['MODELS', 'Solution', 'solve', 'Sweep', 'sweep', 'Equilibrium', 'Overlap', 'overlap',
            'branches', 'Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'in_plane_curvature',
-           'rigid_curvature', 'READING_KINDS', 'SCALINGS', 'MomentContact', 'ReadingModel',
-           'ReadingState', 'relaxed_state', 'advance', 'readings_along', 'elastic_for_reading',
-           'reading_slope', 'ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii',
-           'fit_moment_friction', 'fit_with_shear_modulus_scale']
+           'rigid_curvature', 'Jacobian', 'TIP_TOLERANCE', 'READING_KINDS', 'SCALINGS',
+           'MomentContact', 'ReadingModel', 'ReadingState', 'relaxed_state', 'advance',
+           'readings_along', 'elastic_for_reading', 'reading_slope', 'ReadingFit',
+           'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
+           'fit_with_shear_modulus_scale']

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from bisect import bisect_right
 from functools import lru_cache
 
 import numpy as np
@@ -276,6 +277,85 @@ class Branches:
         stable_pts = jacobi_positive(ov, grid[:n])
         self.stable_interval = self.rising & (stable_pts | np.roll(stable_pts, -1))
         self.unique = self.starts is None
+        if self.unique:
+            self._inverse_cubics(values)
+
+    def _inverse_cubics(self, values):
+        """Per grid interval, the cubic a(v) through the four nearest grid points.
+
+        For a monotone input_for the inverse is smooth: the cubic's value is a first guess
+        within about h^4 of the root and its slope is d a_L / d input to about h^3, so one
+        Newton step with it reaches the float's resolution.
+        """
+        n, h = self.GRID, self.h
+        v = np.concatenate([[values[n - 1] - TWO_PI], values, [values[1] + TWO_PI]])  # j = -1 .. n + 1
+        a = self.a0 + h * np.arange(-1, n + 2)
+        j = np.arange(n)
+        z = [v[j + i] - v[j + 1] for i in range(4)]     # the four abscissae, relative to v_j
+        y = [a[j + i] for i in range(4)]
+        # Newton's divided differences, then expanded to powers of z
+        d1 = [(y[i + 1] - y[i]) / (z[i + 1] - z[i]) for i in range(3)]
+        d2 = [(d1[i + 1] - d1[i]) / (z[i + 2] - z[i]) for i in range(2)]
+        d3 = (d2[1] - d2[0]) / (z[3] - z[0])
+        z0, z1, z2 = z[0], z[1], z[2]
+        coef = np.stack([y[0] - d1[0] * z0 + d2[0] * z0 * z1 - d3 * z0 * z1 * z2,
+                         d1[0] - d2[0] * (z0 + z1) + d3 * (z0 * z1 + z0 * z2 + z1 * z2),
+                         d2[0] - d3 * (z0 + z1 + z2),
+                         d3], 1)
+        self._cubic = coef.tolist()
+        self._cubic_array = coef
+        self._pv = values[:n].tolist()
+        self._pv_array = values[:n].copy()
+
+    def invert_many(self, target) -> tuple[np.ndarray, np.ndarray]:
+        """invert for an array of targets: the roots and their interval indices.
+
+        Cubic guess, a Newton step with its slope, a secant step; inputs whose last step
+        was not at the float's resolution are refined by regula falsi in their interval.
+        """
+        target = np.asarray(target, dtype=float)
+        turns = np.floor((target - self._pv[0]) / TWO_PI)
+        local = target - TWO_PI * turns
+        j = np.clip(np.searchsorted(self._pv_array, local, side='right') - 1, 0, self.GRID - 1)
+        c = self._cubic_array[j]
+        z = local - self._pv_array[j]
+        a0 = c[:, 0] + z * (c[:, 1] + z * (c[:, 2] + z * c[:, 3]))
+        slope = c[:, 1] + z * (2.0 * c[:, 2] + 3.0 * z * c[:, 3])
+        f0 = input_for(self.ov, a0) - local
+        a1 = a0 - f0 * slope
+        f1 = input_for(self.ov, a1) - local
+        denom = f1 - f0
+        step = np.where(denom != 0.0, f1 * (a1 - a0) / np.where(denom != 0.0, denom, 1.0), 0.0)
+        a2 = a1 - step
+        bad = np.abs(step) > 1e-12 * (1.0 + np.abs(a2))
+        jj = j + self.GRID * turns.astype(np.int64)
+        if np.any(bad):
+            a2[bad] = self.refine(local[bad] + TWO_PI * turns[bad], jj[bad]) - TWO_PI * turns[bad]
+        jj = np.floor((a2 - self.a0) / self.h).astype(np.int64) + self.GRID * turns.astype(np.int64)
+        return a2 + TWO_PI * turns, jj
+
+    def invert(self, target: float) -> tuple[float, int]:
+        """The one root of input_for(a) = target (unique case) and its interval index."""
+        turns = math.floor((target - self._pv[0]) / TWO_PI)
+        local = target - TWO_PI * turns
+        j = bisect_right(self._pv, local) - 1
+        j = min(max(j, 0), self.GRID - 1)
+        c0, c1, c2, c3 = self._cubic[j]
+        z = local - self._pv[j]
+        a0 = c0 + z * (c1 + z * (c2 + z * c3))
+        slope = c1 + z * (2.0 * c2 + 3.0 * z * c3)
+        f0 = input_for_scalar(self.ov, a0) - local
+        a1 = a0 - f0 * slope
+        if abs(a1 - a0) > 1e-9:  # a poor guess (steep input_for): a secant step, then check
+            f1 = input_for_scalar(self.ov, a1) - local
+            a2 = a1 - f1 * (a1 - a0) / (f1 - f0) if f1 != f0 else a1
+            if abs(a2 - a1) > 1e-9:
+                jj = j + self.GRID * turns
+                a = self._refine_one(target, jj)
+                return a, jj
+            a1 = a2
+        jj = int(math.floor((a1 - self.a0) / self.h))
+        return a1 + TWO_PI * turns, jj + self.GRID * turns
 
     # -- the grid, extended periodically over all integers j ---------------------------
     def point(self, j):
