@@ -6,6 +6,7 @@ display needed.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,9 @@ from .calibration import CalibrationResult, model_twist
 from .statistics import leg_means
 from .steps import Steps
 
-__all__ = ['plot_fig8', 'plot_fig9', 'centerline_inputs', 'plot_centerline', 'plot_calibration']
+__all__ = ['plot_fig8', 'plot_fig9', 'centerline_inputs', 'plot_centerline', 'plot_calibration',
+           'OUTER_COLOUR', 'INNER_COLOUR', 'TubeBody', 'tube_bodies', 'tube_surface', 'silhouette',
+           'plot_tubes']
 
 
 def _pyplot():
@@ -97,33 +100,237 @@ def centerline_inputs(steps: Steps) -> np.ndarray:
     return points
 
 
+OUTER_COLOUR = '#8496b0'
+"""The outer tube's body in the figures (grey-blue, drawn translucent over the inner)."""
+INNER_COLOUR = '#e0851b'
+"""The inner tube's body in the figures (amber)."""
+CURVE_COLOURS = ('#1f77b4', '#2ca02c', '#d62728', '#9467bd', '#8c564b', '#e377c2')
+"""The centerline of each input (matplotlib's tab10 without its orange)."""
+
+
+@dataclass(frozen=True)
+class TubeBody:
+    """One tube's body along the predicted centerline, base to its distal end.
+
+    diameter: the tube's outer diameter, m; s (N,): arc length from the base plate, m;
+    positions (N, 3): m, in the base frame; rotations (N, 3, 3): the material frames
+    (columns x, y, z; z along the centerline).
+    """
+
+    name: str
+    diameter: float
+    s: np.ndarray
+    positions: np.ndarray
+    rotations: np.ndarray
+
+
+def _cut(s: np.ndarray, positions: np.ndarray, rotations: np.ndarray, end: float):
+    """The samples at s < end, closed by a point interpolated at ``end``."""
+    keep = s < end - 1e-12
+    if end >= s[-1] - 1e-12:
+        return s, positions, rotations
+    j = int(np.searchsorted(s, end))
+    w = (end - s[j - 1]) / (s[j] - s[j - 1])
+    point = (1.0 - w) * positions[j - 1] + w * positions[j]
+    frame = rotations[j - 1] if w < 0.5 else rotations[j]
+    return (np.append(s[keep], end), np.vstack([positions[keep], point]),
+            np.concatenate([rotations[keep], frame[None]]))
+
+
+def tube_bodies(sol) -> tuple[TubeBody, TubeBody]:
+    """The outer and the inner tube of a solve (``ctr_model.mechanics.solve`` with samples):
+    the outer over [0, L1], the inner over [0, L1 + d] (its distal end: past the outer's
+    end when translated forward, inside it when retracted), each of its outer diameter.
+    """
+    from scipy.spatial.transform import Rotation
+
+    s = np.asarray(sol.s, dtype=float)
+    positions = np.asarray(sol.positions, dtype=float)
+    rotations = Rotation.from_quat(np.asarray(sol.quaternions, dtype=float)).as_matrix()
+    outer, inner = sol.tubes.outer, sol.tubes.inner
+    bodies = []
+    for name, tube, end in (('outer', outer, outer.length),
+                            ('inner', inner, outer.length + sol.translation)):
+        bodies.append(TubeBody(name, tube.outer_diameter, *_cut(s, positions, rotations, end)))
+    return bodies[0], bodies[1]
+
+
+def tube_surface(body: TubeBody, sides: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The body's surface as X, Y, Z grids (N, sides + 1), m: a circle of the tube's radius
+    about each sample, in the plane of the material frame's x and y.
+    """
+    theta = np.linspace(0.0, 2.0 * np.pi, sides + 1)
+    ring = (np.cos(theta)[None, :, None] * body.rotations[:, None, :, 0]
+            + np.sin(theta)[None, :, None] * body.rotations[:, None, :, 1])
+    points = body.positions[:, None, :] + 0.5 * body.diameter * ring
+    return points[..., 0], points[..., 1], points[..., 2]
+
+
+def silhouette(points: np.ndarray, diameter: float) -> np.ndarray:
+    """The outline (2N, 2) of a tube whose axis projects to ``points`` (N, 2): a cylinder
+    seen side-on is a band of its diameter about its projected axis.
+    """
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-15)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * 0.5 * diameter
+    return np.vstack([points + normal, (points - normal)[::-1]])
+
+
+def _equal_3d(ax, points: np.ndarray, pad: float) -> None:
+    """Equal scale on the three axes around ``points`` (mm)."""
+    lo, hi = points.min(axis=0) - pad, points.max(axis=0) + pad
+    for axis, (a, b) in zip('xyz', zip(lo, hi)):
+        getattr(ax, f'set_{axis}lim')(a, b)
+    ax.set_box_aspect(hi - lo)
+
+
+def _part(body: TubeBody, start: float, end: float) -> TubeBody | None:
+    """The body between arc lengths ``start`` and ``end`` (m), None if it has no length there."""
+    keep = (body.s >= start - 1e-12) & (body.s <= end + 1e-12)
+    if keep.sum() < 2:
+        return None
+    return TubeBody(body.name, body.diameter, body.s[keep], body.positions[keep],
+                    body.rotations[keep])
+
+
+def _draw_bodies_3d(ax, bodies, sides: int = 12, shade: bool = False,
+                    window: tuple[float, float] = (-np.inf, np.inf)) -> None:
+    """The outer tube opaque and the inner tube where it is outside it (matplotlib does not
+    sort surfaces by depth, so a body inside another cannot be drawn through it).
+    """
+    outer, inner = bodies
+    parts = ((_part(outer, *window), OUTER_COLOUR),
+             (_part(inner, max(window[0], outer.s[-1]), window[1]), INNER_COLOUR))
+    for body, colour in parts:
+        if body is not None:
+            x, y, z = (1e3 * a for a in tube_surface(body, sides))
+            ax.plot_surface(x, y, z, color=colour, linewidth=0, shade=shade, antialiased=False,
+                            rstride=1, cstride=1)
+
+
+def _draw_body_2d(ax, body: TubeBody, axes: tuple[int, int], colour: str, alpha: float) -> None:
+    outline = silhouette(1e3 * body.positions[:, axes], 1e3 * body.diameter)
+    ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=alpha, lw=0)
+
+
+def _tube_legend(tubes) -> list:
+    from matplotlib.patches import Patch
+    return [Patch(color=OUTER_COLOUR, alpha=0.6,
+                  label=f'outer tube, {tubes.outer.outer_diameter * 1e3:.2f} mm'),
+            Patch(color=INNER_COLOUR, label=f'inner tube, {tubes.inner.outer_diameter * 1e3:.2f} mm')]
+
+
 def plot_centerline(steps: Steps, tubes, path: Path) -> None:
-    """The core's predicted centerline at several inputs (3-D, mm)."""
+    """The predicted shape at several inputs, true to scale: a 3-D view with equal axes, a
+    side view in the plane the tubes bend in and an end view (mm). Each tube is drawn as a
+    body of its outer diameter: in the 3-D view the outer tube and the inner where it is
+    past the outer's end, in the flat views the inner through a translucent outer. Each
+    input's centerline has its own colour and is labelled with the input and the
+    predicted distal twist.
+    """
     plt = _pyplot()
-    fig = plt.figure(figsize=(6.4, 5.6), dpi=120)
-    ax = fig.add_subplot(projection='3d')
+    from matplotlib.ticker import MaxNLocator
     d = float(np.median(steps.translation))
+    shapes = []
     previous = None
-    for i, psi in enumerate(centerline_inputs(steps)):
-        sol = solve(tubes, rotation=float(psi), translation=d, samples=101, previous=previous)
+    for psi in centerline_inputs(steps):
+        sol = solve(tubes, rotation=float(psi), translation=d, samples=61, previous=previous)
         previous = sol
-        p = np.asarray(sol.positions) * 1e3
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.8, color=f'C{i}',
-                label=f'input {math.degrees(psi):.0f} deg, twist '
-                      f'{math.degrees(sol.distal_twist):.1f} deg')
-        ax.scatter(*p[-1], color=f'C{i}', s=12)
-    # The inner tube is ~6x less stiff in bending than the outer one, so the out-of-plane
-    # spread is small next to the length: the axes are scaled separately to show it.
-    ax.set_box_aspect((1.0, 1.0, 1.3))
-    ax.view_init(elev=18, azim=-55)
-    ax.text2D(0.99, 0.01, 'axes not to scale', transform=ax.transAxes, ha='right',
-              fontsize=7, color='0.4')
-    ax.set_xlabel('x [mm]')
-    ax.set_ylabel('y [mm]')
-    ax.set_zlabel('z [mm]')
-    ax.set_title(f'Predicted centerline (model, translation {d * 1e3:.1f} mm)')
-    ax.legend(loc='upper left', fontsize=7)
+        shapes.append(sol)
+    points = np.vstack([1e3 * sol.positions for sol in shapes])
+    tip = shapes[0].positions[-1]
+    side = (1, 2) if abs(tip[1]) >= abs(tip[0]) else (0, 2)   # the plane the tubes bend in
+    names = 'xyz'
+    fig = plt.figure(figsize=(12.0, 5.4), dpi=120)
+    grid = fig.add_gridspec(2, 3, width_ratios=(1.25, 1.0, 0.8), height_ratios=(1.0, 1.0))
+    ax3 = fig.add_subplot(grid[:, 0], projection='3d')
+    ax_side = fig.add_subplot(grid[:, 1])
+    ax_end = fig.add_subplot(grid[:, 2])
+    radius = 0.5e3 * tubes.outer.outer_diameter
+    labels = []
+    all_bodies = [tube_bodies(sol) for sol in shapes]
+    for ax, axes in ((ax_side, side), (ax_end, (0, 1))):
+        # every outer tube translucent, then every inner tube over them: a view through
+        # the outer tube, so the inner shows inside it and past its end
+        for outer, _ in all_bodies:
+            _draw_body_2d(ax, outer, axes, OUTER_COLOUR, 0.45)
+        for _, inner in all_bodies:
+            _draw_body_2d(ax, inner, axes, INNER_COLOUR, 1.0)
+    for i, (sol, bodies) in enumerate(zip(shapes, all_bodies)):
+        colour = CURVE_COLOURS[i % len(CURVE_COLOURS)]
+        label = (f'input {math.degrees(sol.rotation):.0f} deg: twist '
+                 f'{round(math.degrees(sol.distal_twist), 1) + 0.0:.1f} deg')
+        p = 1e3 * sol.positions
+        _draw_bodies_3d(ax3, bodies)
+        ax3.plot(p[:, 0], p[:, 1], p[:, 2], lw=0.9, color=colour)
+        ax3.scatter(*p[-1], color=colour, s=10, depthshade=False)
+        for ax, (a, b) in ((ax_side, side), (ax_end, (0, 1))):
+            ax.plot(p[:, a], p[:, b], lw=0.6, color=colour)
+            ax.plot(p[-1, a], p[-1, b], 'o', ms=3, color=colour)
+        labels.append(plt.Line2D([], [], color=colour, marker='o', ms=3, lw=1, label=label))
+    _equal_3d(ax3, points, radius)
+    ax3.view_init(elev=12, azim=-35)
+    for axis in names:
+        getattr(ax3, f'set_{axis}label')(f'{axis} [mm]', fontsize=8)
+        getattr(ax3, f'{axis}axis').set_major_locator(MaxNLocator(4 if axis != 'x' else 2))
+    ax3.tick_params(labelsize=7)
+    ax3.set_title('3-D view, equal axes', fontsize=9)
+    ax_side.set_aspect('equal', adjustable='datalim')
+    ax_side.set_xlabel(f'{names[side[0]]} [mm]')
+    ax_side.set_ylabel(f'{names[side[1]]} [mm]')
+    ax_side.set_title('side view, true scale', fontsize=9)
+    ax_side.grid(alpha=0.3)
+    ax_side.legend(handles=labels + _tube_legend(tubes), fontsize=7, loc='best')
+    ax_end.set_aspect('equal', adjustable='datalim')
+    ax_end.set_xlabel('x [mm]')
+    ax_end.set_ylabel('y [mm]')
+    ax_end.set_title('end view (from the tip side), true scale', fontsize=9)
+    ax_end.grid(alpha=0.3)
+    fig.suptitle(f'Predicted shape of the tubes (model, translation {d * 1e3:.1f} mm)')
     fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_tubes(tubes, rotation: float, translation: float, path: Path) -> None:
+    """A render of the tubes at one input (rad) and translation (m): each tube as a body of
+    its outer diameter along the predicted centerline, the tip frame as three arrows (x
+    red, y green, z blue) and the predicted twist, as the model node's markers draw them;
+    the whole robot and the distal end, both with equal axes (mm).
+    """
+    plt = _pyplot()
+    from matplotlib.ticker import MaxNLocator
+    sol = solve(tubes, rotation=float(rotation), translation=float(translation), samples=161)
+    bodies = tube_bodies(sol)
+    p = 1e3 * sol.positions
+    frame = max(bodies, key=lambda body: body.s[-1]).rotations[-1]   # the tip's frame
+    fig = plt.figure(figsize=(9.6, 5.6), dpi=130)
+    whole = fig.add_subplot(1, 2, 1, projection='3d')
+    close = fig.add_subplot(1, 2, 2, projection='3d')
+    tip_s = float(sol.s[-1])
+    near = (tubes.outer.length - 0.015, tip_s)   # the last 15 mm of the outer tube and beyond
+    for ax, window, arrow in ((whole, (-np.inf, np.inf), 25.0), (close, near, 4.0)):
+        _draw_bodies_3d(ax, bodies, sides=24, shade=True, window=window)
+        for k, colour in enumerate(('#d62728', '#2ca02c', '#1f77b4')):
+            ax.quiver(*p[-1], *(arrow * frame[:, k]), color=colour, lw=1.4,
+                      arrow_length_ratio=0.25)
+        inside = (sol.s >= window[0] - 1e-12) & (sol.s <= window[1] + 1e-12)
+        _equal_3d(ax, p[inside], 1.2 * arrow)
+        ax.view_init(elev=16, azim=-62)
+        for axis in 'xyz':
+            getattr(ax, f'set_{axis}label')(f'{axis} [mm]', fontsize=8)
+            getattr(ax, f'{axis}axis').set_major_locator(MaxNLocator(4))
+        ax.tick_params(labelsize=7)
+    close.text(*(p[-1] + 6.0 * frame[:, 2] + 2.0 * frame[:, 0]),
+               f'twist {math.degrees(sol.distal_twist):.1f} deg', fontsize=8)
+    whole.set_title('the robot, equal axes', fontsize=9)
+    close.set_title('the distal end' + (f' (inner {translation * 1e3:g} mm past the outer)'
+                                        if translation > 0 else ''), fontsize=9)
+    fig.legend(handles=_tube_legend(tubes), loc='lower center', ncol=2, fontsize=8)
+    fig.suptitle(f'Tubes at input {math.degrees(rotation):.0f} deg, translation '
+                 f'{translation * 1e3:g} mm: predicted distal twist '
+                 f'{math.degrees(sol.distal_twist):.1f} deg')
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path)
     plt.close(fig)
 

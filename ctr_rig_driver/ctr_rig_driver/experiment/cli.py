@@ -6,6 +6,7 @@ Usage::
     experiment --step 30 --repetitions 1 --output runs/quick
     experiment --plant-param hysteresis_width=0 --plant-param friction_noise=0
     experiment --no-bringup                                   # nodes already running (real rig, ros2 launch)
+    experiment --manual --step 10 --repetitions 1             # a hand-operated rig: type the disk readings
 
 What it does:
 
@@ -29,6 +30,10 @@ What it does:
    recorder, which drains and closes the bag (every message it received is in it).
 4. Analysis (unless ``--no-analyze``): ``ctr_rig_driver.analysis`` on the bag, into the
    output folder: twist.csv, summary.json, the plots; the headline numbers on stdout.
+
+With ``--manual`` (``experiment.manual``) a person is the rig: no rig driver is started;
+at each step the runner commands the input, says what to set and publishes the disk
+reading typed in on the rig's topics, so steps 3 and 4 are the same.
 
 The simulated rig's hysteresis and noise are rate-independent, so the bring-up runs the
 indexer fast (``plant.rotation_rate`` 20 rad/s) and the driver at ``--publish-rate``
@@ -106,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--no-bringup', dest='bringup', action='store_false',
                    help='do not start the model node and rig driver: use the running ones '
                         '(real rig, ros2 launch); the recorder is still started')
+    s.add_argument('--manual', action='store_true',
+                   help='a hand-operated rig: start the model node and the recorder but no '
+                        'simulated rig; at each step say what to set and read the disk reading '
+                        'typed in degrees (one per line from a pipe); u: the previous step '
+                        'again, q: stop (experiment.manual)')
     s.add_argument('--plant-param', action='append', default=[], metavar='NAME=VALUE',
                    help='simulated rig parameter (plant.NAME), repeatable, e.g. '
                         'hysteresis_width=0, friction_noise=0, seed=3, shear_modulus_scale=0.9')

@@ -102,9 +102,10 @@ def ros_value(value: Any) -> str:
 
 
 def bring_up(out: Path, config: Path, bringup: bool, publish_rate: float,
-             overrides: dict) -> list[Process]:
-    """Start the nodes (model node and rig driver unless ``bringup`` is False) and the
-    recorder writing ``out/bag``; their output goes to ``out/logs/``.
+             overrides: dict, *, rig_driver: bool = True) -> list[Process]:
+    """Start the nodes (model node and rig driver unless ``bringup`` is False; no rig
+    driver with ``rig_driver=False``: the hand-operated rig) and the recorder writing
+    ``out/bag``; their output goes to ``out/logs/``.
     """
     logs = out / 'logs'
     logs.mkdir()
@@ -113,6 +114,7 @@ def bring_up(out: Path, config: Path, bringup: bool, publish_rate: float,
         procs.append(Process('model node', ['ctr_model.model_node', '--ros-args',
                                             '--params-file', str(config)],
                              logs / 'model_node.log'))
+    if bringup and rig_driver:
         rig_args = ['ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(config),
                     '-p', f'publish_rate:={ros_value(float(publish_rate))}']
         for name, value in overrides.items():

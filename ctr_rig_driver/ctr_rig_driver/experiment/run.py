@@ -338,6 +338,9 @@ def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path]:
     """The protocol, the plant overrides and the configuration, or UsageError."""
     protocol = Protocol(step_deg=ns.step, start_deg=ns.range[0], end_deg=ns.range[1],
                         repetitions=ns.repetitions, translation=ns.translation, dwell=ns.dwell)
+    if getattr(ns, 'manual', False):
+        from .manual import check_options
+        check_options(ns)
     if ns.settle_timeout <= 0 or ns.settle_samples < 1 or ns.startup_timeout <= 0:
         raise UsageError('--settle-timeout, --startup-timeout: must be > 0 s; '
                          '--settle-samples: at least 1')
@@ -351,6 +354,14 @@ def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path]:
     if not config.is_file():
         raise UsageError(f'--config: no such file {config}')
     return protocol, overrides, config
+
+
+def _experiment(ns: argparse.Namespace, *args) -> ExperimentRun:
+    """The run: the simulated or running rig, or (``--manual``) a person at the rig."""
+    if getattr(ns, 'manual', False):
+        from .manual import ManualRun
+        return ManualRun(ns, *args)
+    return ExperimentRun(ns, *args)
 
 
 def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) -> int:
@@ -367,7 +378,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
                        started_at=datetime.now().isoformat(timespec='seconds'))
     result['record'] = record
     print(f'experiment: output in {out}', flush=True)
-    experiment = ExperimentRun(ns, protocol, config, out, overrides, record, stop)
+    experiment = _experiment(ns, protocol, config, out, overrides, record, stop)
     status = 0
     try:
         for warning in experiment.bring_up():

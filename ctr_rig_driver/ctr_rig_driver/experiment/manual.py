@@ -1,0 +1,496 @@
+"""The hand-operated rig: ``experiment --manual`` runs a protocol with a person in the loop.
+
+The paper's rig has no encoder and no bus: an indexer read on a 1 deg scale and a
+graduated disk read by eye. Here the runner starts the model node and the recorder (no
+simulated rig), and at each step tells the person what to set ("set the indexer to 53
+deg, turning forward") and reads the disk reading they type. It publishes the command as
+the runner does for any rig, and the rig's state on the rig's own topics: a joint state
+at rest (velocity 0) at the commanded input, the reading on ``RIG_DISK_READING`` and
+``RIG_DISK_READING_STAMPED`` with the joint state's stamp. The bag is then what a rig
+driver would have left, so ``analyze`` and ``calibrate`` work on it unchanged.
+
+Typed lines (one per line; on a terminal with a prompt, otherwise none, so a script can
+feed them):
+
+* a reading in degrees, 0 to 360 as printed on the disk. It is unwrapped to the value
+  nearest the previous reading moved by the input's change (the first reading: nearest
+  the first input), so 355 then 3 reads 363.
+* ``u``: read the previous step again (once the next step has been asked for). The new
+  reading is published after the old one, at the same input before the rig moves on, so
+  the analysis's rule (the last reading of a step counts) takes it.
+* ``q`` (or the end of the input): stop; everything is taken down and the bag is kept.
+
+Anything else is refused with one line and asked again. The parsing, the unwrapping and
+the order of the questions (:class:`ManualSession`) are pure Python; :class:`ManualRig`
+and :class:`ManualRun` are the publishing side.
+"""
+from __future__ import annotations
+
+import argparse
+from collections import deque
+from dataclasses import dataclass
+import math
+import os
+import select
+import sys
+import time
+
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ctr_model.mechanics.tubes import TubeError
+from ctr_model.params import default_params_file, load_tube_set
+from ctr_msgs_py import contract, convert
+
+from ..rig import DEGREE
+from .errors import Interrupted, SystemFault, UsageError
+from .processes import bring_up
+from .rig_link import RigLink
+from .run import ExperimentRun
+
+__all__ = ['DISK_SCALE_DEG', 'Refused', 'Reading', 'ReadAgain', 'Stop', 'parse_answer',
+           'unwrap', 'instruction', 'ManualSession', 'LineReader', 'ManualRig', 'ManualRun',
+           'check_options']
+
+DISK_SCALE_DEG = 360.0
+"""deg: the graduated disk's scale, 0 to 360 (360 is 0)."""
+
+ANSWERS = 'degrees 0 to 360, u: the previous step again, q: stop'
+PREDICTION_TIMEOUT_S = 5.0   # the model node answers a command within this
+POLL_S = 0.05                # how often the runner looks at its children while a person types
+
+
+# --------------------------------------------------------------------------- pure part
+
+class Refused(ValueError):
+    """A typed line that is not an answer; ``str()`` is the one line the person sees."""
+
+
+@dataclass(frozen=True)
+class Reading:
+    """A reading taken: ``step`` (0-based), as typed and unwrapped, deg."""
+
+    step: int
+    typed_deg: float
+    reading_deg: float
+    again: bool = False
+
+
+@dataclass(frozen=True)
+class ReadAgain:
+    """``u``: step ``step`` (0-based) is asked again."""
+
+    step: int
+
+
+@dataclass(frozen=True)
+class Stop:
+    """``q``: stop at step ``step`` (0-based)."""
+
+    step: int
+
+
+def parse_answer(text: str) -> float | str:
+    """A typed line -> the disk reading in degrees (0 to 360), or ``'u'`` or ``'q'``.
+
+    Raises Refused with one line for anything else (an empty line, a word, NaN, a value
+    off the disk's scale).
+    """
+    word = text.strip()
+    if word.lower() in ('u', 'q'):
+        return word.lower()
+    if not word:
+        return _refuse(f'no reading typed ({ANSWERS})')
+    try:
+        value = float(word)
+    except ValueError:
+        return _refuse(f'{word!r} is not a disk reading ({ANSWERS})')
+    if not math.isfinite(value):
+        return _refuse(f'{word!r} is not a disk reading ({ANSWERS})')
+    if not 0.0 <= value <= DISK_SCALE_DEG:
+        return _refuse(f"{word} deg is off the disk's scale (0 to {DISK_SCALE_DEG:g} deg)")
+    return value
+
+
+def _refuse(message: str):
+    raise Refused(message)
+
+
+def unwrap(typed_deg: float, reference_deg: float) -> float:
+    """The reading, deg, congruent to ``typed_deg`` modulo a turn, nearest ``reference_deg``."""
+    return typed_deg + DISK_SCALE_DEG * round((reference_deg - typed_deg) / DISK_SCALE_DEG)
+
+
+def _deg_text(value_deg: float) -> str:
+    return f'{round(value_deg, 6):g}'
+
+
+def instruction(input_deg: float, direction: int) -> str:
+    """What to set: ``'set the indexer to 53 deg, turning forward (CCW)'``."""
+    mark = '' if 0.0 <= input_deg < DISK_SCALE_DEG else \
+        f' (its {_deg_text(input_deg % DISK_SCALE_DEG)} deg mark)'
+    turning = 'forward (CCW)' if direction > 0 else 'in reverse (CW)'
+    return f'set the indexer to {_deg_text(input_deg)} deg{mark}, turning {turning}'
+
+
+class ManualSession:
+    """The order of the questions and the readings taken, for ``steps`` as
+    ``Protocol.steps()`` gives them: (repetition, input rad, direction).
+
+    ``position`` is the step being asked for; after ``u`` the step before it is asked
+    again (``again``) and then ``position`` once more. Once every step is read, one last
+    question (Enter, ``q`` or the end of the input: finish; ``u``: the last step again).
+    ``readings`` holds the last reading of each step, deg, unwrapped.
+    """
+
+    def __init__(self, steps: list[tuple[int, float, int]]):
+        self.steps = list(steps)
+        self.inputs_deg = [math.degrees(x) for _, x, _ in self.steps]
+        self.readings: list[float | None] = [None] * len(self.steps)
+        self.position = 0
+        self.again = False
+        self.finished = False
+
+    @property
+    def asked(self) -> int:
+        """The step (0-based) the next answer is for; ``len(steps)``: the last question."""
+        return self.position - 1 if self.again else self.position
+
+    @property
+    def last_question(self) -> bool:
+        return self.asked == len(self.steps)
+
+    def label(self) -> str:
+        """``'step 3/9'`` of the step asked for."""
+        n = len(self.steps)
+        return f'all {n} steps read' if self.last_question else f'step {self.asked + 1}/{n}'
+
+    def prompt(self) -> str:
+        """The question, for a terminal."""
+        i, n = self.asked, len(self.steps)
+        if self.last_question:
+            return f'{self.label()}: Enter to finish, u: read step {n} again: '
+        if self.again:
+            return (f'{self.label()} again (the indexer at {_deg_text(self.inputs_deg[i])} deg): '
+                    'disk reading [deg]: ')
+        repetition, _, direction = self.steps[i]
+        return (f'{self.label()} (repetition {repetition}/{self.steps[-1][0]}): '
+                f'{instruction(self.inputs_deg[i], direction)}; disk reading [deg]: ')
+
+    def reference(self, step: int) -> float:
+        """Where the reading of ``step`` is expected, deg, for the unwrapping: the previous
+        reading moved by the input's change (the first step: its input).
+        """
+        if step == 0 or self.readings[step - 1] is None:
+            return self.inputs_deg[step]
+        return self.readings[step - 1] + self.inputs_deg[step] - self.inputs_deg[step - 1]
+
+    def take(self, text: str) -> Reading | ReadAgain | Stop | None:
+        """Take one typed line; Refused (one line, nothing changed) if it is not an answer.
+        None: the last question answered, the session is finished.
+        """
+        if self.last_question:
+            word = text.strip().lower()
+            if word in ('', 'q'):
+                self.finished = True
+                return None
+            if word != 'u':
+                raise Refused(f'{self.label()}: {text.strip()!r} is not an answer (Enter: '
+                              f'finish, u: read step {len(self.steps)} again)')
+        else:
+            try:
+                answer = parse_answer(text)
+            except Refused as exc:
+                raise Refused(f'{self.label()}: {exc}') from None
+            if answer == 'q':
+                return Stop(self.asked)
+            if answer != 'u':
+                step, again = self.asked, self.again
+                value = unwrap(answer, self.reference(step))
+                self.readings[step] = value
+                if again:
+                    self.again = False
+                else:
+                    self.position += 1
+                return Reading(step, answer, value, again)
+        if self.again:
+            raise Refused(f'{self.label()}: u: this step is already being read again; type '
+                          'its reading')
+        if self.position == 0:
+            raise Refused(f'{self.label()}: u: no step has been read yet')
+        self.again = True
+        return ReadAgain(self.asked)
+
+
+class LineReader:
+    """Lines from a file descriptor, waiting at most ``timeout`` s for each (select and
+    os.read), so the runner keeps watching its children and the signals while a person
+    types. ``read`` returns a line without its end, None when none is complete yet, and
+    raises EOFError once the input has ended.
+    """
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self._buffer = b''
+        self._ended = False
+
+    def read(self, timeout: float) -> str | None:
+        while True:
+            if b'\n' in self._buffer:
+                line, _, self._buffer = self._buffer.partition(b'\n')
+                return line.decode('utf-8', errors='replace').rstrip('\r')
+            if self._ended:
+                if self._buffer:
+                    line, self._buffer = self._buffer, b''
+                    return line.decode('utf-8', errors='replace').rstrip('\r')
+                raise EOFError
+            try:
+                ready, _, _ = select.select([self.fd], [], [], timeout)
+                chunk = os.read(self.fd, 4096) if ready else None
+            except OSError:   # a terminal that went away
+                chunk = b''
+            if chunk is None:
+                return None
+            if chunk:
+                self._buffer += chunk
+            else:
+                self._ended = True
+            timeout = 0.0
+
+
+# --------------------------------------------------------------------------- publishing
+
+class ManualRig:
+    """The rig's topics for a hand-operated rig, on the runner's node: each reading as the
+    rig driver publishes a sample (joint state at rest, disk reading, stamped reading with
+    the joint state's stamp). Also watches the model's predictions (``MODEL_JOINT_STATES``).
+    """
+
+    def __init__(self, node):
+        self.clock = node.get_clock()
+        self.joints = node.create_publisher(JointState, contract.RIG_JOINT_STATES,
+                                            contract.STATE_QOS)
+        self.disk = node.create_publisher(Float64, contract.RIG_DISK_READING, contract.STATE_QOS)
+        self.stamped = node.create_publisher(JointState, contract.RIG_DISK_READING_STAMPED,
+                                             contract.STATE_QOS)
+        self.predictions: deque[tuple[int, float, float]] = deque(maxlen=64)
+        self._seq = 0
+        node.create_subscription(JointState, contract.MODEL_JOINT_STATES, self._on_prediction,
+                                 contract.PREDICTION_QOS)
+
+    @property
+    def publishers(self) -> list:
+        return [self.joints, self.disk, self.stamped]
+
+    def _on_prediction(self, msg) -> None:
+        self._seq += 1
+        values = dict(zip(msg.name, msg.position))
+        self.predictions.append((self._seq, float(values.get(contract.INNER_ROTATION, math.nan)),
+                                 float(values.get(contract.INNER_TRANSLATION, math.nan))))
+
+    @property
+    def mark(self) -> int:
+        return self._seq
+
+    def predicted(self, mark: int, rotation: float | None, translation: float | None) -> bool:
+        """Whether a prediction for these joint values arrived after ``mark``."""
+        return any(seq > mark and (rotation is None or abs(rot - rotation) <= 1e-9)
+                   and (translation is None or abs(tr - translation) <= 1e-12)
+                   for seq, rot, tr in self.predictions)
+
+    def publish_reading(self, rotation: float, translation: float, reading: float) -> None:
+        """One rig sample: at rest at ``rotation`` rad, ``translation`` m; disk ``reading`` rad."""
+        sec, nanosec = self.clock.now().seconds_nanoseconds()
+        self.joints.publish(convert.encode_joint_state(
+            sec, nanosec, contract.JOINT_NAMES, (rotation, translation), (0.0, 0.0)))
+        self.disk.publish(convert.encode_float64(reading))
+        self.stamped.publish(convert.encode_joint_state(
+            sec, nanosec, (contract.DISK_READING_JOINT,), (reading,)))
+
+
+def check_options(ns: argparse.Namespace) -> None:
+    """UsageError (one line) for options a hand-operated rig cannot take."""
+    if ns.plant_param:
+        raise UsageError('--plant-param: only for the simulated rig, not with --manual')
+    if not ns.bringup:
+        raise UsageError('--no-bringup: not with --manual (the runner starts the model node '
+                         'and the recorder; the person is the rig)')
+    if ns.on_fault != 'stop':
+        raise UsageError('--on-fault resume: not with --manual (a node that exits stops the '
+                         'run; the bag keeps the readings taken)')
+    config = ns.config or default_params_file()
+    if os.path.isfile(config):  # a missing file is the runner's to refuse
+        try:
+            load_tube_set(config).check_translation(ns.translation)
+        except TubeError as exc:
+            raise UsageError(f'--{exc}' if exc.parameter == 'translation'
+                             else f'--config: {exc}') from None
+        except ValueError as exc:
+            raise UsageError(f'--config: {exc}') from None
+
+
+class ManualRun(ExperimentRun):
+    """One run with a person at the rig: the model node and the recorder as processes, the
+    questions on the terminal (or lines from a pipe), the answers on the rig's topics.
+    """
+
+    def __init__(self, ns: argparse.Namespace, protocol, config, out, overrides, record, stop,
+                 stdin_fd: int | None = None):
+        super().__init__(ns, protocol, config, out, {}, record, stop)
+        record.plant_overrides = {}
+        self.session = ManualSession(self.steps)
+        fd = sys.stdin.fileno() if stdin_fd is None else stdin_fd
+        self.terminal = os.isatty(fd)
+        self.lines = LineReader(fd)
+        self.rig: ManualRig | None = None
+        self._warned = False
+
+    # -- bring-up -----------------------------------------------------------------------
+    def bring_up(self) -> list[str]:
+        ns = self.ns
+        self.procs = bring_up(self.out, self.config, True, ns.publish_rate, {}, rig_driver=False)
+        self.link = RigLink(self.command_topic)
+        self.rig = ManualRig(self.link.node)
+        self._wait_connected(ns.startup_timeout)
+        self.reach_translation()
+        self.record.startup_s = time.monotonic() - self.started
+        return []
+
+    def _own_publishers(self) -> list:
+        return [self.link.pub_rotation, self.link.pub_translation, *self.rig.publishers]
+
+    def _wait_connected(self, timeout: float) -> None:
+        """Until the model node takes the commands and the recorder every topic there is, and
+        DDS has matched our publishers with all their subscribers.
+        """
+        link = self.link
+        commands = [link.command_topic, contract.TRANSLATION_COMMAND]
+        ours = [*commands, contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
+                contract.RIG_DISK_READING_STAMPED]
+        missing: list[str] = []
+
+        def ready() -> bool:
+            missing[:] = [f'the model node on {t}' for t in commands
+                          if contract.MODEL_NODE not in link.subscribers(t)]
+            wanted = ours + [row.name for row in contract.TOPICS if row.name not in ours
+                             and link.publishers(row.name) - {contract.EXPERIMENT_NODE}]
+            missing.extend(f'the recorder on {t}' for t in wanted
+                           if contract.RECORDER_NODE not in link.subscribers(t))
+            if missing:
+                return False
+            return all(p.get_subscription_count() >= len(link.subscribers(p.topic_name))
+                       for p in self._own_publishers())
+
+        if not self.wait(ready, timeout):
+            raise SystemFault(f'the system did not come up within {timeout:g} s (waiting for '
+                              f'{", ".join(missing) or "DDS to match the publishers"})')
+
+    def reach_translation(self) -> None:
+        """Command the protocol's translation (the person sets it before the first step)."""
+        translation = self.protocol.translation
+        mark = self.rig.mark
+        self.link.command_translation(translation)
+        self._answered(mark, None, translation)
+
+    def _answered(self, mark: int, rotation: float | None, translation: float | None) -> None:
+        """After a command: wait for the model's prediction, so the bag holds command,
+        prediction and reading in that order (rmw_fastrtps publishes synchronously: what
+        was published before has left for the recorder as well).
+        """
+        if not self._wait(lambda: self.rig.predicted(mark, rotation, translation),
+                          PREDICTION_TIMEOUT_S) and not self._warned:
+            self._warned = True
+            self._say(f'warning: no prediction from the model node within '
+                      f'{PREDICTION_TIMEOUT_S:g} s (see {self.out / "logs" / "model_node.log"}); '
+                      'the analysis will use the mechanics core where the bag has none')
+
+    # -- waiting ------------------------------------------------------------------------
+    def _check(self) -> None:
+        """Interrupted on a stop request; SystemFault when a child has exited."""
+        if self.stop():
+            raise Interrupted()
+        for p in self.procs:
+            if not p.alive():
+                raise SystemFault(f'{p.name} exited with status {p.proc.returncode}: '
+                                  f'{p.tail() or "(no output)"} (log: {p.log_path}); the '
+                                  'readings taken are in the bag')
+
+    def _wait(self, predicate, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self._check()
+            self.link.spin(0.005)
+            if predicate():
+                return True
+        return bool(predicate())
+
+    def _read_line(self) -> str | None:
+        """The next typed line (the prompt first, on a terminal); None at the end of input."""
+        if self.terminal:
+            self._say(self.session.prompt(), end='', prefix='')
+        while True:
+            self._check()
+            try:
+                line = self.lines.read(POLL_S)
+            except EOFError:
+                if self.terminal:
+                    self._say('', prefix='')
+                return None
+            if line is not None:
+                return line
+            self.link.spin(0.0)
+
+    def _say(self, text: str, end: str = '\n', prefix: str = 'experiment: ') -> None:
+        sys.stderr.write(prefix + text + end)
+        sys.stderr.flush()
+
+    # -- the protocol -------------------------------------------------------------------
+    def _introduce(self) -> None:
+        n, reps = len(self.steps), self.protocol.repetitions
+        self._say(f'the hand-operated rig: {n} steps ({reps} repetition{"s" if reps != 1 else ""}). '
+                  'At each step set the indexer as told, coming to the mark in the direction '
+                  'given without going past it, then type the disk reading in degrees as '
+                  'printed on the disk and press Enter. u: read the previous step again; '
+                  'q: stop (the bag is kept).')
+        self._say(f"the inner tube's translation is {self.protocol.translation * 1e3:g} mm "
+                  'throughout: set it before the first step.')
+
+    def run_protocol(self) -> None:
+        session = self.session
+        steps = self.steps
+        translation = self.protocol.translation
+        started = time.monotonic()
+        commanded = -1
+        if self.terminal:
+            self._introduce()
+        while not session.finished:
+            step = session.asked
+            if not session.again and commanded < step < len(steps):
+                rotation = steps[step][1]
+                mark = self.rig.mark
+                self.link.command_rotation(rotation)
+                self._answered(mark, rotation, None)
+                commanded = step
+            line = self._read_line()
+            if line is None:
+                if session.last_question:
+                    break
+                self._stop(f'the input ended at {session.label()}')
+            try:
+                answer = session.take(line)
+            except Refused as exc:
+                self._say(str(exc))
+                continue
+            if isinstance(answer, Stop):
+                self._stop(f'stopped (q) at {session.label()}')
+            if isinstance(answer, Reading):
+                self.rig.publish_reading(steps[answer.step][1], translation,
+                                         answer.reading_deg * DEGREE)
+                self.record.steps_done = session.position
+        self.record.protocol_s = time.monotonic() - started
+        self.record.mean_step_ms = 1e3 * self.record.protocol_s / max(len(steps), 1)
+
+    def _stop(self, why: str) -> None:
+        self.record.steps_done = self.session.position
+        self._say(f'{why}; {self.session.position} of {len(self.steps)} steps read')
+        raise Interrupted()
