@@ -242,10 +242,12 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     side = (1, 2) if abs(tip[1]) >= abs(tip[0]) else (0, 2)   # the plane the tubes bend in
     names = 'xyz'
     fig = plt.figure(figsize=(12.0, 5.4), dpi=120)
-    grid = fig.add_gridspec(2, 3, width_ratios=(1.25, 1.0, 0.8), height_ratios=(1.0, 1.0))
-    ax3 = fig.add_subplot(grid[:, 0], projection='3d')
-    ax_side = fig.add_subplot(grid[:, 1])
-    ax_end = fig.add_subplot(grid[:, 2])
+    # fixed margins: a layout engine would draw the 3-D axes once more to measure them
+    grid = fig.add_gridspec(1, 3, width_ratios=(1.25, 1.0, 0.8), left=0.01, right=0.98,
+                            bottom=0.1, top=0.88, wspace=0.28)
+    ax3 = fig.add_subplot(grid[0], projection='3d')
+    ax_side = fig.add_subplot(grid[1])
+    ax_end = fig.add_subplot(grid[2])
     radius = 0.5e3 * tubes.outer.outer_diameter
     labels = []
     all_bodies = [tube_bodies(sol) for sol in shapes]
@@ -272,7 +274,8 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     ax3.view_init(elev=12, azim=-35)
     for axis in names:
         getattr(ax3, f'set_{axis}label')(f'{axis} [mm]', fontsize=8)
-        getattr(ax3, f'{axis}axis').set_major_locator(MaxNLocator(4 if axis != 'x' else 2))
+        getattr(ax3, f'{axis}axis').set_major_locator(MaxNLocator(4))
+    ax3.set_xticks([0.0])   # x is seen nearly end-on here; the end view shows its extent
     ax3.tick_params(labelsize=7)
     ax3.set_title('3-D view, equal axes', fontsize=9)
     ax_side.set_aspect('equal', adjustable='datalim')
@@ -287,7 +290,6 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     ax_end.set_title('end view (from the tip side), true scale', fontsize=9)
     ax_end.grid(alpha=0.3)
     fig.suptitle(f'Predicted shape of the tubes (model, translation {d * 1e3:.1f} mm)')
-    fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
 
@@ -330,7 +332,7 @@ def plot_tubes(tubes, rotation: float, translation: float, path: Path) -> None:
     fig.suptitle(f'Tubes at input {math.degrees(rotation):.0f} deg, translation '
                  f'{translation * 1e3:g} mm: predicted distal twist '
                  f'{math.degrees(sol.distal_twist):.1f} deg')
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     fig.savefig(path)
     plt.close(fig)
 

@@ -15,10 +15,16 @@ feed them):
 * a reading in degrees, 0 to 360 as printed on the disk. It is unwrapped to the value
   nearest the previous reading moved by the input's change (the first reading: nearest
   the first input), so 355 then 3 reads 363.
-* ``u``: read the previous step again (once the next step has been asked for). The new
-  reading is published after the old one, at the same input before the rig moves on, so
-  the analysis's rule (the last reading of a step counts) takes it.
-* ``q`` (or the end of the input): stop; everything is taken down and the bag is kept.
+* ``u``: read the step just read again (while the next one is asked for). The new
+  reading is published after the old one, at the same input and before any sample of
+  the next step, so the analysis's rule (the last reading at rest on a step's input in
+  one run of such samples) takes it; a step further back would fall after the next
+  step's sample, which is why only the step just read can be read again.
+* ``q`` (or the end of the input, or SIGINT): stop; everything is taken down and the bag
+  is kept (exit status 130, as an interrupted run).
+
+Once every step is read, one last question: Enter (``q``, the end of the input)
+finishes, ``u`` reads the last step again.
 
 Anything else is refused with one line and asked again. The parsing, the unwrapping and
 the order of the questions (:class:`ManualSession`) are pure Python; :class:`ManualRig`
