@@ -324,15 +324,15 @@ def check_options(ns: argparse.Namespace) -> None:
     if ns.on_fault != 'stop':
         raise UsageError('--on-fault resume: not with --manual (a node that exits stops the '
                          'run; the bag keeps the readings taken)')
-    config = ns.config or default_params_file()
-    if os.path.isfile(config):  # a missing file is the runner's to refuse
-        try:
+    try:
+        config = ns.config or default_params_file()
+        if os.path.isfile(config):  # a missing file is the runner's to refuse
             load_tube_set(config).check_translation(ns.translation)
-        except TubeError as exc:
-            raise UsageError(f'--{exc}' if exc.parameter == 'translation'
-                             else f'--config: {exc}') from None
-        except ValueError as exc:
-            raise UsageError(f'--config: {exc}') from None
+    except TubeError as exc:
+        raise UsageError(f'--{exc}' if exc.parameter == 'translation'
+                         else f'--config: {exc}') from None
+    except ValueError as exc:
+        raise UsageError(f'--config: {exc}') from None
 
 
 class ManualRun(ExperimentRun):
@@ -384,7 +384,9 @@ class ManualRun(ExperimentRun):
                            if contract.RECORDER_NODE not in link.subscribers(t))
             if missing:
                 return False
-            return all(p.get_subscription_count() >= len(link.subscribers(p.topic_name))
+            node = link.node
+            return all(p.get_subscription_count()
+                       >= len(node.get_subscriptions_info_by_topic(p.topic_name))
                        for p in self._own_publishers())
 
         if not self.wait(ready, timeout):
