@@ -1,14 +1,29 @@
-"""The model node ``ctr_model``: joint commands in, predicted twist and centerline out.
+"""The model node ``ctr_model``: joint commands in, predicted twist, disk reading and
+centerline out.
 
 A thin shell over the core: subscription callback -> ``ctr_msgs_py.validate`` -> the
 newest command waits -> ``ctr_model.mechanics.solve`` -> ``ctr_msgs_py.convert`` encoders
 -> publish. Topics, joint names and QoS are those of ``ctr_msgs_py.contract``.
 
-Latest wins: callbacks only validate and keep the newest command; the spin loop takes
-every command already queued (:class:`~ctr_model.command_intake.CommandIntake`) and then
-solves once, for the newest, so a flood never builds a backlog. Commands superseded before
-they were solved are counted (``commands_superseded``). One thread: parameter changes,
-commands and solves never race.
+Latest wins: callbacks only validate and keep the newest command; the spin loop waits on
+its own wait set, takes every command already queued
+(:class:`~ctr_model.command_intake.CommandIntake`) and then solves once, for the newest,
+so a flood never builds a backlog; services and timers go to the executor only when one
+is ready. Commands superseded before they were solved are counted
+(``commands_superseded``). One thread: parameter changes, commands and solves never race.
+
+Every prediction publishes one distal twist (elastic), one disk reading, one Path, one
+PoseArray and one model JointState. Markers (``/ctr/model/tubes``) go out at most
+``marker_rate`` times a second, for the newest prediction, and once more after the last
+one (a trailing publish), so a viewer always shows the latest prediction; a DELETEALL
+goes first after start and whenever the tubes or the frame change.
+
+Disk reading: with ``reading.model: none`` it is the elastic twist. Otherwise the reading
+model's history advances through every accepted command, superseded ones included
+(:class:`~ctr_model.reading_history.ReadingHistory`: twist-only solves at the turning
+points, the newest command's twist from its prediction). ``~/reset_history``
+(std_srvs/Trigger) relaxes it at the current elastic twist and publishes a new
+prediction; a change of the tubes, the model or ``reading.*`` relaxes it too.
 
 Stamps: every prediction of one solve carries the command's ``header.stamp`` when a
 JointState command carries a non-zero one (so a bag pairs a prediction with its command),
@@ -16,14 +31,17 @@ otherwise the node's clock when the command arrived (or when the prediction at s
 after a parameter change was made).
 
 Branch history: each solve follows the branch of the last one (``previous=``), as the rig
-does; a change of the tubes or the model starts afresh from rotation 0.
+does (with a reading model, the twist-only solves at turning points count as solves); a
+change of the tubes or the model starts afresh from rotation 0.
 
-A runtime change is validated as a whole (tube set, model, samples, frame id, and a trial
-solve at the current joint values) and either applied, with a new prediction published, or
-refused with a one-line reason naming the parameter, leaving the node as it was.
+A runtime change is validated as a whole (tube set, model, samples, frame id, the reading
+model at the current translation, and a trial solve at the current joint values) and
+either applied, with a new prediction published, or refused with a one-line reason naming
+the parameter, leaving the node as it was.
 """
 from __future__ import annotations
 
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -34,6 +52,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from ctr_msgs_py import contract, convert, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
@@ -41,12 +61,16 @@ from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
-from . import tube_parameters
+from . import markers, reading_parameters, tube_parameters
 from .command_intake import CommandIntake, PendingPrediction
-from .mechanics import MODELS, Solution, TubeError, solve
+from .params import tube_set_from_parameters
+from .mechanics import MODELS, ReadingModel, Solution, TubeError, solve
+from .reading_history import ReadingHistory
 
 NODE_NAME = contract.MODEL_NODE
 WARN_THROTTLE_SEC = 1.0
+IDLE_WAIT_SEC = 0.1            # longest wait: how soon the loop notices a shutdown
+READING_MODELS_KEPT = 256      # reading models kept by translation (moment friction)
 
 PARAMETERS: dict[str, ParameterSpec] = {
     'model': ParameterSpec(
@@ -64,6 +88,9 @@ PARAMETERS: dict[str, ParameterSpec] = {
         read_only=True, note='within translation_limits'),
     'diagnostics_period': ParameterSpec(
         1.0, 'period of the status published on /diagnostics', 's', bounds=(0.05, 60.0)),
+    'marker_rate': ParameterSpec(
+        30.0, 'most marker messages a second on /ctr/model/tubes (the last prediction is '
+        'always drawn; 0: no markers)', 'Hz', bounds=(0.0, 1000.0)),
 }
 _PREDICTION_PARAMETERS = ('model', 'samples', 'frame_id')   # a change makes a new prediction
 
@@ -80,6 +107,17 @@ def startup_check(values) -> None:
     """The start-up values of the node's parameters (files and -p), before rcl reads them."""
     tube_parameters.check_tube_values(values)
     check_all(PARAMETERS, values)
+    checked = check_all(reading_parameters.READING_PARAMETERS, values)
+    unknown = {k: v for k, v in values.items() if k.startswith('reading.') and k not in checked}
+    merged = {name: spec.default for name, spec in tube_parameters.tube_specs().items()}
+    merged.update({k: v for k, v in values.items() if k in merged})
+    tubes = tube_set_from_parameters(merged)
+    translation = values.get('initial_translation', 0.0)
+    try:
+        tubes.check_translation(translation)
+    except TubeError:
+        return   # the node names initial_translation
+    reading_parameters.reading_model({**checked, **unknown}, tubes, translation)
 
 
 class ModelNode(Node):
@@ -91,6 +129,7 @@ class ModelNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         tubes = tube_parameters.declare_tube_parameters(self)
         values = declare_parameters(self, PARAMETERS)
+        reading_values = reading_parameters.declare_reading_parameters(self)
         rotation, translation = values['initial_rotation'], values['initial_translation']
         try:
             _check_frame_id(values['frame_id'])
@@ -101,11 +140,13 @@ class ModelNode(Node):
             solve(tubes, rotation, translation, samples=values['samples'], model=values['model'])
         except TubeError as exc:
             raise ConfigError(exc.parameter, exc.reason) from None
+        reading_parameters.reading_model(reading_values, tubes, translation)
         self._tubes = tubes
         self._target = (rotation, translation)       # newest accepted joint values (rad, m)
         self._pending: PendingPrediction | None = PendingPrediction(
             rotation, translation, self._now(), from_command=False)
         self._solution: Solution | None = None        # the last published prediction
+        self._solution_stamp = (0, 0)
         self._follow: Solution | None = None          # the branch the next solve follows
         self._accepted = 0
         self._superseded = 0
@@ -115,12 +156,26 @@ class ModelNode(Node):
         self._reject_loggers: dict[str, object] = {}
         self._solve_failures = 0
         self._solve_time_max = 0.0
+        self._disk_reading: float | None = None
+        self._reading_failures = 0
+        self._history_resets = 0
+        self._history: ReadingHistory | None = None
+        self._use_reading(reading_values)
+        self._marker_rate = values['marker_rate']
+        self._marker_due = False                     # the last prediction is not drawn yet
+        self._marker_next = 0.0                      # time.monotonic() of the next allowed
+        self._marker_clear = True                    # DELETEALL first
+        self._markers_published = 0
+        self._marker_time = 0.0                      # s spent on markers, in all
+        self._marker_bytes = 0                       # size of the last marker message
 
         qos = contract.PREDICTION_QOS
         self._pub_twist = self.create_publisher(Float64, contract.MODEL_DISTAL_TWIST, qos)
+        self._pub_reading = self.create_publisher(Float64, contract.MODEL_DISK_READING, qos)
         self._pub_path = self.create_publisher(Path, contract.MODEL_CENTERLINE, qos)
         self._pub_frames = self.create_publisher(PoseArray, contract.MODEL_FRAMES, qos)
         self._pub_joints = self.create_publisher(JointState, contract.MODEL_JOINT_STATES, qos)
+        self._pub_tubes = self.create_publisher(MarkerArray, contract.MODEL_TUBES, qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                contract.DIAGNOSTICS_QOS)
         cq = contract.COMMAND_QOS
@@ -129,7 +184,8 @@ class ModelNode(Node):
             self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, cq),
             self.create_subscription(Float64, contract.TRANSLATION_COMMAND, self._on_translation,
                                      cq),
-        ])
+        ], node=self)
+        self.create_service(Trigger, '~/reset_history', self._on_reset_history)
         self._diag_timer = None
         self._make_diag_timer()
         self.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(self, ps))
@@ -137,8 +193,9 @@ class ModelNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.get_logger().info(
             f'{self._value("model")} model, {self._value("samples")} samples in frame '
-            f'{self._value("frame_id")!r}; commands on {contract.JOINT_COMMANDS}, '
-            f'{contract.ROTATION_COMMAND}, {contract.TRANSLATION_COMMAND}; translation limits '
+            f'{self._value("frame_id")!r}, reading model {self._value("reading.model")}; '
+            f'commands on {contract.JOINT_COMMANDS}, {contract.ROTATION_COMMAND}, '
+            f'{contract.TRANSLATION_COMMAND}; translation limits '
             f'{list(tubes.translation_limits)} m')
 
     def _value(self, name: str):
@@ -150,12 +207,80 @@ class ModelNode(Node):
         self._diag_timer = self.create_timer(self._value('diagnostics_period'),
                                              self._publish_diagnostics)
 
+    # --- the reading model and its history ------------------------------------------------
+
+    def _use_reading(self, values: dict) -> None:
+        """Take ``reading.*`` values (already checked) and relax the history at the target."""
+        self._reading_values = dict(values)
+        self._reading_models: dict[float, ReadingModel] = {}
+        self._reading_model = None
+        if values['reading.model'] == 'none':
+            self._history = None
+            return
+        self._history = ReadingHistory(self._reading_model_at, self._elastic_twist_at)
+        self._relax_history()
+
+    def _reading_model_at(self, translation: float) -> ReadingModel:
+        """The reading model at ``translation`` (m): moment friction takes its contact from
+        the tubes there unless the contact is given; kept by translation.
+        """
+        model = self._reading_models.get(translation)
+        if model is None:
+            try:
+                model = reading_parameters.reading_model(self._reading_values, self._tubes,
+                                                         translation)
+            except ConfigError as exc:   # e.g. a bistable overlap there: keep the last model
+                self._reading_failures += 1
+                self.get_logger().warning(f'reading model at translation {translation} m: {exc}; '
+                                          'keeping the last one',
+                                          throttle_duration_sec=WARN_THROTTLE_SEC)
+                model = self._reading_model
+            if len(self._reading_models) >= READING_MODELS_KEPT:
+                self._reading_models.clear()
+            self._reading_models[translation] = model
+        self._reading_model = model
+        return model
+
+    def _elastic_twist_at(self, rotation: float, translation: float) -> float:
+        """A twist-only solve (no centerline) following the branch; rad."""
+        sol = solve(self._tubes, rotation, translation, samples=0, model=self._value('model'),
+                    previous=self._follow)
+        self._follow = sol
+        return sol.distal_twist
+
+    def _relax_history(self) -> None:
+        rotation, translation = self._target
+        self._history.relax(rotation, translation, self._elastic_twist_at(rotation, translation))
+        self._history_resets += 1
+
+    def _on_reset_history(self, request, response):
+        if self._history is None:
+            response.success = True
+            response.message = ('reading.model is none: the disk reading is the elastic twist, '
+                                'there is no history to relax')
+            return response
+        try:
+            self._relax_history()
+        except Exception as exc:  # never raise out of a callback
+            response.success = False
+            response.message = f'cannot relax the history: {exc}'.replace('\n', ' ')
+            return response
+        if self._pending is None:
+            self._pending = PendingPrediction(*self._target, self._now(), from_command=False)
+        state = self._history.state
+        response.success = True
+        response.message = (f'history relaxed at elastic twist {state.elastic_twist!r} rad, '
+                            f'reading {state.reading!r} rad')
+        self.get_logger().info(response.message)
+        return response
+
     # --- parameters -----------------------------------------------------------------------
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        result = refuse_bad_changes(PARAMETERS, parameters)
-        if not result.successful:
-            return result
+        for specs in (PARAMETERS, reading_parameters.READING_PARAMETERS):
+            result = refuse_bad_changes(specs, parameters)
+            if not result.successful:
+                return result
         result = tube_parameters.check_tube_change(self, parameters)
         if not result.successful:
             return result
@@ -171,9 +296,11 @@ class ModelNode(Node):
                 low, high = tubes.translation_limits
                 raise TubeError('translation_limits', f'[{low}, {high}] m would exclude the '
                                 f'current translation {translation} m') from None
+            reading_parameters.reading_model(reading_parameters.reading_values(self, parameters),
+                                             tubes, translation)
             # A trial solve: a change that the core cannot solve is refused here.
             solve(tubes, rotation, translation, samples=values['samples'], model=values['model'])
-        except TubeError as exc:
+        except (TubeError, ConfigError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         except Exception as exc:  # never raise out of a callback
             return SetParametersResult(successful=False,
@@ -184,12 +311,22 @@ class ModelNode(Node):
         names = {p.name for p in parameters}
         if 'diagnostics_period' in names:
             self._make_diag_timer()
-        if not tube_parameters.touches_tubes(parameters) and not names & set(_PREDICTION_PARAMETERS):
+        if 'marker_rate' in names:
+            self._marker_rate = self._value('marker_rate')
+            self._marker_next = 0.0
+        reading = reading_parameters.touches_reading(parameters)
+        if (not tube_parameters.touches_tubes(parameters) and not reading
+                and not names & set(_PREDICTION_PARAMETERS)):
             return
         tubes = tube_parameters.tube_set_from_node(self)
         if tubes != self._tubes or 'model' in names:
             self._follow = None
+        if tubes != self._tubes or 'frame_id' in names:
+            self._marker_clear = True
+        tubes_changed = tubes != self._tubes
         self._tubes = tubes
+        if reading or tubes_changed or 'model' in names:
+            self._use_reading(reading_parameters.reading_values(self))
         self._pending = PendingPrediction(*self._target, self._now(), from_command=False)
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value!r}' for p in parameters) + '; new prediction published')
@@ -221,6 +358,13 @@ class ModelNode(Node):
             self._superseded += 1
         self._pending = PendingPrediction(rotation, translation, stamp)
         self._accepted += 1
+        if self._history is not None:
+            try:
+                self._history.push(rotation, translation)
+            except Exception as exc:  # validated already; a core failure must not kill the node
+                self._solve_failures += 1
+                self.get_logger().error(f'twist solve for the reading history failed: {exc}',
+                                        throttle_duration_sec=WARN_THROTTLE_SEC)
 
     def _guarded(self, topic: str, parse, msg) -> None:
         try:
@@ -266,11 +410,23 @@ class ModelNode(Node):
                                     throttle_duration_sec=WARN_THROTTLE_SEC)
             return False
         self._solution = self._follow = sol
+        self._solution_stamp = pending.stamp
         self._solve_time_max = max(self._solve_time_max, sol.solve_time)
+        reading = sol.distal_twist
+        if self._history is not None:
+            try:
+                reading = self._history.commit(pending.rotation, pending.translation,
+                                               sol.distal_twist).reading
+            except Exception as exc:  # a core failure must not kill the node
+                self._solve_failures += 1
+                self.get_logger().error(f'reading history failed: {exc}',
+                                        throttle_duration_sec=WARN_THROTTLE_SEC)
+        self._disk_reading = reading
         sec, nsec = pending.stamp
         frame = self._value('frame_id')
         try:
             self._pub_twist.publish(convert.encode_float64(sol.distal_twist))
+            self._pub_reading.publish(convert.encode_float64(reading))
             self._pub_path.publish(convert.encode_path(sec, nsec, frame, sol.positions,
                                                        sol.quaternions))
             self._pub_frames.publish(convert.encode_pose_array(sec, nsec, frame, sol.positions,
@@ -283,20 +439,62 @@ class ModelNode(Node):
                                         throttle_duration_sec=WARN_THROTTLE_SEC)
             return False
         self._published += 1
+        self._marker_due = self._marker_rate > 0.0
+        return True
+
+    def publish_markers(self, now: float) -> bool:
+        """Draw the last prediction on /ctr/model/tubes if it is not drawn yet and the
+        marker rate allows it at ``now`` (time.monotonic()); True if published.
+        """
+        sol = self._solution
+        if not self._marker_due or now < self._marker_next or sol is None:
+            return False
+        self._marker_due = False
+        started = time.perf_counter()
+        try:
+            specs = markers.marker_specs(sol, sol.tubes,
+                                         None if self._history is None else self._disk_reading,
+                                         clear=self._marker_clear)
+            data = convert.encode_marker_array(*self._solution_stamp, self._value('frame_id'),
+                                               specs)
+            self._pub_tubes.publish(data)
+        except Exception as exc:  # e.g. the context shut down mid-publish
+            if self.context.ok():
+                self.get_logger().error(f'publishing markers failed: {exc}',
+                                        throttle_duration_sec=WARN_THROTTLE_SEC)
+            return False
+        self._marker_clear = False
+        self._marker_next = now + 1.0 / self._marker_rate
+        self._markers_published += 1
+        self._marker_bytes = len(data)
+        self._marker_time += time.perf_counter() - started
         return True
 
     def spin(self) -> None:
-        """Run until shutdown: wait for one callback, take every queued command, solve the
-        newest once, publish; repeat.
+        """Run until shutdown: wait for a command (or a service request or timer), take
+        every queued command, solve the newest once, publish; draw markers when due;
+        repeat.
         """
         executor = SingleThreadedExecutor()
         executor.add_node(self)
+        intake = self._intake
         try:
             while self.context.ok():
+                other = False
                 if self._pending is None:
-                    executor.spin_once(timeout_sec=0.5)
-                self._intake.drain()
+                    timeout = IDLE_WAIT_SEC
+                    if self._marker_due:
+                        timeout = min(timeout, self._marker_next - time.monotonic())
+                    if timeout > 0.0:
+                        if intake.available:
+                            other = intake.wait(timeout)
+                        else:
+                            executor.spin_once(timeout_sec=timeout)
+                intake.drain()
+                if other:   # a service request or a timer: the executor runs it
+                    executor.spin_once(timeout_sec=0)
                 self.solve_pending()
+                self.publish_markers(time.monotonic())
         finally:
             executor.shutdown(timeout_sec=0.5)
 
@@ -316,6 +514,7 @@ class ModelNode(Node):
                 'rotation': sol.rotation,
                 'translation': sol.translation,
                 'distal_twist': sol.distal_twist,
+                'disk_reading': self._disk_reading,
                 'solve_time_ms': sol.solve_time * 1e3,
             })
         values.update({
@@ -328,13 +527,38 @@ class ModelNode(Node):
             'commands_rejected': self._rejected.total,
             'predictions_published': self._published,
             'solve_failures': self._solve_failures,
+            'marker_rate': self._marker_rate,
+            'markers_published': self._markers_published,
+            'marker_time_total_ms': self._marker_time * 1e3,
+            'marker_message_bytes': self._marker_bytes,
         })
+        values.update(self._reading_diagnostics())
         for subject, count in sorted(self._rejected.by_subject.items()):
             values[f'rejected.{subject}'] = count
         for kind, count in sorted(self._rejected_kinds.items()):
             values[f'rejected_kind.{kind}'] = count
         if self._rejected.last:
             values['last_rejection'] = self._rejected.last
+        return values
+
+    def _reading_diagnostics(self) -> dict:
+        history = self._history
+        values = {'reading_model': self._reading_values['reading.model']}
+        if history is None or history.state is None:
+            values['reading_elements'] = 0
+            return values
+        state = history.state
+        model = self._reading_model
+        values.update({
+            'reading_elements': 0 if model is None else model.size,
+            'reading_state_elastic_twist': state.elastic_twist,
+            'reading_state_reading': state.reading,
+            'reading_offset': state.offset,
+            'reading_history_steps': history.steps,
+            'reading_history_solves': history.solves,
+            'reading_history_resets': self._history_resets,
+            'reading_failures': self._reading_failures,
+        })
         return values
 
     def _publish_diagnostics(self) -> None:

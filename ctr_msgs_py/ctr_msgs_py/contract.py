@@ -46,9 +46,11 @@ TWIST_TARGET = '/ctr/twist_target'
 
 # model outputs
 MODEL_DISTAL_TWIST = '/ctr/model/distal_twist'
+MODEL_DISK_READING = '/ctr/model/disk_reading'
 MODEL_CENTERLINE = '/ctr/model/centerline'
 MODEL_FRAMES = '/ctr/model/frames'
 MODEL_JOINT_STATES = '/ctr/model/joint_states'
+MODEL_TUBES = '/ctr/model/tubes'
 DIAGNOSTICS = '/diagnostics'
 
 # rig outputs
@@ -72,10 +74,10 @@ data point); volatile so a late-joining node never acts on a stale command; dept
 absorbs a burst from a script without blocking it."""
 
 PREDICTION_QOS = _reliable(10)
-"""Model predictions (twist, centerline, frames, model joint states): reliable so a
-recorded bag holds every prediction paired with its command; volatile because a
-prediction is only meaningful for the command that caused it; depth 10 lets a slow
-viewer (RViz) fall behind briefly without the model blocking."""
+"""Model predictions (twist, disk reading, centerline, frames, model joint states, tube
+markers): reliable so a recorded bag holds every prediction paired with its command;
+volatile because a prediction is only meaningful for the command that caused it; depth 10
+lets a slow viewer (RViz) fall behind briefly without the model blocking."""
 
 STATE_QOS = _reliable(10)
 """Rig measurements (joint states, disk readings, controller status): reliable because
@@ -120,13 +122,20 @@ TOPICS: tuple[Topic, ...] = (
     Topic(TWIST_TARGET, 'std_msgs/msg/Float64', 'user -> controller', 'COMMAND_QOS',
           'desired distal twist (disk reading), rad'),
     Topic(MODEL_DISTAL_TWIST, 'std_msgs/msg/Float64', 'model -> user', 'PREDICTION_QOS',
-          'predicted relative twist at the distal end (what the disk reads), rad'),
+          'predicted elastic twist at the distal end (relative twist of the frictionless '
+          'tubes), rad'),
+    Topic(MODEL_DISK_READING, 'std_msgs/msg/Float64', 'model -> user', 'PREDICTION_QOS',
+          'predicted disk reading (the elastic twist through the reading model and its '
+          'history; the elastic twist itself with reading.model none), rad, one per prediction'),
     Topic(MODEL_CENTERLINE, 'nav_msgs/msg/Path', 'model -> user', 'PREDICTION_QOS',
           f'predicted centerline, base to tip, poses in {DEFAULT_FRAME_ID!r}, m'),
     Topic(MODEL_FRAMES, 'geometry_msgs/msg/PoseArray', 'model -> user', 'PREDICTION_QOS',
           'predicted material frames along the centerline (same samples as the centerline)'),
     Topic(MODEL_JOINT_STATES, 'sensor_msgs/msg/JointState', 'model -> user', 'PREDICTION_QOS',
           'joint values the latest prediction was made for (rad, m)'),
+    Topic(MODEL_TUBES, 'visualization_msgs/msg/MarkerArray', 'model -> user', 'PREDICTION_QOS',
+          'the predicted robot for RViz: tube bodies of their outer diameters along the '
+          'centerline, tip frame arrows, twist text; at most marker_rate a second'),
     Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'model, rig -> user',
           'DIAGNOSTICS_QOS', 'solver and rig health: stability margin, rejected commands, timing'),
     Topic(RIG_JOINT_STATES, 'sensor_msgs/msg/JointState', 'rig -> user, controller', 'STATE_QOS',

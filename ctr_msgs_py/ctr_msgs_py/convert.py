@@ -18,12 +18,17 @@ Stamps are (sec: int32, nanosec: uint32), e.g. ``clock.now().seconds_nanoseconds
 Positions m, quaternions (x, y, z, w), joint values rad or m. Values are written as given
 (NaN included): validation is the caller's job.
 
+Markers (visualization_msgs/MarkerArray) are described by :class:`MarkerSpec` (the fields
+a marker of this project sets; every other field is empty or zero) and encoded by
+:func:`encode_marker_array`, all markers sharing one header.
+
 The ``*_msg`` builders make message objects for low-rate topics (diagnostics, status).
 """
 from __future__ import annotations
 
 import struct
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -157,6 +162,105 @@ def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
     offset = _float64_sequence(parts, offset, velocities, 'velocities')
     _float64_sequence(parts, offset, efforts, 'efforts')
     return b''.join(parts)
+
+
+# --- visualization_msgs/MarkerArray ---------------------------------------------------------
+
+_IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """One visualization_msgs/Marker: what a marker of this project sets.
+
+    ns, id: the marker's identity (a later marker with the same pair replaces it).
+    type, action: the Marker constants (e.g. LINE_STRIP = 4, ADD = 0, DELETEALL = 3).
+    pose: (x, y, z, qx, qy, qz, qw), m; scale: (x, y, z), m (meaning depends on the type);
+    color: (r, g, b, a) in [0, 1]; points: (N, 3) m or empty; text: UTF-8.
+    lifetime (0: forever), frame_locked, per-point colors, textures, UV coordinates and
+    meshes are left empty.
+    """
+
+    ns: str
+    id: int
+    type: int
+    action: int = 0
+    pose: tuple = _IDENTITY_POSE
+    scale: tuple = (1.0, 1.0, 1.0)
+    color: tuple = (1.0, 1.0, 1.0, 1.0)
+    points: Any = ()
+    text: str = ''
+
+
+class _Cdr:
+    """Plain CDR writer: parts and the offset from the end of the encapsulation header."""
+
+    __slots__ = ('parts', 'offset')
+
+    def __init__(self):
+        self.parts: list[bytes] = [_ENCAPSULATION]
+        self.offset = 0
+
+    def put(self, alignment: int, data: bytes) -> None:
+        pad = -self.offset % alignment
+        if pad:
+            self.parts.append(bytes(pad))
+        self.parts.append(data)
+        self.offset += pad + len(data)
+
+    def string(self, data: bytes) -> None:
+        self.put(4, struct.pack('<I', len(data) + 1) + data + b'\0')
+
+
+_MARKER_FIXED = struct.Struct('<3i')          # id, type, action
+_MARKER_GEOMETRY = struct.Struct('<10d4f')   # pose (7), scale (3); color (4 float32)
+# After the color (offset 4-aligned): lifetime (int32, uint32), frame_locked (bool).
+_MARKER_LIFETIME = struct.pack('<iI', 0, 0) + b'\0'
+_EMPTY_STRING = struct.pack('<I', 1) + b'\0'
+
+
+def _marker(out: _Cdr, head: bytes, marker: MarkerSpec) -> None:
+    out.put(4, head)
+    out.string(_utf8(marker.ns, 'ns'))
+    try:
+        out.put(4, _MARKER_FIXED.pack(marker.id, marker.type, marker.action))
+        geometry = _MARKER_GEOMETRY.pack(*marker.pose, *marker.scale, *marker.color)
+    except struct.error as exc:
+        raise ValueError(f'marker {marker.ns!r} {marker.id!r}: {exc}') from None
+    out.put(8, geometry[:80])                # pose and scale, float64
+    out.put(4, geometry[80:])                # color, float32
+    out.put(4, _MARKER_LIFETIME)
+    points = np.asarray(marker.points, dtype='<f8')
+    if points.size == 0:
+        out.put(4, b'\0\0\0\0')
+    else:
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f'points: expected shape (N, 3), got {points.shape}')
+        out.put(4, struct.pack('<I', len(points)))
+        out.put(8, points.tobytes())
+    out.put(4, b'\0\0\0\0')                  # colors: empty
+    out.put(4, _EMPTY_STRING)                 # texture_resource
+    # texture (sensor_msgs/CompressedImage): header (stamp 0, frame ''), format '', no data
+    out.put(4, b'\0' * 8 + _EMPTY_STRING)
+    out.put(4, _EMPTY_STRING)
+    out.put(4, b'\0\0\0\0')                  # texture data: empty
+    out.put(4, b'\0\0\0\0')                  # uv_coordinates: empty
+    out.string(_utf8(marker.text, 'text'))
+    out.put(4, _EMPTY_STRING)                 # mesh_resource
+    out.put(4, _EMPTY_STRING)                 # mesh_file.filename
+    out.put(4, b'\0\0\0\0')                  # mesh_file.data: empty
+    out.put(1, b'\0')                         # mesh_use_embedded_materials
+
+
+def encode_marker_array(stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                        markers: Sequence[MarkerSpec]) -> bytes:
+    """visualization_msgs/msg/MarkerArray; every marker carries this header."""
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    out = _Cdr()
+    out.put(4, struct.pack('<I', len(markers)))
+    for marker in markers:
+        _marker(out, head, marker)
+    return b''.join(out.parts)
 
 
 # --- message objects for low-rate topics ------------------------------------------------

@@ -1,0 +1,98 @@
+"""The history of the disk reading through every accepted command, at the cost of its
+turning points.
+
+The reading model (``ctr_model.mechanics.reading``) is rate-independent: after a monotone
+move of the elastic twist its state depends only on where the move ends. Along a
+monotone move of the rotation at one translation the elastic twist is monotone too (a
+continued equilibrium moves with the input, and a snap jumps in the direction of travel),
+so the commands inside such a move change nothing that its last command does not. The
+history therefore solves the elastic twist (a twist-only solve, following the branch) of
+the commands where the rotation turns back or the translation changes, and of the newest
+command, whose full prediction supplies it; the commands in between are skipped, whether
+they were predicted or superseded. Replaying only the turning points of a path gives
+the state of the whole path.
+
+Pure Python over the core: the owner supplies ``model_at(translation)`` (the reading model
+at a translation, m) and ``elastic_twist_at(rotation, translation)`` (rad, following the
+branch of the last solve).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .mechanics import ReadingModel, ReadingState, advance, relaxed_state
+
+__all__ = ['ReadingHistory']
+
+
+def _sign(value: float) -> int:
+    return (value > 0.0) - (value < 0.0)
+
+
+class ReadingHistory:
+    """Where the reading's history stands, advanced command by command.
+
+    ``state`` is the ReadingState at the ``anchor`` input (rotation rad, translation m);
+    ``pending`` is the newest command not folded in yet, reached from the anchor by one
+    monotone move. ``steps`` counts the moves folded in, ``solves`` the twist-only solves
+    they needed.
+    """
+
+    def __init__(self, model_at: Callable[[float], ReadingModel],
+                 elastic_twist_at: Callable[[float, float], float]):
+        self.model_at = model_at
+        self.elastic_twist_at = elastic_twist_at
+        self.state: ReadingState | None = None
+        self.anchor: tuple[float, float] | None = None
+        self.pending: tuple[float, float] | None = None
+        self._direction = 0
+        self.steps = 0
+        self.solves = 0
+
+    def relax(self, rotation: float, translation: float, elastic_twist: float) -> ReadingState:
+        """Forget the path: every play centred on ``elastic_twist`` (rad) at this input."""
+        self.state = relaxed_state(self.model_at(translation), elastic_twist)
+        self.anchor = (rotation, translation)
+        self.pending = None
+        self._direction = 0
+        return self.state
+
+    def push(self, rotation: float, translation: float) -> None:
+        """An accepted command (the joint values it leaves the robot at)."""
+        if self.state is None:
+            return
+        pending = self.pending
+        if pending is not None:
+            anchor = self.anchor
+            if translation == pending[1] == anchor[1]:
+                step = _sign(rotation - pending[0])
+                if step == 0 or self._direction == 0 or step == self._direction:
+                    self._direction = self._direction or step
+                    self.pending = (rotation, translation)
+                    return
+            self.solves += 1
+            self._fold(pending, self.elastic_twist_at(*pending))   # a turning point
+        self.pending = (rotation, translation)
+        anchor = self.anchor
+        self._direction = _sign(rotation - anchor[0]) if translation == anchor[1] else 0
+
+    def commit(self, rotation: float, translation: float, elastic_twist: float) -> ReadingState | None:
+        """The newest command was solved, its elastic twist ``elastic_twist`` (rad): fold
+        it in (a prediction not made for a command, e.g. after a parameter change, moves
+        nothing). Returns the state.
+        """
+        if self.state is None:
+            return None
+        if self.pending is not None and self.pending != (rotation, translation):
+            self.solves += 1
+            self._fold(self.pending, self.elastic_twist_at(*self.pending))
+        if self.pending is not None or (rotation, translation) != self.anchor:
+            self._fold((rotation, translation), elastic_twist)
+        return self.state
+
+    def _fold(self, joints: tuple[float, float], elastic_twist: float) -> None:
+        self.state = advance(self.model_at(joints[1]), self.state, elastic_twist)
+        self.anchor = joints
+        self.pending = None
+        self._direction = 0
+        self.steps += 1
