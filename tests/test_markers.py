@@ -287,3 +287,13 @@ def test_raw_marker_message_decodes_as_sent(node):
     assert m.client.wait_for(lambda: bool(m.tubes_raw))
     msg = deserialize_message(m.tubes_raw[-1], MarkerArray)
     assert msg.markers and msg.markers[-1].ns == markers.TWIST_NS
+
+
+def test_reset_history_without_a_reading_model(node):
+    from std_srvs.srv import Trigger
+
+    response = node.call(Trigger, 'reset_history', Trigger.Request())
+    assert response.success
+    assert response.message == ('reading.model is none: the disk reading is the elastic twist, '
+                                'there is no history to relax')
+    assert node.wait_status(lambda v: 'reading_model' in v)['reading_model'] == 'none'

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from rclpy.exceptions import ParameterUninitializedException
+from rclpy.parameter import Parameter
 
 from ctr_msgs_py.node import declare_parameters
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
@@ -24,7 +25,7 @@ from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 from .mechanics import READING_KINDS, ReadingModel, TubeError
 
 __all__ = ['READING_PARAMETERS', 'declare_reading_parameters', 'reading_values', 'touches_reading',
-           'reading_model']
+           'as_declared_type', 'reading_model']
 
 _CONTACT_SCALARS = ('reading.contact.phase', 'reading.contact.stability_number',
                     'reading.contact.transmission_number')
@@ -73,6 +74,19 @@ def reading_values(node, changes: Iterable = ()) -> dict:
         if parameter.name in values:
             values[parameter.name] = parameter.value
     return values
+
+
+def as_declared_type(parameter: Parameter) -> Parameter:
+    """``parameter`` (a ``reading.*`` one) with integers turned into the doubles its spec
+    expects, so ``ros2 param set /ctr_model reading.linear_weight 1`` works.
+    """
+    kind = READING_PARAMETERS[parameter.name].kind
+    if kind == 'float' and parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if kind == 'float_list' and parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in parameter.value])
+    return parameter
 
 
 def touches_reading(parameters: Iterable) -> bool:
