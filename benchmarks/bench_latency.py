@@ -284,6 +284,49 @@ def summarize(rate, sent, received) -> dict:
             'p99_last_quarter': pct(quarter, 99)}
 
 
+def intake_cost(domain: int, count: int = 2000) -> tuple[float, float]:
+    """Mean s to wake for and take one queued command, in one process: the model node's way
+    (CommandIntake: its kept wait set, then a take) and rclpy's ``executor.spin_once``."""
+    from ctr_model.command_intake import CommandIntake
+    from std_msgs.msg import Float64
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node('bench_intake', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    got = []
+    subs = [node.create_subscription(Float64, f'/bench/intake_{k}', got.append,
+                                     contract.COMMAND_QOS) for k in range(3)]
+    node.create_timer(1.0, lambda: None)      # as the node's diagnostics timer
+    pub = node.create_publisher(Float64, '/bench/intake_0', contract.COMMAND_QOS)
+    intake = CommandIntake(subs, node=node)
+    data = convert.encode_float64(1.0)
+    deadline = time.monotonic() + 10.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+
+    def mean(take_one) -> float:
+        start = time.perf_counter()
+        for _ in range(count):
+            pub.publish(data)
+            before = len(got)
+            while len(got) == before:
+                take_one()
+        return (time.perf_counter() - start) / count
+
+    def own() -> None:
+        intake.wait(0.5)
+        intake.drain()
+    try:
+        mean(own)                                   # warm up
+        return mean(own), mean(lambda: executor.spin_once(timeout_sec=0.5))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 def _delta(after: dict, before: dict, key: str) -> float:
     return float(after.get(key, 'nan')) - float(before.get(key, 'nan'))
 
@@ -347,11 +390,12 @@ def _bench(args, domain: int) -> int:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-    report(args, rows, marker_rate)
+    intake = intake_cost(domain)
+    report(args, rows, marker_rate, intake)
     return 0
 
 
-def report(args, rows, marker_rate) -> None:
+def report(args, rows, marker_rate, intake) -> None:
     echo = {r['rate']: r for r in rows if r['case'] == 'echo'}
     off = {r['rate']: r for r in rows if r['case'] == 'markers off'}
     print(f'model node latency, command published -> Path received ({args.samples} samples, '
@@ -385,6 +429,10 @@ def report(args, rows, marker_rate) -> None:
                   f"(build, encode, publish; {r['markers']:.0f} marker messages), "
                   f"{size} bytes a message, {per_minute:.1f} MB a minute in a bag at "
                   f"{marker_rate:g} Hz; last solve {r['solve_ms']:.3f} ms")
+    own, spin = intake
+    print(f'wake for and take one command (publish included, one process): executor.spin_once '
+          f'{spin / own:.1f}x the node\'s own wait set and take ({spin * 1e6:.0f} us against '
+          f'{own * 1e6:.0f} us on this machine)')
 
 
 if __name__ == '__main__':
