@@ -297,3 +297,16 @@ def test_reset_history_without_a_reading_model(node):
     assert response.message == ('reading.model is none: the disk reading is the elastic twist, '
                                 'there is no history to relax')
     assert node.wait_status(lambda v: 'reading_model' in v)['reading_model'] == 'none'
+
+
+def test_a_command_that_does_not_decode_is_rejected(node):
+    m = node
+    before = int(m.wait_status(lambda v: 'commands_rejected' in v)['commands_rejected'])
+    data = convert.encode_joint_state(1, 2, contract.JOINT_NAMES, (0.5, 0.01))
+    m.pub_joint.publish(data[:40])
+    values = m.wait_status(lambda v: int(v['commands_rejected']) == before + 1)
+    assert values['last_rejection'] == ('/ctr/joint_commands: cannot read the command (JointState: '
+                                        'cannot decode (a string runs past the end of the data))')
+    m.mark()
+    stamp = m.send_joint_state(contract.JOINT_NAMES, (0.2, 0.0))
+    m.wait_prediction(0.2, 0.0, stamp)

@@ -178,12 +178,16 @@ class ModelNode(Node):
         self._pub_tubes = self.create_publisher(MarkerArray, contract.MODEL_TUBES, qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS,
                                                contract.DIAGNOSTICS_QOS)
+        # Raw subscriptions: the commands are decoded by ctr_msgs_py.convert, not built as
+        # rclpy message objects (which costs several times the decode).
         cq = contract.COMMAND_QOS
         self._intake = CommandIntake([
-            self.create_subscription(JointState, contract.JOINT_COMMANDS, self._on_joint_state, cq),
-            self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, cq),
+            self.create_subscription(JointState, contract.JOINT_COMMANDS, self._on_joint_state, cq,
+                                     raw=True),
+            self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, cq,
+                                     raw=True),
             self.create_subscription(Float64, contract.TRANSLATION_COMMAND, self._on_translation,
-                                     cq),
+                                     cq, raw=True),
         ], node=self)
         self.create_service(Trigger, '~/reset_history', self._on_reset_history)
         self._diag_timer = None
@@ -374,31 +378,37 @@ class ModelNode(Node):
                 self.get_logger().error(f'twist solve for the reading history failed: {exc}',
                                         throttle_duration_sec=WARN_THROTTLE_SEC)
 
-    def _guarded(self, topic: str, parse, msg) -> None:
+    def _guarded(self, topic: str, parse, data: bytes) -> None:
+        """Decode and validate one command (``parse(data)`` -> (JointCommand, stamp or
+        None)); accept it or count and log the rejection.
+        """
         try:
-            command = parse(msg)
+            command, stamp = parse(data)
         except CommandRejected as exc:
             self._reject(topic, exc)
             return
         except Exception as exc:  # a message validation did not foresee: reject, never raise
             self._reject(topic, CommandRejected(topic, f'cannot read the command ({exc})'))
             return
-        stamp = None
-        header = getattr(msg, 'header', None)
-        if header is not None and (header.stamp.sec or header.stamp.nanosec):
-            stamp = (header.stamp.sec, header.stamp.nanosec)
         self._accept(command, stamp or self._now())
 
-    def _on_joint_state(self, msg) -> None:
-        self._guarded(contract.JOINT_COMMANDS,
-                      lambda m: validate.from_joint_state(m, self._tubes.translation_limits), msg)
+    def _joint_state(self, data: bytes):
+        msg = convert.decode_joint_state(data)
+        stamp = msg.stamp if msg.stamp[0] or msg.stamp[1] else None
+        return validate.from_joint_state(msg, self._tubes.translation_limits), stamp
 
-    def _on_rotation(self, msg) -> None:
-        self._guarded(contract.ROTATION_COMMAND, validate.from_rotation, msg)
+    def _on_joint_state(self, data: bytes) -> None:
+        self._guarded(contract.JOINT_COMMANDS, self._joint_state, data)
 
-    def _on_translation(self, msg) -> None:
+    def _on_rotation(self, data: bytes) -> None:
+        self._guarded(contract.ROTATION_COMMAND,
+                      lambda d: (validate.from_rotation(convert.decode_float64(d)), None), data)
+
+    def _on_translation(self, data: bytes) -> None:
         self._guarded(contract.TRANSLATION_COMMAND,
-                      lambda m: validate.from_translation(m, self._tubes.translation_limits), msg)
+                      lambda d: (validate.from_translation(convert.decode_float64(d),
+                                                           self._tubes.translation_limits), None),
+                      data)
 
     # --- solve and publish ----------------------------------------------------------------
 

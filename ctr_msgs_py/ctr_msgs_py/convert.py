@@ -22,6 +22,9 @@ Markers (visualization_msgs/MarkerArray) are described by :class:`MarkerSpec` (t
 a marker of this project sets; every other field is empty or zero) and encoded by
 :func:`encode_marker_array`, all markers sharing one header.
 
+``decode_joint_state`` and ``decode_float64`` read commands from the bytes a raw
+subscription takes, without building rclpy message objects.
+
 The ``*_msg`` builders make message objects for low-rate topics (diagnostics, status).
 """
 from __future__ import annotations
@@ -29,7 +32,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -162,6 +165,82 @@ def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
     offset = _float64_sequence(parts, offset, velocities, 'velocities')
     _float64_sequence(parts, offset, efforts, 'efforts')
     return b''.join(parts)
+
+
+# --- decoding commands ------------------------------------------------------------------------
+
+
+class JointStateFields(NamedTuple):
+    """What a command reads of a sensor_msgs/JointState: header stamp (sec, nanosec),
+    frame_id, and the names and positions (velocity and effort are not read).
+    """
+
+    stamp: tuple[int, int]
+    frame_id: str
+    name: tuple
+    position: tuple
+
+
+_ORDERS = {1: '<', 0: '>'}   # CDR encapsulation byte 1: little or big endian
+_U32 = {k: struct.Struct(o + 'I') for k, o in _ORDERS.items()}
+_STAMP = {k: struct.Struct(o + 'iI') for k, o in _ORDERS.items()}
+
+
+def _encapsulation(data: Any, what: str) -> int:
+    if not isinstance(data, bytes) or len(data) < 4 or data[0] != 0 or data[1] not in _ORDERS:
+        raise ValueError(f'{what}: not CDR data')
+    return data[1]
+
+
+def _string(data: bytes, offset: int, u32: struct.Struct) -> tuple[str, int]:
+    """(the string at ``offset``, the offset after it); offsets from the buffer's start."""
+    offset += -offset % 4          # the body starts 4-aligned after the 4-byte header
+    (size,) = u32.unpack_from(data, offset)
+    start, end = offset + 4, offset + 4 + size
+    if size == 0 or end > len(data):
+        raise struct.error('a string runs past the end of the data')
+    return data[start:end - 1].split(b'\0', 1)[0].decode('utf-8'), end   # C string: to its NUL
+
+
+def decode_joint_state(data: bytes) -> JointStateFields:
+    """sensor_msgs/msg/JointState from its CDR bytes (what a raw subscription takes), as
+    rclpy would read it, for the fields a command uses. ValueError ``JointState: reason``
+    for bytes that are not one (truncated, not UTF-8, ...).
+    """
+    order = _encapsulation(data, 'JointState')
+    u32 = _U32[order]
+    try:
+        stamp = _STAMP[order].unpack_from(data, 4)
+        frame, offset = _string(data, 12, u32)
+        offset += -offset % 4
+        (count,) = u32.unpack_from(data, offset)
+        offset += 4
+        if 5 * count > len(data) - offset:
+            raise struct.error(f'{count} names cannot fit')
+        names = []
+        for _ in range(count):
+            name, offset = _string(data, offset, u32)
+            names.append(name)
+        offset += -offset % 4
+        (count,) = u32.unpack_from(data, offset)
+        offset += 4
+        positions = ()
+        if count:
+            offset += -(offset - 4) % 8     # alignment counts from the end of the header
+            if 8 * count > len(data) - offset:
+                raise struct.error(f'{count} positions cannot fit')
+            positions = struct.unpack_from(f'{_ORDERS[order]}{count}d', data, offset)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'JointState: cannot decode ({exc})') from None
+    return JointStateFields(stamp, frame, tuple(names), positions)
+
+
+def decode_float64(data: bytes) -> float:
+    """std_msgs/msg/Float64 from its CDR bytes; ValueError ``Float64: reason``."""
+    order = _encapsulation(data, 'Float64')
+    if len(data) < 12:
+        raise ValueError('Float64: cannot decode (8 bytes expected after the header)')
+    return struct.unpack_from(_ORDERS[order] + 'd', data, 4)[0]
 
 
 # --- visualization_msgs/MarkerArray ---------------------------------------------------------
