@@ -1,9 +1,10 @@
 """The model node ``ctr_model``: joint commands in, predicted twist, disk reading and
 centerline out.
 
-A thin shell over the core: subscription callback -> ``ctr_msgs_py.validate`` -> the
-newest command waits -> ``ctr_model.mechanics.solve`` -> ``ctr_msgs_py.convert`` encoders
--> publish. Topics, joint names and QoS are those of ``ctr_msgs_py.contract``.
+A thin shell over the core: raw command bytes -> ``ctr_msgs_py.convert`` decoders ->
+``ctr_msgs_py.validate`` -> the newest command waits -> ``ctr_model.mechanics.solve`` ->
+``ctr_msgs_py.convert`` encoders -> publish. Topics, joint names and QoS are those of
+``ctr_msgs_py.contract``.
 
 Latest wins: callbacks only validate and keep the newest command; the spin loop waits on
 its own wait set, takes every command already queued
