@@ -9,9 +9,10 @@ and an echo node (this script with ``--echo``): a trivial node that answers each
 on its own topics with a Path of the same size, taking commands the way the model node
 does (:class:`ctr_model.command_intake.CommandIntake`), so it is the floor any Python node
 of this stack pays: DDS both ways, the wake-up, the take and one publish. From this
-process, JointState commands go out at each rate for ``--duration`` seconds, to the echo
-node, to the model node with markers off (``marker_rate`` 0) and to the model node with
-markers on (the default rate), one after the other for each rate. The send time
+process, JointState commands go out at each rate for ``--duration`` seconds to each of
+three cases: the echo node, the model node with markers off (``marker_rate`` 0) and the
+model node with markers on (its default rate). The cases take turns in blocks of
+``--block`` seconds, so load from elsewhere on the machine falls on all of them alike. The send time
 (CLOCK_REALTIME, ns) is the command's header stamp; both nodes stamp their Path with it,
 so every Path pairs with its command. The benchmark paces with sleeps and collects the
 Paths every 20 ms by taking them from a deep subscription, with the reception time the
@@ -245,10 +246,11 @@ class Bench:
         rx.take_all()
         last = sent[-1]
         self.spin_until(lambda: any(s >= last for s, _ in rx.received), 2.0)
-        end = time.monotonic() + 0.2   # let stragglers in
+        end = time.monotonic() + 0.1   # let stragglers in
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.02)
-        return summarize(rate, sent, rx.received)
+        rx.take_all()
+        return sent, list(rx.received)
 
     def close(self):
         self.executor.shutdown()
@@ -256,8 +258,8 @@ class Bench:
         rclpy.try_shutdown(context=self.context)
 
 
-def summarize(rate, sent, received) -> dict:
-    sent_arr = np.array(sent, dtype=np.int64)
+def latencies(sent, received) -> tuple[np.ndarray, int, int]:
+    """(latency of each answered command, ms; commands predicted; commands lost) of one block."""
     rx = sorted(received, key=lambda r: r[1])
     stamps = np.array([s for s, _ in rx], dtype=np.int64)
     times = np.array([t for _, t in rx], dtype=np.int64)
@@ -266,19 +268,29 @@ def summarize(rate, sent, received) -> dict:
     newest = np.maximum.accumulate(stamps) if len(stamps) else stamps
     latency = []
     lost = 0
-    for stamp in sent_arr:
+    for stamp in sent:
         j = np.searchsorted(newest, stamp, side='left')
         if j >= len(newest):
             lost += 1
             continue
         latency.append((times[j] - stamp) / 1e6)
-    latency = np.array(latency)
-    quarter = latency[-max(1, len(latency) // 4):] if len(latency) else latency
+    return np.array(latency), predicted, lost
+
+
+def summarize(rate, blocks) -> dict:
+    """One row from the blocks [(sent, received)] of one case at one rate."""
+    parts = [latencies(sent, received) for sent, received in blocks]
+    latency = np.concatenate([p[0] for p in parts]) if parts else np.empty(0)
+    last = parts[-max(1, len(parts) // 4):]
+    quarter = np.concatenate([p[0] for p in last]) if last else np.empty(0)
+    sent = sum(len(b[0]) for b in blocks)
+    predicted = sum(p[1] for p in parts)
+    lost = sum(p[2] for p in parts)
 
     def pct(a, q):
         return float(np.percentile(a, q)) if len(a) else float('nan')
-    return {'rate': rate, 'sent': len(sent), 'predicted': predicted,
-            'superseded': len(sent) - predicted - lost, 'lost': lost,
+    return {'rate': rate, 'sent': sent, 'predicted': predicted,
+            'superseded': sent - predicted - lost, 'lost': lost,
             'p50': pct(latency, 50), 'p99': pct(latency, 99),
             'max': float(latency.max()) if len(latency) else float('nan'),
             'p99_last_quarter': pct(quarter, 99)}
@@ -336,6 +348,8 @@ def main(argv=None) -> int:
     parser.add_argument('--rates', type=float, nargs='+', default=[100.0, 1000.0], help='Hz')
     parser.add_argument('--duration', type=float, default=5.0, help='s per rate and case')
     parser.add_argument('--samples', type=int, default=101, help='centerline samples')
+    parser.add_argument('--block', type=float, default=0.5,
+                        help='s: the cases take turns in blocks this long')
     parser.add_argument('--warmup', type=float, default=1.0, help='s at 100 Hz, not reported')
     parser.add_argument('--reading', choices=['none', 'pi'], default='none',
                         help='reading model of the model node (pi: 14 Prandtl-Ishlinskii plays)')
@@ -365,19 +379,25 @@ def _bench(args, domain: int) -> int:
         if args.warmup > 0:
             for target in ('echo', 'model'):
                 bench.run(target, 100.0, args.warmup)   # not reported: first-second transients
+        cases = (('echo', 'echo', None), ('markers off', 'model', 0.0),
+                 ('markers on', 'model', marker_rate))
+        blocks = max(1, int(round(args.duration / args.block)))
         for rate in args.rates:
-            for case, target, markers in (('echo', 'echo', None), ('markers off', 'model', 0.0),
-                                          ('markers on', 'model', marker_rate)):
-                before = {}
-                if markers is not None:
-                    bench.set_marker_rate(markers)
-                    before = dict(bench.fresh_status())
-                row = bench.run(target, rate, args.duration)
+            # The cases take turns in short blocks, so a burst of load elsewhere on the
+            # machine falls on all of them alike.
+            runs = {case: [] for case, _, _ in cases}
+            before = dict(bench.fresh_status())
+            for _ in range(blocks):
+                for case, target, markers in cases:
+                    if markers is not None:
+                        bench.set_marker_rate(markers)
+                    runs[case].append(bench.run(target, rate, args.duration / blocks))
+            after = dict(bench.fresh_status())
+            for case, _, markers in cases:
+                row = summarize(rate, runs[case])
                 row['case'] = case
-                if markers is not None:
-                    after = dict(bench.fresh_status())
-                    predictions = _delta(after, before, 'predictions_published')
-                    row['marker_ms'] = _delta(after, before, 'marker_time_total_ms') / predictions
+                if markers:
+                    row['marker_ms'] = _delta(after, before, 'marker_time_total_ms') / row['predicted']
                     row['markers'] = _delta(after, before, 'markers_published')
                     row['marker_bytes'] = int(after.get('marker_message_bytes', 0))
                     row['solve_ms'] = float(after.get('solve_time_ms', 'nan'))

@@ -327,6 +327,7 @@ class ModelNode(Node):
         if 'marker_rate' in names:
             self._marker_rate = self._value('marker_rate')
             self._marker_next = 0.0
+            self._marker_due = self._marker_due and self._marker_rate > 0.0
         reading = reading_parameters.touches_reading(parameters)
         if (not tube_parameters.touches_tubes(parameters) and not reading
                 and not names & set(_PREDICTION_PARAMETERS)):
