@@ -18,13 +18,21 @@ Stamps are (sec: int32, nanosec: uint32), e.g. ``clock.now().seconds_nanoseconds
 Positions m, quaternions (x, y, z, w), joint values rad or m. Values are written as given
 (NaN included): validation is the caller's job.
 
+Markers (visualization_msgs/MarkerArray) are described by :class:`MarkerSpec` (the fields
+a marker of this project sets; every other field is empty or zero) and encoded by
+:func:`encode_marker_array`, all markers sharing one header.
+
+``decode_joint_state`` and ``decode_float64`` read commands from the bytes a raw
+subscription takes, without building rclpy message objects.
+
 The ``*_msg`` builders make message objects for low-rate topics (diagnostics, status).
 """
 from __future__ import annotations
 
 import struct
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -157,6 +165,181 @@ def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
     offset = _float64_sequence(parts, offset, velocities, 'velocities')
     _float64_sequence(parts, offset, efforts, 'efforts')
     return b''.join(parts)
+
+
+# --- decoding commands ------------------------------------------------------------------------
+
+
+class JointStateFields(NamedTuple):
+    """What a command reads of a sensor_msgs/JointState: header stamp (sec, nanosec),
+    frame_id, and the names and positions (velocity and effort are not read).
+    """
+
+    stamp: tuple[int, int]
+    frame_id: str
+    name: tuple
+    position: tuple
+
+
+_ORDERS = {1: '<', 0: '>'}   # CDR encapsulation byte 1: little or big endian
+_U32 = {k: struct.Struct(o + 'I') for k, o in _ORDERS.items()}
+_STAMP = {k: struct.Struct(o + 'iI') for k, o in _ORDERS.items()}
+
+
+def _encapsulation(data: Any, what: str) -> int:
+    if not isinstance(data, bytes) or len(data) < 4 or data[0] != 0 or data[1] not in _ORDERS:
+        raise ValueError(f'{what}: not CDR data')
+    return data[1]
+
+
+def _string(data: bytes, offset: int, u32: struct.Struct) -> tuple[str, int]:
+    """(the string at ``offset``, the offset after it); offsets from the buffer's start."""
+    offset += -offset % 4          # the body starts 4-aligned after the 4-byte header
+    (size,) = u32.unpack_from(data, offset)
+    start, end = offset + 4, offset + 4 + size
+    if size == 0 or end > len(data):
+        raise struct.error('a string runs past the end of the data')
+    return data[start:end - 1].split(b'\0', 1)[0].decode('utf-8'), end   # C string: to its NUL
+
+
+def decode_joint_state(data: bytes) -> JointStateFields:
+    """sensor_msgs/msg/JointState from its CDR bytes (what a raw subscription takes), as
+    rclpy would read it, for the fields a command uses. ValueError ``JointState: reason``
+    for bytes that are not one (truncated, not UTF-8, ...).
+    """
+    order = _encapsulation(data, 'JointState')
+    u32 = _U32[order]
+    try:
+        stamp = _STAMP[order].unpack_from(data, 4)
+        frame, offset = _string(data, 12, u32)
+        offset += -offset % 4
+        (count,) = u32.unpack_from(data, offset)
+        offset += 4
+        if 5 * count > len(data) - offset:
+            raise struct.error(f'{count} names cannot fit')
+        names = []
+        for _ in range(count):
+            name, offset = _string(data, offset, u32)
+            names.append(name)
+        offset += -offset % 4
+        (count,) = u32.unpack_from(data, offset)
+        offset += 4
+        positions = ()
+        if count:
+            offset += -(offset - 4) % 8     # alignment counts from the end of the header
+            if 8 * count > len(data) - offset:
+                raise struct.error(f'{count} positions cannot fit')
+            positions = struct.unpack_from(f'{_ORDERS[order]}{count}d', data, offset)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'JointState: cannot decode ({exc})') from None
+    return JointStateFields(stamp, frame, tuple(names), positions)
+
+
+def decode_float64(data: bytes) -> float:
+    """std_msgs/msg/Float64 from its CDR bytes; ValueError ``Float64: reason``."""
+    order = _encapsulation(data, 'Float64')
+    if len(data) < 12:
+        raise ValueError('Float64: cannot decode (8 bytes expected after the header)')
+    return struct.unpack_from(_ORDERS[order] + 'd', data, 4)[0]
+
+
+# --- visualization_msgs/MarkerArray ---------------------------------------------------------
+
+_IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """One visualization_msgs/Marker: what a marker of this project sets.
+
+    ns, id: the marker's identity (a later marker with the same pair replaces it).
+    type, action: the Marker constants (e.g. LINE_STRIP = 4, ADD = 0, DELETEALL = 3).
+    pose: (x, y, z, qx, qy, qz, qw), m; scale: (x, y, z), m (meaning depends on the type);
+    color: (r, g, b, a) in [0, 1]; points: (N, 3) m or empty; text: UTF-8.
+    lifetime (0: forever), frame_locked, per-point colors, textures, UV coordinates and
+    meshes are left empty.
+    """
+
+    ns: str
+    id: int
+    type: int
+    action: int = 0
+    pose: tuple = _IDENTITY_POSE
+    scale: tuple = (1.0, 1.0, 1.0)
+    color: tuple = (1.0, 1.0, 1.0, 1.0)
+    points: Any = ()
+    text: str = ''
+
+
+class _Cdr:
+    """Plain CDR writer: parts and the offset from the end of the encapsulation header."""
+
+    __slots__ = ('parts', 'offset')
+
+    def __init__(self):
+        self.parts: list[bytes] = [_ENCAPSULATION]
+        self.offset = 0
+
+    def put(self, alignment: int, data: bytes) -> None:
+        pad = -self.offset % alignment
+        if pad:
+            self.parts.append(bytes(pad))
+        self.parts.append(data)
+        self.offset += pad + len(data)
+
+    def string(self, data: bytes) -> None:
+        self.put(4, struct.pack('<I', len(data) + 1) + data + b'\0')
+
+
+_MARKER_FIXED = struct.Struct('<3i')          # id, type, action
+_MARKER_GEOMETRY = struct.Struct('<10d4f')   # pose (7), scale (3); color (4 float32)
+# After the color (offset 4-aligned): lifetime (int32, uint32), frame_locked (bool).
+_MARKER_LIFETIME = struct.pack('<iI', 0, 0) + b'\0'
+_EMPTY_STRING = struct.pack('<I', 1) + b'\0'
+
+
+def _marker(out: _Cdr, head: bytes, marker: MarkerSpec) -> None:
+    out.put(4, head)
+    out.string(_utf8(marker.ns, 'ns'))
+    try:
+        out.put(4, _MARKER_FIXED.pack(marker.id, marker.type, marker.action))
+        geometry = _MARKER_GEOMETRY.pack(*marker.pose, *marker.scale, *marker.color)
+    except struct.error as exc:
+        raise ValueError(f'marker {marker.ns!r} {marker.id!r}: {exc}') from None
+    out.put(8, geometry[:80])                # pose and scale, float64
+    out.put(4, geometry[80:])                # color, float32
+    out.put(4, _MARKER_LIFETIME)
+    points = np.asarray(marker.points, dtype='<f8')
+    if points.size == 0:
+        out.put(4, b'\0\0\0\0')
+    else:
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f'points: expected shape (N, 3), got {points.shape}')
+        out.put(4, struct.pack('<I', len(points)))
+        out.put(8, points.tobytes())
+    out.put(4, b'\0\0\0\0')                  # colors: empty
+    out.put(4, _EMPTY_STRING)                 # texture_resource
+    # texture (sensor_msgs/CompressedImage): header (stamp 0, frame ''), format '', no data
+    out.put(4, b'\0' * 8 + _EMPTY_STRING)
+    out.put(4, _EMPTY_STRING)
+    out.put(4, b'\0\0\0\0')                  # texture data: empty
+    out.put(4, b'\0\0\0\0')                  # uv_coordinates: empty
+    out.string(_utf8(marker.text, 'text'))
+    out.put(4, _EMPTY_STRING)                 # mesh_resource
+    out.put(4, _EMPTY_STRING)                 # mesh_file.filename
+    out.put(4, b'\0\0\0\0')                  # mesh_file.data: empty
+    out.put(1, b'\0')                         # mesh_use_embedded_materials
+
+
+def encode_marker_array(stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                        markers: Sequence[MarkerSpec]) -> bytes:
+    """visualization_msgs/msg/MarkerArray; every marker carries this header."""
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    out = _Cdr()
+    out.put(4, struct.pack('<I', len(markers)))
+    for marker in markers:
+        _marker(out, head, marker)
+    return b''.join(out.parts)
 
 
 # --- message objects for low-rate topics ------------------------------------------------
