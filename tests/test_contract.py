@@ -12,7 +12,8 @@ from ctr_msgs_py import contract
 NAME_CONSTANTS = ['JOINT_COMMANDS', 'ROTATION_COMMAND', 'TRANSLATION_COMMAND', 'TWIST_TARGET',
                   'MODEL_DISTAL_TWIST', 'MODEL_CENTERLINE', 'MODEL_FRAMES',
                   'MODEL_JOINT_STATES', 'DIAGNOSTICS', 'RIG_JOINT_STATES', 'RIG_DISK_READING',
-                  'RIG_DISK_READING_STAMPED', 'CONTROLLER_STATUS']
+                  'RIG_DISK_READING_STAMPED', 'CONTROLLER_STATUS', 'MODEL_DISK_READING',
+                  'MODEL_TUBES']
 
 
 def test_joint_names_and_units():
@@ -53,7 +54,7 @@ def test_row_is_valid(row):
     package, kind, message = row.type.split('/')
     assert kind == 'msg'
     assert package in {'std_msgs', 'sensor_msgs', 'geometry_msgs', 'nav_msgs',
-                       'diagnostic_msgs'}
+                       'diagnostic_msgs', 'visualization_msgs'}
     msg_type = getattr(importlib.import_module(f'{package}.msg'), message)
     assert msg_type.__name__ == message
     assert row.qos in contract.QOS_PROFILES

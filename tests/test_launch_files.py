@@ -59,7 +59,8 @@ def test_launch_file_starts_installed_executables_and_documents_its_arguments(pa
     names = constants(tree)
     for node in calls(tree, 'Node'):
         package, executable = keyword(node, 'package', names), keyword(node, 'executable', names)
-        assert executable in executables(package), (path.name, package, executable)
+        if (ROOT / package).is_dir():   # ours; rviz2 installs its own
+            assert executable in executables(package), (path.name, package, executable)
 
 
 def test_experiment_launch_includes_the_model_and_rig_launch_files_with_their_arguments():

@@ -193,7 +193,7 @@ class ModelNode(Node):
         self.create_service(Trigger, '~/reset_history', self._on_reset_history)
         self._diag_timer = None
         self._make_diag_timer()
-        self.add_pre_set_parameters_callback(self._pre_set_parameters)
+        self.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(self, ps))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.get_logger().info(
@@ -280,14 +280,6 @@ class ModelNode(Node):
         return response
 
     # --- parameters -----------------------------------------------------------------------
-
-    def _pre_set_parameters(self, parameters) -> list:
-        # A list parameter declared empty has a type but no value yet, which
-        # accept_integers_for_doubles cannot read: reading.* lists are converted by their spec.
-        reading = [p for p in parameters if p.name in reading_parameters.READING_PARAMETERS]
-        others = [p for p in parameters if p.name not in reading_parameters.READING_PARAMETERS]
-        return (accept_integers_for_doubles(self, others)
-                + [reading_parameters.as_declared_type(p) for p in reading])
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         for specs in (PARAMETERS, reading_parameters.READING_PARAMETERS):

@@ -16,16 +16,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.parameter import Parameter
 
-from ctr_msgs_py.node import declare_parameters
+from ctr_msgs_py.node import declare_parameters, proposed_values
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
 from .mechanics import READING_KINDS, ReadingModel, TubeError
 
 __all__ = ['READING_PARAMETERS', 'declare_reading_parameters', 'reading_values', 'touches_reading',
-           'as_declared_type', 'reading_model']
+           'reading_model']
 
 _CONTACT_SCALARS = ('reading.contact.phase', 'reading.contact.stability_number',
                     'reading.contact.transmission_number')
@@ -64,29 +62,7 @@ def declare_reading_parameters(node) -> dict:
 
 def reading_values(node, changes: Iterable = ()) -> dict:
     """``node``'s ``reading.*`` values with the proposed ``changes`` (Parameters) applied."""
-    values = {}
-    for name, spec in READING_PARAMETERS.items():
-        try:
-            values[name] = node.get_parameter(name).value
-        except ParameterUninitializedException:   # an empty list: declared by its type only
-            values[name] = spec.default
-    for parameter in changes:
-        if parameter.name in values:
-            values[parameter.name] = parameter.value
-    return values
-
-
-def as_declared_type(parameter: Parameter) -> Parameter:
-    """``parameter`` (a ``reading.*`` one) with integers turned into the doubles its spec
-    expects, so ``ros2 param set /ctr_model reading.linear_weight 1`` works.
-    """
-    kind = READING_PARAMETERS[parameter.name].kind
-    if kind == 'float' and parameter.type_ == Parameter.Type.INTEGER:
-        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
-    if kind == 'float_list' and parameter.type_ == Parameter.Type.INTEGER_ARRAY:
-        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
-                         [float(v) for v in parameter.value])
-    return parameter
+    return proposed_values(node, READING_PARAMETERS, list(changes))
 
 
 def touches_reading(parameters: Iterable) -> bool:

@@ -17,7 +17,7 @@ from typing import Any
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from ctr_msgs_py.node import declare_parameters, refuse_bad_changes
+from ctr_msgs_py.node import declare_parameters, proposed_values, refuse_bad_changes
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
 from .mechanics.tubes import TUBE_FIELDS, TubeError, TubeSet
@@ -98,12 +98,11 @@ def tube_set_from_node(node, changes: Iterable[Parameter] = ()) -> TubeSet:
 
     Nothing is set on the node. Raises TubeError naming the offending parameter.
     """
-    values = {name: node.get_parameter(name).value for name in tube_parameter_names()}
+    changes = list(changes)
     for parameter in changes:
-        if parameter.name in values:
-            if parameter.value is None:
-                raise TubeError(parameter.name, 'cannot be unset')
-            values[parameter.name] = parameter.value
+        if parameter.name in tube_specs() and parameter.value is None:
+            raise TubeError(parameter.name, 'cannot be unset')
+    values = proposed_values(node, tube_specs(), changes)
     values['translation_limits'] = list(values['translation_limits'])
     return tube_set_from_parameters(values)
 

@@ -20,6 +20,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -27,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from .param_file import ParameterFileError, array_problem, ros_arguments
 from .parameters import EXIT_BAD_CONFIG, ConfigError, ParameterSpec
 
-__all__ = ['descriptor', 'declare_parameters', 'accept_integers_for_doubles',
+__all__ = ['descriptor', 'declare_parameters', 'proposed_values', 'accept_integers_for_doubles',
            'refuse_bad_changes', 'startup_problem', 'run_node', 'StopRequest',
            'EXIT_BAD_CONFIG']
 
@@ -75,6 +76,23 @@ def declare_parameters(node, specs: Mapping[str, ParameterSpec], prefix: str = '
     return values
 
 
+def proposed_values(node, specs: Mapping[str, ParameterSpec],
+                    changes: Sequence[Parameter] = ()) -> dict:
+    """The values of ``node``'s parameters named in ``specs`` (full names), with the proposed
+    ``changes`` applied (nothing is set on the node). A list declared empty reads as [].
+    """
+    values = {}
+    for name, spec in specs.items():
+        try:
+            values[name] = node.get_parameter(name).value
+        except ParameterUninitializedException:   # declared by its type only: an empty list
+            values[name] = list(spec.default)
+    for parameter in changes:
+        if parameter.name in values:
+            values[parameter.name] = parameter.value
+    return values
+
+
 def _as_double(parameter: Parameter) -> Parameter:
     value = parameter.value
     if parameter.type_ == Parameter.Type.INTEGER:
@@ -90,9 +108,11 @@ def accept_integers_for_doubles(node, parameters: Sequence[Parameter]) -> list[P
 
     ``node.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(node, ps))``
     """
-    doubles = (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY)
+    # The declared type, from the descriptor: a list parameter declared empty has no value
+    # to read a type from.
+    doubles = (Parameter.Type.DOUBLE.value, Parameter.Type.DOUBLE_ARRAY.value)
     return [_as_double(p) if node.has_parameter(p.name)
-            and node.get_parameter(p.name).type_ in doubles else p for p in parameters]
+            and node.describe_parameter(p.name).type in doubles else p for p in parameters]
 
 
 def refuse_bad_changes(specs: Mapping[str, ParameterSpec],

@@ -69,7 +69,7 @@ from std_srvs.srv import Trigger
 from ctr_model import tube_parameters
 from ctr_msgs_py import contract, convert, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
-                              refuse_bad_changes, run_node)
+                              proposed_values, refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
@@ -166,14 +166,9 @@ class RigDriver(Node):
 
     def _plant_values(self, changes=()) -> PlantParameters:
         """PlantParameters from the node's parameters with ``changes``; ConfigError."""
-        values = {name: self.get_parameter(name).value for name in _PLANT_SPECS}
-        limits = list(self.get_parameter('translation_limits').value)
-        for parameter in changes:
-            if parameter.name in values:
-                values[parameter.name] = parameter.value
-            elif parameter.name == 'translation_limits' and parameter.value is not None:
-                limits = list(parameter.value)
-        return _plant_parameters(values, limits)
+        limits = tube_parameters.tube_specs()['translation_limits']
+        values = proposed_values(self, {**_PLANT_SPECS, 'translation_limits': limits}, changes)
+        return _plant_parameters(values, list(values.pop('translation_limits')))
 
     def _check_parameters(self, parameters) -> SetParametersResult:
         for check in (lambda: tube_parameters.check_tube_change(self, parameters),
