@@ -3,8 +3,9 @@
 ``write_protocol_bag`` plays the protocol against the plain-Python plant on a simulated
 clock, with the timing of the real chain (command, model prediction ~1 ms later, rig
 samples every 10 ms, next command once the rig settled), and writes what a recorder would:
-commands, rig joint states, disk readings, model twist, in a rosbag2 MCAP bag with the
-Jazzy typestore. No ROS processes here.
+commands, rig joint states, disk readings, model twist (and, when asked, the model's joint
+states and its predicted disk reading, as the model node publishes them), in a rosbag2
+MCAP bag with the Jazzy typestore. No ROS processes here.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ctr_msgs_py import contract
+from ctr_model.mechanics import ReadingModel, readings_along, relaxed_state
 from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis import cli, report, statistics
 from ctr_rig_driver.analysis import steps as analysis_steps
@@ -26,6 +28,7 @@ from ctr_rig_driver.bag import read as bagio
 from ctr_rig_driver.analysis.calibration import model_twist
 from ctr_rig_driver.rig import DEGREE
 from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.experiment.protocol import MINOR_LOOP_TURNS, Protocol
 from ctr_rig_driver.sim.plant import RigPlant, loop_width, sweep_readings
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'rig.yaml'
@@ -57,11 +60,14 @@ def _joint_state(t_ns, names, positions, velocities=()):
 def write_protocol_bag(path: Path, inputs, plant: RigPlant | None = None, *,
                        command_topic: str = contract.ROTATION_COMMAND, with_model: bool = True,
                        tick_s: float = 0.01, cut_short: set[int] = frozenset(),
-                       translation: float | None = None) -> Path:
+                       translation: float | None = None, predicted_readings=None,
+                       tubes=None) -> Path:
     """Write a bag of the protocol ``inputs`` (rad) played on ``plant`` (default plant if
-    None). Steps in ``cut_short`` get the next command before the rig settled."""
+    None). Steps in ``cut_short`` get the next command before the rig settled.
+    ``predicted_readings`` (rad, one per input): written as the model node's predicted disk
+    reading, with the model's joint states, one of each per prediction."""
     plant = plant or RigPlant(PlantParameters())
-    tubes = load_tube_set(CONFIG)
+    tubes = tubes or load_tube_set(CONFIG)
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conns = {}
@@ -104,6 +110,13 @@ def write_protocol_bag(path: Path, inputs, plant: RigPlant | None = None, *,
         plant.command(rotation=float(psi))
         if model is not None:
             write(contract.MODEL_DISTAL_TWIST, 'std_msgs/msg/Float64', t + 1e-3, _float64(model[i]))
+        if predicted_readings is not None:
+            write(analysis_steps.MODEL_DISK_READING, 'std_msgs/msg/Float64', t + 1.01e-3,
+                  _float64(predicted_readings[i]))
+            # stamped as the model node stamps a Float64 command's prediction: when it arrived
+            write(contract.MODEL_JOINT_STATES, 'sensor_msgs/msg/JointState', t + 1.02e-3,
+                  _joint_state(T0 + int(round(t * 1e9)), contract.JOINT_NAMES,
+                               (psi, plant.screw.position)))
         if i in cut_short:
             continue
         for _ in range(1000):
@@ -274,3 +287,112 @@ def test_not_a_bag_is_one_line(tmp_path, capsys):
     assert cli.analyze_main([str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith('analyze: ') and 'metadata.yaml' in err and '\n' not in err
+
+
+# --------------------------------------------------------------------------- any path, and the predicted reading
+
+def plant_operator(width=13.0 * DEGREE, n=8) -> ReadingModel:
+    """The default plant's hysteresis as a reading model (what a perfect calibration gives)."""
+    r_max = width * n / (n + 1)
+    return ReadingModel('prandtl_ishlinskii', tuple(r_max * np.arange(1, n + 1) / n), (1.0 / n,) * n)
+
+
+def node_predictions(model, inputs, tubes=None):
+    """What a model node with this reading model publishes along ``inputs``: relaxed at
+    the first, advanced through every command."""
+    path = model_twist(tubes or load_tube_set(CONFIG), inputs)
+    return readings_along(model, relaxed_state(model, path[0]), path)[0]
+
+
+@pytest.fixture(scope='module')
+def minor_loop_bag(tmp_path_factory):
+    inputs = np.array([x for _, x, _ in Protocol(kind='minor-loops', step_deg=2.0).steps()])
+    predicted = node_predictions(plant_operator(), inputs)
+    folder = tmp_path_factory.mktemp('minor')
+    bag = write_protocol_bag(folder / 'run' / 'bag', inputs,
+                             RigPlant(PlantParameters(rotation_rate=20.0, seed=1)),
+                             predicted_readings=predicted)
+    return bag, inputs, predicted
+
+
+def test_any_path_is_split_by_direction_into_legs(minor_loop_bag):
+    bag, inputs, _ = minor_loop_bag
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
+    summary = statistics.summarize(steps, {})
+    assert summary['protocol']['turning_points_deg'] == pytest.approx(list(MINOR_LOOP_TURNS))
+    assert summary['protocol']['legs'] == len(MINOR_LOOP_TURNS) - 1 == len(summary['legs'])
+    assert summary['protocol']['repetitions'] == 1     # reversals inside the range are not repetitions
+    for leg, (a, b) in zip(summary['legs'], zip(MINOR_LOOP_TURNS, MINOR_LOOP_TURNS[1:])):
+        assert leg['direction'] == ('forward' if b > a else 'reverse')
+        assert leg['to_deg'] == pytest.approx(b)
+        assert leg['model_error']['samples'] == leg['settled_steps'] > 0
+    # a leg's first step is the one after the turning point, except the first leg's
+    assert summary['legs'][1]['from_deg'] == pytest.approx(178.0)
+    assert summary['legs'][0]['from_deg'] == 0.0
+    assert sum(leg['steps'] for leg in summary['legs']) == inputs.size
+
+
+def test_reading_prediction_is_the_one_recorded_in_the_bag(minor_loop_bag, tmp_path):
+    bag, inputs, predicted = minor_loop_bag
+    summary = report.analyze(bag, tmp_path / 'out', CONFIG)
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
+    np.testing.assert_array_equal(steps.predicted_reading, predicted)
+    pred = summary['reading_prediction']
+    assert pred['samples'] == inputs.size == pred['steps_with_a_prediction']
+    error = np.degrees(steps.reading - predicted)
+    assert pred['rms_deg'] == pytest.approx(float(np.sqrt(np.mean(error ** 2))))
+    assert pred['max_abs_deg'] == pytest.approx(float(np.max(np.abs(error))))
+    # the plant's own operator predicts to the floor of the disk and the stick-slip ...
+    assert pred['rms_deg'] <= 0.5 and pred['max_abs_deg'] <= 1.5
+    # ... where the elastic model is off by the loop
+    assert summary['model_error']['all_steps']['rms_deg'] > 5.0
+    assert all(leg['reading_prediction']['rms_deg'] <= 0.6 for leg in summary['legs'])
+    with open(tmp_path / 'out' / 'twist.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[100]['predicted_reading_deg']) == pytest.approx(math.degrees(predicted[100]))
+    assert rows[100]['leg'] == '2'
+    for name in ('fig8_twist.png', 'fig9_hysteresis.png'):
+        assert (tmp_path / 'out' / name).read_bytes().startswith(PNG)
+    assert 'reading prediction (reading - predicted reading): RMS' in report.headline(summary)
+
+
+def test_reading_prediction_is_never_recomputed(tmp_path):
+    inputs = np.array([x for _, x, _ in Protocol(step_deg=10.0, repetitions=1).steps()])
+    right = node_predictions(plant_operator(), inputs)
+    wrong = right + DEGREE   # a model node that is 1 degree off: the analysis must say so
+    plant = RigPlant(PlantParameters(rotation_rate=20.0, seed=2))
+    a = write_protocol_bag(tmp_path / 'a', inputs, plant, predicted_readings=right)
+    b = write_protocol_bag(tmp_path / 'b', inputs, RigPlant(PlantParameters(rotation_rate=20.0, seed=2)),
+                           predicted_readings=wrong)
+    first, second = (statistics.summarize(analysis_steps.extract_steps(
+        analysis_steps.read_experiment_bag(bag)), {})['reading_prediction'] for bag in (a, b))
+    assert second['mean_deg'] == pytest.approx(first['mean_deg'] - 1.0, abs=1e-9)
+
+
+def test_without_the_predicted_reading_the_summary_says_so(tmp_path, ideal_plant):
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(45.0), ideal_plant)
+    summary = report.analyze(bag, config=CONFIG, calibrate=False)
+    pred = summary['reading_prediction']
+    assert pred['samples'] == 0 and pred['rms_deg'] is None and pred['steps_with_a_prediction'] == 0
+    assert f'reading prediction: none (no {analysis_steps.MODEL_DISK_READING} in the bag)' in \
+        report.headline(summary)
+    assert summary['model_config'] == summary['config'] == str(CONFIG)
+
+
+def test_the_model_side_can_come_from_another_configuration(tmp_path, ideal_plant):
+    import yaml
+
+    soft = tmp_path / 'soft.yaml'
+    raw = yaml.safe_load(CONFIG.read_text())
+    for tube in ('outer', 'inner'):
+        raw['/**']['ros__parameters']['tubes'][tube]['shear_modulus'] = 0.8 * 2.3e10
+    soft.write_text(yaml.safe_dump(raw))
+    inputs = protocol(30.0)
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', inputs, ideal_plant, with_model=False)
+    base = statistics.summarize(analysis_steps.extract_steps(
+        analysis_steps.read_experiment_bag(bag), load_tube_set(CONFIG)), {})
+    other = report.analyze(bag, tmp_path / 'other', CONFIG, calibrate=False, model_config=soft)
+    assert other['model_config'] == str(soft) and other['config'] == str(CONFIG)
+    # the core's predictions where the bag has none come from the model side
+    assert base['model_error']['all_steps']['rms_deg'] <= 0.5
+    assert other['model_error']['all_steps']['rms_deg'] > 2.0

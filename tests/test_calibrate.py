@@ -84,3 +84,137 @@ def test_calibrate_command_on_a_bag(tmp_path, capsys):
     assert 'RMS error' in out
     assert cli.calibrate_main([str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith('calibrate: ')
+
+
+# --------------------------------------------------------------------------- the reading model
+
+import json  # noqa: E402
+
+import reading_runs as runs  # noqa: E402
+from ctr_model.mechanics import ReadingModel  # noqa: E402
+from ctr_msgs_py.param_file import load_parameters  # noqa: E402
+from ctr_rig_driver.analysis.calibration import fit as fit_half_width  # noqa: E402
+from ctr_rig_driver.analysis.reading_calibration import CalibrationRun, fit_reading  # noqa: E402
+from ctr_rig_driver.analysis.steps import _directions  # noqa: E402
+
+
+def half_width_prediction(kind):
+    """model -/+ h calibrated on the same paper run: the comparison the README tabulates."""
+    paper = runs.inputs('paper')
+    h = fit_half_width(runs.tubes(), paper, _directions(paper)[0],
+                       runs.readings('paper', runs.CALIBRATION_SEED))
+    x = runs.inputs(kind)
+    return model_twist(runs.tubes(), x, 0.0, h.shear_modulus_scale) - \
+        _directions(x)[0] * h.hysteresis_half_width
+
+
+def test_default_plant_calibrated_on_paper_predicts_minor_loops_on_another_seed():
+    cal = runs.calibration()
+    assert cal.kind == 'prandtl_ishlinskii'          # the richer form is not needed here
+    measured = runs.readings('minor-loops')
+    rms, worst = runs.errors_deg(runs.predicted(cal, 'minor-loops'), measured)
+    assert rms <= 0.5 and worst <= 2.0
+    assert runs.errors_deg(model_twist(runs.tubes(), runs.inputs('minor-loops')), measured)[0] > 5.0
+    assert runs.errors_deg(half_width_prediction('minor-loops'), measured)[0] > 1.5
+    assert abs(cal.shear_modulus_scale - 1.0) <= 3 * cal.fit.shear_modulus_scale_uncertainty + 1e-3
+
+
+def test_default_plant_calibration_predicts_a_random_walk():
+    rms, worst = runs.errors_deg(runs.predicted(runs.calibration(), 'random'), runs.readings('random'))
+    assert rms <= 0.5 and worst <= 2.0
+
+
+def test_moment_friction_plant_calibrated_and_predicted():
+    cal = runs.calibration('moment_friction')
+    assert cal.kind == 'moment_friction'             # chosen by the readings, not told
+    measured = runs.readings('minor-loops', hysteresis_model='moment_friction')
+    rms, worst = runs.errors_deg(runs.predicted(cal, 'minor-loops'), measured)
+    assert rms <= 0.8 and worst <= 2.0
+    pi = runs.calibration('moment_friction', 'prandtl_ishlinskii')
+    assert runs.errors_deg(runs.predicted(pi, 'minor-loops'), measured)[0] > 1.5
+    random = runs.readings('random', hysteresis_model='moment_friction')
+    assert runs.errors_deg(runs.predicted(cal, 'random'), random)[0] <= 0.8
+
+
+def _experiment_record(folder, seed):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / 'experiment.json').write_text(json.dumps({
+        'protocol': {'kind': 'paper', 'step_deg': 3.0}, 'plant_overrides': {'seed': seed},
+        'options': {'config': str(CONFIG)}, 'started_at': '2026-01-01T00:00:00'}))
+
+
+def test_write_config_is_a_complete_parameter_file_for_both_nodes(tmp_path, capsys):
+    from ctr_model import model_node
+    from ctr_rig_driver.nodes import twist_controller
+
+    _experiment_record(tmp_path / 'run', 5)
+    plant = RigPlant(PlantParameters(rotation_rate=20.0, shear_modulus_scale=0.9, seed=5))
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(3.0), plant)
+    out = tmp_path / 'calibrated.yaml'
+    assert cli.calibrate_main([str(bag), '--config', str(CONFIG), '--write-config', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert 'reading model: prandtl_ishlinskii' in printed and f'wrote {out}' in printed
+    text = out.read_text()
+    values = load_parameters(out)
+    base = load_parameters(CONFIG)
+    scale = values['tubes.outer.shear_modulus'] / base['tubes.outer.shear_modulus']
+    assert values['tubes.inner.shear_modulus'] == pytest.approx(scale * base['tubes.inner.shear_modulus'])
+    assert abs(scale - 0.9) <= 5e-3
+    assert {k: v for k, v in values.items() if not k.startswith(('tubes.', 'reading.'))} == \
+        {k: v for k, v in base.items() if not k.startswith(('tubes.', 'reading.'))}
+    model = ReadingModel.from_parameters(values)
+    assert model.kind == 'prandtl_ishlinskii' and model.size == 14
+    assert 2 * model.saturated_lag == pytest.approx(math.radians(13.0), abs=math.radians(1.0))
+    # the record, as comments: uncertainties, the source, its seeds and configuration
+    comments = [line for line in text.splitlines() if line.startswith('#')]
+    assert any(line.startswith('# Shear modulus scale (both tubes): ') and '+/-' in line
+               for line in comments)
+    assert any('saturated lag' in line and '+/-' in line for line in comments)
+    assert f'# Input configuration: {CONFIG}' in comments
+    assert any(str(bag) in line for line in comments)
+    assert any('plant seed 5' in line for line in comments)
+    # both nodes take it at start (the same check their main() runs)
+    model_node.startup_check(values)
+    twist_controller.startup_check(values)
+    # an existing file is not replaced without --force
+    before = out.read_bytes()
+    assert cli.calibrate_main([str(bag), '--write-config', str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f'calibrate: --write-config: {out} already exists (use --force to replace it)'
+    assert out.read_bytes() == before
+    assert cli.calibrate_main([str(bag), '--write-config', str(out), '--force',
+                               '--reading-model', 'prandtl_ishlinskii', '--elements', '6']) == 0
+    assert ReadingModel.from_parameters(load_parameters(out)).size == 6
+
+
+def test_runs_at_two_translations_are_calibrated_together(tmp_path, capsys):
+    bags = []
+    for i, d in enumerate((0.0, 0.02)):
+        plant = RigPlant(PlantParameters(rotation_rate=20.0, seed=i))
+        bags.append(write_protocol_bag(tmp_path / f'run{i}' / 'bag', protocol(3.0), plant,
+                                       translation=d))
+    out = tmp_path / 'both.yaml'
+    assert cli.calibrate_main([str(b) for b in bags] + ['--write-config', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert 'in 2 runs' in printed and f'{bags[0]}: shear modulus scale' in printed
+    assert 'at translation 0.02 m' in out.read_text()
+    # one relaxed start per run: the model fits both to the floor
+    rms = float(printed.split('deg (elastic model) -> ')[1].split(' deg')[0])
+    assert rms <= 0.45
+    assert cli.calibrate_main([str(b) for b in bags] + ['--reading-model', 'moment_friction']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ('calibrate: moment_friction: runs at several translations (0, 0.02 m) cannot '
+                   'be fitted together (the contact differs); fit one translation, or '
+                   'prandtl_ishlinskii')
+
+
+def test_bad_calibration_requests_are_one_line(tmp_path, capsys):
+    bag = write_protocol_bag(tmp_path / 'bag', protocol(30.0),
+                             RigPlant(PlantParameters(rotation_rate=20.0)))
+    assert cli.calibrate_main([str(bag), '--elements', '0']) == 2
+    assert capsys.readouterr().err.strip() == \
+        'calibrate: elements: expected an integer >= 1, got 0'
+    with pytest.raises(ValueError, match='^calibration: no runs$'):
+        fit_reading(runs.tubes(), [])
+    with pytest.raises(ValueError, match='^--reading-model: expected one of auto, prandtl_ishlinskii'):
+        fit_reading(runs.tubes(), [CalibrationRun(np.zeros(3), np.zeros(3), 0.0)], 'bouc_wen')

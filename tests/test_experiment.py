@@ -19,11 +19,13 @@ import pytest
 
 from ctr_msgs_py import contract
 from ctr_rig_driver.bag import read as bagio
-from ctr_rig_driver.experiment.protocol import Protocol
+from ctr_rig_driver.experiment.history import InputPath
+from ctr_rig_driver.experiment.protocol import MINOR_LOOP_TURNS, Protocol
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, sweep_readings
 
 from conftest import CONFIG
+import reading_runs
 
 PNG = b'\x89PNG\r\n\x1a\n'
 RUN_TIMEOUT = 120.0
@@ -115,6 +117,42 @@ def test_perturbed_rig_loop_width_and_calibration(start_process, tmp_path):
     assert cal['rms_after_deg'] < 0.5 * cal['rms_before_deg']
 
 
+def test_minor_loops_predicted_by_a_calibrated_model(start_process, tmp_path):
+    """A model calibrated offline on a paper run (plant seed 0) is handed to the model node
+    alone (--model-config); the rig keeps --config's tubes and runs the minor-loops
+    protocol on another seed. The reading prediction is the model node's, from the bag."""
+    calibrated = reading_runs.calibrated_config(tmp_path)
+    out = tmp_path / 'run'
+    proc = run_experiment(start_process, '--protocol', 'minor-loops', '--step', '2',
+                          '--model-config', str(calibrated), '--plant-param', 'seed=1',
+                          '--output', str(out))
+    assert proc.proc.returncode == 0, proc.stdout + proc.stderr
+    assert f'model configuration {calibrated}' in proc.stdout
+    steps = Protocol(kind='minor-loops', step_deg=2.0).steps()
+    inputs = np.array([x for _, x, _ in steps])
+    record = json.loads((out / 'experiment.json').read_text())
+    assert record['protocol']['kind'] == 'minor-loops'
+    assert record['options']['model_config'] == str(calibrated)
+    start = record['resets'][0]
+    assert start['step'] == 0 and start['rig'].startswith('plant reset: rotation 0 rad')
+    # the rig was reset before the first step: its readings are the plant's from a reset
+    rows = csv_rows(out / 'twist.csv')
+    measured = np.radians([float(r['reading_deg']) for r in rows])
+    np.testing.assert_allclose(measured, offline(inputs, seed=1), atol=1e-9)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['model_config'] == str(calibrated)
+    assert summary['protocol']['turning_points_deg'] == pytest.approx(list(MINOR_LOOP_TURNS))
+    assert summary['protocol']['legs'] == len(MINOR_LOOP_TURNS) - 1
+    assert summary['model_error']['all_steps']['rms_deg'] > 5.0       # the elastic twist
+    if not hasattr(contract, 'MODEL_DISK_READING'):
+        pytest.skip('the model node of this tree publishes no /ctr/model/disk_reading')
+    assert 'reading prediction (reading - predicted reading): RMS' in proc.stdout
+    prediction = summary['reading_prediction']
+    assert prediction['samples'] >= 0.95 * len(steps)
+    assert prediction['rms_deg'] <= 0.5 and prediction['max_abs_deg'] <= 2.0, prediction
+    assert start['model'] is not None                                 # ~/reset_history answered
+
+
 def test_against_running_nodes_with_joint_commands(start_process, tmp_path):
     model = start_process('-m', 'ctr_model.model_node', '--ros-args', '--params-file', str(CONFIG))
     rig = start_process('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file',
@@ -162,6 +200,13 @@ def test_interrupt_takes_everything_down_and_closes_the_bag(start_process, ros_c
     (['--step', '7'], 'whole steps'),
     (['--range', '90:10'], 'must be above'),
     (['--no-bringup', '--plant-param', 'seed=1'], 'no-bringup'),
+    (['--protocol', 'minor-loops', '--range', '0:90'], '--range: the minor-loops protocol has its own'),
+    (['--protocol', 'minor-loops', '--step', '4'], "--step: 4 deg does not divide the leg 180 -> 90 deg"),
+    (['--protocol-seed', '3'], '--protocol-seed, --reversals: only for --protocol random'),
+    (['--protocol', 'random', '--reversals', '0'], '--reversals: must be at least 1, got 0'),
+    (['--protocol', 'random', '--protocol-seed', '-1'], '--protocol-seed: expected an integer >= 0'),
+    (['--protocol', 'random', '--step', '100'], '--step: 100 deg leaves no leg amplitude in [2, 90]'),
+    (['--model-config', '/nonexistent/cal.yaml'], '--model-config: no such file /nonexistent/cal.yaml'),
 ])
 def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     # rejected before anything starts: run in-process
@@ -187,6 +232,58 @@ def test_protocol_inputs():
     assert [x for _, x, _ in Protocol(step_deg=90, start_deg=-90, end_deg=90,
                                       repetitions=1).steps()] == pytest.approx(
         [math.radians(v) for v in (-90, 0, 90, 0, -90)])
+
+
+def legs_of(inputs_deg):
+    """Turning points of an input path (deg)."""
+    x = np.asarray(inputs_deg, dtype=float)
+    moves = np.sign(np.diff(x))
+    turns = [x[0]] + [x[i] for i in range(1, x.size - 1) if moves[i] != moves[i - 1]] + [x[-1]]
+    return turns, np.abs(np.diff(turns))
+
+
+def test_minor_loops_protocol():
+    steps = Protocol(kind='minor-loops').steps()
+    inputs = [math.degrees(x) for _, x, _ in steps]
+    turns, _ = legs_of(inputs)
+    assert turns == pytest.approx(list(MINOR_LOOP_TURNS))
+    assert np.all(np.abs(np.diff(inputs)) == pytest.approx(1.0))
+    assert len(steps) == 1 + sum(abs(b - a) for a, b in zip(MINOR_LOOP_TURNS, MINOR_LOOP_TURNS[1:]))
+    assert {rep for rep, _, _ in steps} == {1}
+    # a step's direction is that of the leg it ends
+    for (_, x0, _), (_, x1, d1) in zip(steps, steps[1:]):
+        assert d1 == (1 if x1 > x0 else -1)
+    two = Protocol(kind='minor-loops', step_deg=2.0, repetitions=2).steps()
+    assert len(two) == 2 * (len(steps) - 1) // 2 + 2 and two[0][2] == 1
+
+
+@pytest.mark.parametrize('seed', [0, 7, 123])
+def test_random_protocol_is_a_seeded_walk_with_amplitudes_from_2_to_90_degrees(seed):
+    protocol = Protocol(kind='random', seed=seed, reversals=25)
+    inputs = [math.degrees(x) for _, x, _ in protocol.steps()]
+    turns, amplitudes = legs_of(inputs)
+    assert len(turns) == 25 + 2 and turns[0] == 0.0
+    assert amplitudes.min() >= 2.0 and amplitudes.max() <= 90.0
+    assert min(inputs) >= 0.0 and max(inputs) <= 360.0
+    assert turns == pytest.approx(protocol.turning_points())
+    again = Protocol(kind='random', seed=seed, reversals=25).turning_points()
+    assert again == protocol.turning_points()
+    assert Protocol(kind='random', seed=seed + 1, reversals=25).turning_points() != again
+    narrow = Protocol(kind='random', seed=seed, start_deg=100, end_deg=160, step_deg=2.0)
+    x = [math.degrees(v) for v in narrow.one_repetition()]
+    assert min(x) >= 100 and max(x) <= 160 and np.all(np.abs(np.diff(x)) == pytest.approx(2.0))
+
+
+def test_input_path_keeps_the_turning_points_since_the_reset():
+    path = InputPath(0.0)
+    assert path.turning_points() == [0.0] and path.replay() == [] and path.current == 0.0
+    for x in (1, 2, 3, 3, 2, 1, 5, 6, 4):
+        path.push(float(x))
+    assert path.turning_points() == [0.0, 3.0, 1.0, 6.0, 4.0]
+    assert path.replay() == [3.0, 1.0, 6.0, 4.0] and path.current == 4.0
+    path.reset(0.5)
+    path.push(0.2)
+    assert path.turning_points() == [0.5, 0.2] and path.origin == 0.5
 
 
 def test_progress_bar_on_a_terminal_and_lines_elsewhere():

@@ -15,7 +15,7 @@ from hypothesis import given, settings, strategies as st
 from ctr_model.params import default_params_file
 from ctr_rig_driver.rig import DEGREE, quantize
 from ctr_rig_driver.sim.actuators import BallScrew, Indexer
-from ctr_rig_driver.sim.hysteresis import PrandtlIshlinskii, StickSlip
+from ctr_rig_driver.sim.hysteresis import MomentFriction, PrandtlIshlinskii, StickSlip
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, loop_width, rig_tube_set, sweep_readings, up_down_sweep
 
@@ -240,6 +240,8 @@ def test_dwell_passes_time_without_changing_the_reading():
     ('translation_limits', (0.1, -0.1), 'translation_limits: lower 0.1 m is above upper -0.1 m'),
     ('translation_limits', (0.1,), 'translation_limits: expected [lower, upper], got (0.1,)'),
     ('translation_rate', True, 'translation_rate: expected a number, got True'),
+    ('hysteresis_model', 'bouc_wen',
+     "hysteresis_model: 'bouc_wen' is not one of prandtl_ishlinskii, moment_friction"),
 ])
 def test_parameter_validation_names_the_parameter(name, value, message):
     with pytest.raises(ValueError) as err:
@@ -311,3 +313,70 @@ def test_default_tubes_come_from_the_parameter_file():
     assert soft.outer.precurvature == file_tubes.outer.precurvature
     rig = RigPlant(PlantParameters(shear_modulus_scale=0.8, translation_limits=(-0.05, 0.05)))
     assert rig.twist_model.tubes == soft
+
+
+# --------------------------------------------------------------------------- moment friction
+
+def moment_rig(**changes) -> RigPlant:
+    return RigPlant(PlantParameters(hysteresis_model='moment_friction', rotation_rate=1000.0,
+                                    **changes))
+
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_moment_friction_gives_the_papers_loop_widest_where_the_tubes_fight():
+    readings = sweep_readings(moment_rig(), SWEEP)
+    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
+    exact = sweep_readings(moment_rig(friction_noise=0.0, disk_resolution=0.0), SWEEP)
+    assert loop_width(SWEEP, exact) == pytest.approx(math.radians(13.0), abs=1e-9)
+    difference = np.degrees(exact[361:][::-1] - exact[:360])
+    # 13 deg where the precurvature planes are opposed (input 180: the tubes fight most),
+    # a few tenths of that where they align, whereas Prandtl-Ishlinskii is 13 deg everywhere
+    assert int(np.argmax(difference)) == 180 and difference[180] == pytest.approx(13.0, abs=1e-9)
+    assert difference[10] < 1.5 and difference[350] < 1.5 and 3.0 < difference[90] < 6.0
+    pi = sweep_readings(RigPlant(PlantParameters(friction_noise=0.0, disk_resolution=0.0,
+                                                 rotation_rate=1000.0)), SWEEP)
+    assert np.degrees(pi[361:][::-1] - pi[:360])[90] == pytest.approx(13.0, abs=1e-9)
+
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_moment_friction_is_rate_independent():
+    reference = sweep_readings(RigPlant(PlantParameters(hysteresis_model='moment_friction')),
+                               SWEEP, dt=1e-3)
+    assert sweep_readings(moment_rig(), SWEEP).tolist() == reference.tolist()
+    slow = RigPlant(PlantParameters(hysteresis_model='moment_friction', rotation_rate=0.3))
+    assert sweep_readings(slow, SWEEP, dt=0.037).tolist() == reference.tolist()
+
+
+@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
+def test_friction_shape_agrees_with_the_reading_models_contact_written_apart():
+    """The plant's shape (moment times compliance, integrated here by Runge-Kutta) and the
+    core reading model's moment_compliance scaling (transfer matrices on the closed form)
+    are two implementations of the same physics."""
+    from ctr_model.mechanics import MomentContact
+
+    tubes = rig_tube_set()
+    rig = moment_rig()
+    for d in (0.0, 0.02, -0.05):
+        grid, shape, phase = rig.contact.table(d)
+        core = MomentContact.from_tubes(tubes, d).scaling('moment_compliance', grid - phase)
+        assert np.max(np.abs(core - shape)) < 1e-4, d
+        assert shape.max() == 1.0 and 0.0 < shape.min() < 0.1
+    # softer rig tubes: the contact is the rig's own
+    soft = moment_rig(shear_modulus_scale=0.8)
+    grid, shape, phase = soft.contact.table(0.0)
+    core = MomentContact.from_tubes(tubes.with_shear_modulus_scale(0.8)).scaling(
+        'moment_compliance', grid - phase)
+    assert np.max(np.abs(core - shape)) < 1e-4
+
+
+def test_moment_friction_refuses_a_width_that_would_depend_on_the_step():
+    shape = lambda x, d: 0.5 + 0.5 * math.cos(x)  # noqa: E731
+    friction = MomentFriction(0.9, 8, shape)
+    friction.check_slope(1.0)
+    with pytest.raises(ValueError) as err:
+        friction.check_slope(1.5)
+    assert str(err.value) == ('hysteresis_width: 0.9 rad is too wide for moment friction on '
+                              'these tubes (its largest play 0.8 rad times the steepest slope '
+                              'of the friction shape, 1.5, is not below 1)')
+    assert friction.update(0.5) == pytest.approx(0.5 + np.mean(np.clip(
+        0.0, 0.5 - friction.thresholds * shape(0.5, 0.0), 0.5 + friction.thresholds * shape(0.5, 0.0)) - 0.5))

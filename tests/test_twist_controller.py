@@ -1,5 +1,6 @@
 """The twist controller: its ROS-free core on the simulated plant, then the node closing the
-loop on the rig driver across processes over Fast DDS."""
+loop on the rig driver across processes over Fast DDS; uncalibrated (the elastic inverse) and
+with the calibrated reading model of a paper run on another seed (``reading_runs``)."""
 from __future__ import annotations
 
 import math
@@ -15,7 +16,11 @@ from conftest import CONFIG
 from ctr_msgs_py import contract
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, rig_tube_set, sweep_readings
-from ctr_rig_driver.control.twist_loop import FeedForward, TwistLoop
+from ctr_rig_driver.control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop
+from ctr_model.mechanics import ReadingModel
+from ctr_model.params import load_tube_set
+from ctr_msgs_py.param_file import load_parameters
+import reading_runs
 from test_rig_driver import DEG, Rig, driver_args
 
 CONTROLLER = ('-m', 'ctr_rig_driver.nodes.twist_controller')
@@ -89,6 +94,63 @@ def test_no_feedback_means_one_command_and_max_iterations_is_respected(feedforwa
     assert capped.update(math.radians(90.0)) is not None
     assert capped.update(math.radians(90.0)) is None and capped.state.iterations == 2
     assert not capped.within_tolerance()
+
+
+def calibrated_loop(path, feedback):
+    """The loop as the node builds it from a calibrated parameter file, relaxed at 0."""
+    values = load_parameters(path)
+    tubes = load_tube_set(path)
+    feedforward = FeedForward(tubes)
+    model = ReadingModel.from_parameters(values, tubes, 0.0)
+    reading = ReadingFeedForward(feedforward, lambda translation: model)
+    reading.relax(0.0, 0.0)
+    return TwistLoop(feedforward, feedback=feedback, reading=reading)
+
+
+@pytest.fixture(scope='module')
+def calibrated(tmp_path_factory):
+    """The calibrated parameter files (paper run, seed 0) of both simulated mechanisms."""
+    folder = tmp_path_factory.mktemp('calibrated')
+    return {kind: reading_runs.calibrated_config(folder, kind)
+            for kind in ('prandtl_ishlinskii', 'moment_friction')}
+
+
+@pytest.mark.parametrize('mechanism', ['prandtl_ishlinskii', 'moment_friction'])
+def test_calibrated_feedforward_lands_on_every_target_without_feedback(calibrated, mechanism):
+    """Targets anywhere in [10, 350] deg in a random order, the rig never reset, on a plant
+    seed the calibration never saw: the inverse of the predicted reading alone."""
+    targets = np.random.default_rng(11).uniform(10.0 * DEG, 350.0 * DEG, 60)
+    results = {}
+    for feedback in (False, True):
+        rig = RigPlant(PlantParameters(seed=3, rotation_rate=50.0, hysteresis_model=mechanism))
+        loop = calibrated_loop(calibrated[mechanism], feedback)
+        errors, corrections = [], []
+        for target in targets:
+            close_loop(loop, rig, target)
+            errors.append(abs(target - rig.reading().disk_reading))
+            corrections.append(loop.state.iterations)
+            if not feedback:
+                assert loop.state.iterations == 0
+        results[feedback] = (np.degrees(errors), corrections)
+    errors, _ = results[False]
+    assert errors.max() <= 2.0 and np.median(errors) <= 1.0
+    errors, corrections = results[True]
+    assert errors.max() <= 1.0 + 1e-9 and np.median(corrections) <= 2
+
+
+def test_calibrated_feedforward_follows_the_commands_it_sent(calibrated):
+    loop = calibrated_loop(calibrated['prandtl_ishlinskii'], feedback=True)
+    reading = loop.reading
+    first = loop.start(120.0 * DEG)
+    assert reading.rotation == first                    # the history moved to the command
+    predicted = loop.state.predicted
+    assert abs(predicted - 120.0 * DEG) <= 0.6 * DEG    # the nearer of two indexer steps
+    # a correction moves the predicted reading by the error (the secant of the move): after
+    # a reversal the reading sticks, so a small step back needs more input than the slope says
+    command = loop.update(predicted + 3.0 * DEG)        # the disk read 3 deg too high
+    assert command < first and reading.rotation == command
+    assert abs(loop.state.predicted - (predicted - 3.0 * DEG)) <= 0.6 * DEG
+    assert first - command > 3.0 * DEG
 
 
 # --------------------------------------------------------------------------- across processes
@@ -194,3 +256,58 @@ def test_bad_controller_configuration_exits_2(start_process):
         assert proc.stop() == 2
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('twist_controller: ') and expected in lines[0]
+
+
+def test_calibrated_controller_without_feedback_across_processes(start_process, ros_client,
+                                                                calibrated):
+    """The rig driver with its default hysteresis on a seed the calibration did not see, the
+    controller with the calibrated file: feed-forward alone, targets in a random order."""
+    start_process(*driver_args('plant.seed:=3', 'plant.rotation_rate:=20.0', 'publish_rate:=200.0'))
+    start_process(*CONTROLLER, '--ros-args', '--params-file', str(calibrated['prandtl_ishlinskii']),
+                  '-p', 'feedback:=false', '-p', 'status_period:=0.2', '-p', 'settle_samples:=3')
+    rig = Rig(ros_client)
+    controller = Controller(ros_client)
+    rig.wait_up()
+    controller.wait_up()
+    targets = np.random.default_rng(5).uniform(10.0, 350.0, 12) * DEG
+    errors = []
+    for target in targets:
+        v = controller.go(target)
+        assert v['feedback'] == 'False' and v['iterations'] == '0'
+        assert v['reading_model'] == 'prandtl_ishlinskii'
+        errors.append(abs(float(v['reading']) - target))
+        assert abs(float(v['predicted']) - target) <= 0.7 * DEG
+    errors = np.degrees(errors)
+    assert errors.max() <= 2.0 and np.median(errors) <= 1.0, errors.round(2)
+    print('calibrated feed-forward errors (deg):', errors.round(2))
+    # a reading model that does not hold together is refused at runtime, the node unchanged
+    request = SetParameters.Request(parameters=[
+        Parameter('reading.weights', value=[0.5, 0.5]).to_parameter_msg()])
+    future = controller.set_client.call_async(request)
+    assert ros_client.wait_for(future.done, 10.0)
+    result = future.result().results[0]
+    assert not result.successful
+    assert result.reason.startswith('reading.weights: 2 weights for 14 thresholds')
+    controller.set(**{'reading.model': 'none'})      # switched off by its name alone
+    controller.go(100.0 * DEG)
+    v = controller.go(250.0 * DEG)                   # 150 deg forward: the lag saturated
+    assert v['reading_model'] == 'none'
+    assert abs(float(v['reading']) - 250.0 * DEG) >= 4.0 * DEG   # the elastic inverse misses
+
+
+@pytest.mark.parametrize('params, expected', [
+    (['reading.model:=bouc_wen'], "reading.model: 'bouc_wen' is not one of none, "
+                                  'prandtl_ishlinskii, moment_friction'),
+    (['reading.model:=prandtl_ishlinskii'], 'reading.thresholds: missing (reading.model is '
+                                            'prandtl_ishlinskii)'),
+    (['reading.model:=prandtl_ishlinskii', 'reading.thresholds:=[0.1, 0.2]',
+      'reading.weights:=[1.0]'], 'reading.weights: 1 weights for 2 thresholds (one weight per '
+                                 'threshold)'),
+])
+def test_bad_reading_configuration_exits_2(start_process, params, expected):
+    args = [a for p in params for a in ('-p', p)]
+    proc = start_process(*CONTROLLER, '--ros-args', *args)
+    proc.proc.wait(timeout=30)
+    assert proc.stop() == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('twist_controller: ') and expected in lines[0], lines

@@ -13,7 +13,7 @@ import numpy as np
 from ctr_model.mechanics import solve
 
 from .calibration import CalibrationResult, model_twist
-from .statistics import leg_means
+from .statistics import leg_groups, leg_means
 from .steps import Steps
 
 __all__ = ['plot_fig8', 'plot_fig9', 'centerline_inputs', 'plot_centerline', 'plot_calibration']
@@ -26,8 +26,28 @@ def _pyplot():
     return plt
 
 
+def _predicted_means(steps: Steps, direction: int):
+    """(inputs, mean predicted reading) per distinct input of one direction, where the bag
+    has the model node's predicted reading (settled steps only), sorted by input.
+    """
+    sel = (steps.direction == direction) & steps.settled & np.isfinite(steps.predicted_reading)
+    keys = np.round(steps.input[sel] * 1e6).astype(np.int64)
+    if keys.size == 0:
+        return np.zeros(0), np.zeros(0)
+    _, inverse = np.unique(keys, return_inverse=True)
+    count = np.bincount(inverse)
+    return (np.bincount(inverse, weights=steps.input[sel]) / count,
+            np.bincount(inverse, weights=steps.predicted_reading[sel]) / count)
+
+
+def _plural(n: int, word: str) -> str:
+    return f'{n} {word}{"s" if n != 1 else ""}'
+
+
 def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
-    """Model line against the input, forward readings averaged over repetitions as dots."""
+    """Model line against the input, forward readings averaged over repetitions as dots, and
+    the model node's predicted forward and reverse readings where the bag has them.
+    """
     plt = _pyplot()
     xf, yf, mf = leg_means(steps, +1)
     fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
@@ -43,10 +63,15 @@ def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
             xm, ym = dense, ym_d
         except Exception:
             pass
-    ax.plot(np.degrees(xm), np.degrees(ym), color='C0', lw=1.6, label='model (torsion)')
+    ax.plot(np.degrees(xm), np.degrees(ym), color='C0', lw=1.6, label='model: elastic twist')
+    for direction, style, word in ((+1, '-', 'forward'), (-1, '--', 'reverse')):
+        xp, yp = _predicted_means(steps, direction)
+        if xp.size:
+            ax.plot(np.degrees(xp), np.degrees(yp), style, color='C2', lw=1.0,
+                    label=f'model: predicted reading, {word}')
     reps = steps.repetitions
     ax.plot(np.degrees(xf), np.degrees(yf), 'o', ms=3.2, color='C3', mfc='none',
-            label=f'measured, forward, mean of {reps} repetition{"s" if reps != 1 else ""}')
+            label=f'measured, forward, mean of {_plural(reps, "repetition")}')
     ax.set_xlabel('input rotation of the inner tube [deg]')
     ax.set_ylabel('distal twist (disk reading) [deg]')
     ax.set_title('Distal twist against input (cf. Fig. 8)')
@@ -58,13 +83,26 @@ def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
 
 
 def plot_fig9(steps: Steps, summary: dict, path: Path) -> None:
-    """Forward and reverse readings, the largest difference annotated."""
+    """Every leg's readings (legs repeated over the repetitions averaged), forward and
+    reverse in their own colours, the model node's predicted readings dashed beside them,
+    the largest forward/reverse difference annotated.
+    """
     plt = _pyplot()
-    xf, yf, _ = leg_means(steps, +1)
-    xr, yr, _ = leg_means(steps, -1)
     fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
-    ax.plot(np.degrees(xf), np.degrees(yf), '-', color='C0', lw=1.2, label='forward (CCW)')
-    ax.plot(np.degrees(xr), np.degrees(yr), '-', color='C1', lw=1.2, label='reverse (CW)')
+    groups = leg_groups(steps)
+    labelled = set()
+    for group in groups:
+        forward = group['direction'] > 0
+        word = 'forward (CCW)' if forward else 'reverse (CW)'
+        colour = 'C0' if forward else 'C1'
+        ax.plot(np.degrees(group['input']), np.degrees(group['reading']), '-', color=colour,
+                lw=1.2, label=f'measured, {word}' if ('m', forward) not in labelled else None)
+        labelled.add(('m', forward))
+        if np.any(np.isfinite(group['predicted'])):
+            ax.plot(np.degrees(group['input']), np.degrees(group['predicted']), '--',
+                    color='C2' if forward else 'C4', lw=1.0,
+                    label=f'predicted, {word}' if ('p', forward) not in labelled else None)
+            labelled.add(('p', forward))
     big = summary['largest_forward_reverse_difference']
     if big['value_deg'] is not None:
         x, f, r = big['at_input_deg'], big['forward_deg'], big['reverse_deg']
@@ -76,11 +114,11 @@ def plot_fig9(steps: Steps, summary: dict, path: Path) -> None:
         ax.annotate(text, xy=(x, 0.5 * (f + r)), xytext=(0.03, 0.80), textcoords='axes fraction',
                     fontsize=9, arrowprops=dict(arrowstyle='->', color='0.4', lw=0.8),
                     bbox=dict(boxstyle='round', fc='white', ec='0.7'))
-    reps = steps.repetitions
+    reps, legs = steps.repetitions, int(np.max(steps.leg)) if len(steps) else 0
     ax.set_xlabel('input rotation of the inner tube [deg]')
     ax.set_ylabel('disk reading [deg]')
-    ax.set_title(f'Forward against reverse readings (cf. Fig. 9), mean of {reps} '
-                 f'repetition{"s" if reps != 1 else ""}')
+    ax.set_title(f'Forward against reverse readings (cf. Fig. 9): {_plural(legs, "leg")}, '
+                 f'{_plural(reps, "repetition")}', fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc='lower right', fontsize=8)
     fig.tight_layout()

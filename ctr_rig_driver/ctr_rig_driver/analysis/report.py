@@ -7,6 +7,11 @@ line, forward readings averaged over repetitions as dots), ``fig9_hysteresis.png
 full scale), ``centerline_3d.png`` (the core's centerline at several inputs) and
 ``calibration.png`` (residuals before and after the fit). Angles in the outputs are in
 degrees (the paper's unit; the bag is in rad).
+
+Two configurations: ``config``, the base (the rig's tubes as configured, which the
+least-squares calibration starts from), and ``model_config``, the model side (the tubes
+the model node was given: its elastic line on Fig. 8, its predictions where the bag has
+none, the centerline); by default the same file.
 """
 from __future__ import annotations
 
@@ -26,7 +31,7 @@ from ..rig import PAPER_LOOP_PERCENT, PAPER_LOOP_WIDTH_DEG
 from .calibration import calibrate_steps
 from .plots import plot_calibration, plot_centerline, plot_fig8, plot_fig9
 from .statistics import summarize
-from .steps import AnalysisError, Steps, extract_steps, read_experiment_bag
+from .steps import MODEL_DISK_READING, AnalysisError, Steps, extract_steps, read_experiment_bag
 
 __all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline']
 
@@ -51,21 +56,23 @@ def _inside(folder: Path, name: str) -> Path:
 def write_csv(steps: Steps, path: Path) -> None:
     with open(path, 'w', newline='') as f:
         w = csv.writer(f)
-        w.writerow(['step', 'time_s', 'repetition', 'direction', 'input_deg', 'reading_deg',
-                    'model_deg', 'error_deg', 'translation_m', 'settled'])
+        w.writerow(['step', 'time_s', 'repetition', 'leg', 'direction', 'input_deg',
+                    'reading_deg', 'model_deg', 'error_deg', 'predicted_reading_deg',
+                    'reading_error_deg', 'translation_m', 'settled'])
         for i in range(len(steps)):
             def deg(v):
                 return '' if not np.isfinite(v) else f'{math.degrees(v):.6f}'
             w.writerow([i, f'{steps.time[i] - steps.time[0]:.6f}', int(steps.repetition[i]),
-                        'forward' if steps.direction[i] > 0 else 'reverse',
+                        int(steps.leg[i]), 'forward' if steps.direction[i] > 0 else 'reverse',
                         deg(steps.input[i]), deg(steps.reading[i]), deg(steps.model[i]),
-                        deg(steps.error[i]), f'{steps.translation[i]:.6g}',
+                        deg(steps.error[i]), deg(steps.predicted_reading[i]),
+                        deg(steps.reading_error[i]), f'{steps.translation[i]:.6g}',
                         int(bool(steps.settled[i]))])
 
 
 def analyze(bag_path: str | Path, output: str | Path | None = None,
             config: str | Path | None = None, calibrate: bool = True,
-            force: bool = False) -> dict[str, Any]:
+            force: bool = False, model_config: str | Path | None = None) -> dict[str, Any]:
     """Analyse the bag; write the outputs into ``output``; return the summary dict.
 
     The summary gets an ``outputs`` entry: file kind -> file name (relative to output).
@@ -80,19 +87,21 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
                                 f'use --output or --force')
     config = Path(config) if config else default_params_file()
     tubes = load_tube_set(config)
+    model_tubes = load_tube_set(model_config) if model_config else tubes
     bag = read_experiment_bag(bag_path)
-    steps = extract_steps(bag, tubes)
+    steps = extract_steps(bag, model_tubes)
     counts = bag_read.topic_counts(bag_path)
     result = calibrate_steps(steps, tubes) if calibrate and steps.settled.sum() >= 3 else None
     summary = summarize(steps, counts, result)
     summary['bag'] = str(bag_path)
     summary['config'] = str(config)
+    summary['model_config'] = str(model_config or config)
     summary['analysed_at'] = datetime.now().isoformat(timespec='seconds')
     out.mkdir(parents=True, exist_ok=True)
     write_csv(steps, paths['csv'])
-    plot_fig8(steps, paths['fig8'], tubes)
+    plot_fig8(steps, paths['fig8'], model_tubes)
     plot_fig9(steps, summary, paths['fig9'])
-    plot_centerline(steps, tubes, paths['centerline'])
+    plot_centerline(steps, model_tubes, paths['centerline'])
     written = ['csv', 'fig8', 'fig9', 'centerline']
     if result is not None:
         plot_calibration(steps, tubes, result, paths['calibration'])
@@ -120,6 +129,12 @@ def headline(summary: dict) -> str:
         lines.append(f'model error (reading - model): RMS {avg["rms_deg"]:.2f} deg, largest '
                      f'{avg["max_abs_deg"]:.2f} deg (mean over repetitions); forward average: '
                      f'RMS {err["forward_average"]["rms_deg"]:.2f} deg')
+    pred = summary.get('reading_prediction') or {}
+    if pred.get('rms_deg') is not None:
+        lines.append(f'reading prediction (reading - predicted reading): RMS {pred["rms_deg"]:.2f} '
+                     f'deg, largest {pred["max_abs_deg"]:.2f} deg over {pred["samples"]} steps')
+    else:
+        lines.append(f'reading prediction: none (no {MODEL_DISK_READING} in the bag)')
     cal = summary.get('calibration')
     if cal:
         lines.append(f'calibration: G scale {cal["shear_modulus_scale"]:.4f} +/- '

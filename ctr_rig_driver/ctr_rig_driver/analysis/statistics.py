@@ -1,5 +1,6 @@
-"""Statistics of an experiment's steps: per-direction means, the loop width, model errors,
-and the summary.json content (angles in degrees, the paper's unit).
+"""Statistics of an experiment's steps: per-direction means, the loop width, model errors
+per repetition and per leg, the reading prediction, and the summary.json content (angles
+in degrees, the paper's unit).
 """
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ from typing import Any
 import numpy as np
 
 from .calibration import CalibrationResult
-from .steps import Steps
+from .steps import MODEL_DISK_READING, Steps
 
-__all__ = ['leg_means', 'largest_difference', 'summarize', 'clean_json']
+__all__ = ['leg_means', 'leg_groups', 'turning_points', 'largest_difference', 'summarize',
+           'clean_json']
 
 
 def _key(values: np.ndarray) -> np.ndarray:
@@ -33,6 +35,59 @@ def leg_means(steps: Steps, direction: int, repetition: int | None = None):
     count = np.bincount(inverse)
     mean = lambda v: np.bincount(inverse, weights=v) / count  # noqa: E731
     return (mean(steps.input[sel]), mean(steps.reading[sel]), mean(steps.model[sel]))
+
+
+def leg_groups(steps: Steps) -> list[dict[str, Any]]:
+    """The legs with the same direction and the same inputs (a repeated protocol's
+    repetitions) grouped, in the order of their first appearance: ``direction``,
+    ``legs`` (their numbers) and per distinct input (sorted along the leg's travel)
+    ``input``, mean ``reading``, ``predicted`` (NaN where none) over settled steps.
+    """
+    groups: dict[tuple, dict[str, Any]] = {}
+    for leg in np.unique(steps.leg):
+        sel = steps.leg == leg
+        keys = tuple(_key(steps.input[sel]).tolist())
+        key = (int(steps.direction[sel][0]), keys[0], keys[-1])
+        group = groups.setdefault(key, {'direction': key[0], 'legs': [], 'sel': np.zeros(len(steps), bool)})
+        group['legs'].append(int(leg))
+        group['sel'] |= sel
+    out = []
+    for group in groups.values():
+        sel = group.pop('sel') & steps.settled
+        keys = _key(steps.input[sel])
+        if keys.size == 0:
+            continue
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        count = np.bincount(inverse)
+        mean = lambda v: np.bincount(inverse, weights=v) / count  # noqa: E731
+        predicted = steps.predicted_reading[sel]
+        has = np.isfinite(predicted)
+        n_pred = np.bincount(inverse, weights=has.astype(float))
+        with np.errstate(invalid='ignore', divide='ignore'):
+            pred = np.bincount(inverse, weights=np.where(has, predicted, 0.0)) / n_pred
+        order = np.argsort(uniq) if group['direction'] > 0 else np.argsort(-uniq)
+        out.append({**group, 'input': mean(steps.input[sel])[order],
+                    'reading': mean(steps.reading[sel])[order],
+                    'predicted': np.where(n_pred > 0, pred, np.nan)[order]})
+    return out
+
+
+def turning_points(inputs: np.ndarray) -> list[float]:
+    """The input path's first value, every reversal and its last value, rad."""
+    x = np.asarray(inputs, dtype=float)
+    if x.size == 0:
+        return []
+    moves = np.flatnonzero(np.diff(x) != 0)
+    points = [float(x[0])]
+    last_sign = 0
+    for i in moves:
+        sign = 1 if x[i + 1] > x[i] else -1
+        if last_sign and sign != last_sign:
+            points.append(float(x[i]))
+        last_sign = sign
+    if x[-1] != points[-1] or len(points) == 1:
+        points.append(float(x[-1]))
+    return points
 
 
 def largest_difference(steps: Steps, repetition: int | None = None) -> dict[str, Any]:
@@ -84,6 +139,22 @@ def summarize(steps: Steps, counts: dict[str, int],
             'model_error': _errors(steps.error[sel]),
             'forward_model_error': _errors(steps.error[sel & (steps.direction > 0)]),
         })
+    legs = []
+    for leg in np.unique(steps.leg):
+        sel = steps.leg == leg
+        idx = np.flatnonzero(sel)
+        legs.append({
+            'leg': int(leg),
+            'direction': 'forward' if steps.direction[idx[0]] > 0 else 'reverse',
+            'repetition': int(steps.repetition[idx[0]]),
+            'from_deg': math.degrees(float(steps.input[idx[0]])),
+            'to_deg': math.degrees(float(steps.input[idx[-1]])),
+            'steps': int(sel.sum()),
+            'settled_steps': int((sel & steps.settled).sum()),
+            'model_error': _errors(steps.error[sel]),
+            'reading_prediction': _errors(steps.reading_error[sel]),
+        })
+    prediction = _errors(steps.reading_error)
     overall = largest_difference(steps)
     xf, yf, mf = leg_means(steps, +1)
     value = overall['value_deg']
@@ -108,12 +179,21 @@ def summarize(steps: Steps, counts: dict[str, int],
                 **_errors(yf - mf),
             },
         },
+        'reading_prediction': {
+            'definition': f'settled disk reading - the {MODEL_DISK_READING} the model node '
+                          'published for that step (recorded in the bag, not recomputed)',
+            **prediction,
+            'steps_with_a_prediction': int(np.isfinite(steps.predicted_reading).sum()),
+        },
         'repetitions': per_rep,
+        'legs': legs,
         'protocol': {
             'steps': len(steps),
             'settled_steps': int(steps.settled.sum()),
             'unsettled_steps': int((~steps.settled).sum()),
             'repetitions': steps.repetitions,
+            'legs': len(legs),
+            'turning_points_deg': [math.degrees(p) for p in turning_points(steps.input)],
             'input_min_deg': math.degrees(float(np.min(steps.input))),
             'input_max_deg': math.degrees(float(np.max(steps.input))),
             'step_deg': (round(math.degrees(float(np.median(np.abs(

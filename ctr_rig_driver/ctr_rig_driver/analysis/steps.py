@@ -13,17 +13,23 @@ bag itself, never from the runner's state:
   settled on the commanded input (``ctr_rig_driver.rig``), in the run of such samples
   after the command (see ``extract_steps``). A step where the rig never got there is
   *unsettled*: kept in twist.csv, left out of the statistics.
-* model prediction: the ``MODEL_DISTAL_TWIST`` the model made for the step's input (paired
-  in order with ``MODEL_JOINT_STATES``, the joint values of each prediction), else the
-  last twist of the step; where the bag has none (the model node skips superseded
-  commands), the mechanics core's twist for the configured tubes.
+* model prediction: the ``MODEL_DISTAL_TWIST`` (the elastic twist) the model made for the
+  step's input (paired with ``MODEL_JOINT_STATES``, the joint values of each prediction:
+  one each per prediction), else the last twist of the step; where the bag has none (the
+  model node skips superseded commands), the mechanics core's twist for the configured
+  tubes.
+* predicted reading: the ``MODEL_DISK_READING`` the model node made for the step's input,
+  paired the same way; NaN where the bag has none. Never computed here: it carries the
+  history the model node kept, which is what is being tested.
 * direction: +1 (forward, counter-clockwise) where the input rises, -1 where it falls; a
   repeated input takes the direction of the next change (so 0 -> 360 is forward including
-  both ends, 359 -> 0 reverse). A repetition starts at each reverse -> forward turn.
+  both ends, 359 -> 0 reverse). Any path: a leg is a run of steps in one direction; a
+  repetition starts where the input, back at its first value, turns forward again.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from pathlib import Path
 
 import numpy as np
@@ -35,12 +41,17 @@ from ..bag import read as bag_read
 from ..rig import DEGREE, at_rest, on_target
 from .calibration import model_twist
 
-__all__ = ['AnalysisError', 'TOPICS', 'Steps', 'read_experiment_bag', 'extract_steps']
+__all__ = ['AnalysisError', 'MODEL_DISK_READING', 'TOPICS', 'Steps', 'read_experiment_bag',
+           'extract_steps']
+
+# The model node's predicted disk reading. The contract names it MODEL_DISK_READING; the
+# name is spelled out for a contract that predates it (bags then simply lack the topic).
+MODEL_DISK_READING = getattr(contract, 'MODEL_DISK_READING', '/ctr/model/disk_reading')
 
 TOPICS = (contract.ROTATION_COMMAND, contract.JOINT_COMMANDS, contract.TRANSLATION_COMMAND,
           contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
           contract.RIG_DISK_READING_STAMPED, contract.MODEL_DISTAL_TWIST,
-          contract.MODEL_JOINT_STATES)
+          contract.MODEL_JOINT_STATES, MODEL_DISK_READING)
 
 
 class AnalysisError(Exception):
@@ -65,6 +76,16 @@ class Steps:
     """'commands' or 'plateaus' (no commands in the bag)."""
     model_in_bag: np.ndarray | None = None
     """Per step: whether the prediction came from the bag (else from the core)."""
+    predicted_reading: np.ndarray | None = None
+    """Per step: the model node's predicted disk reading from the bag, rad (NaN: none)."""
+    leg: np.ndarray | None = None
+    """Per step: the leg (1-based), a run of steps in one direction."""
+
+    def __post_init__(self):
+        if self.predicted_reading is None:
+            self.predicted_reading = np.full(self.input.shape, np.nan)
+        if self.leg is None:
+            self.leg = legs_of(self.direction)
 
     def __len__(self) -> int:
         return int(self.input.size)
@@ -73,6 +94,15 @@ class Steps:
     def error(self) -> np.ndarray:
         """reading - model, rad (NaN where either is missing or the step is unsettled)."""
         return np.where(self.settled, self.reading - self.model, np.nan)
+
+    @property
+    def reading_error(self) -> np.ndarray:
+        """reading - predicted reading, rad (NaN where either is missing or unsettled)."""
+        return np.where(self.settled, self.reading - self.predicted_reading, np.nan)
+
+    @property
+    def has_predicted_reading(self) -> bool:
+        return bool(np.any(np.isfinite(self.predicted_reading)))
 
     @property
     def repetitions(self) -> int:
@@ -191,10 +221,20 @@ def _plateaus(t: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, tol: fl
     return np.asarray(starts), np.asarray(ends), np.asarray(values)
 
 
+def legs_of(direction: np.ndarray) -> np.ndarray:
+    """Leg number (1-based) per step: a new leg wherever the direction changes."""
+    direction = np.asarray(direction)
+    if direction.size == 0:
+        return np.zeros(0, dtype=int)
+    return 1 + np.concatenate([[0], np.cumsum(direction[1:] != direction[:-1])]).astype(int)
+
+
 def _directions(inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(direction, repetition) per step: +1 where the input rose to this step, -1 where it
     fell; a repeated input (and the first step) takes the direction of the next change,
-    forward if none follows. A repetition starts at each reverse -> forward turn.
+    forward if none follows. A repetition starts at a reverse -> forward turn at the first
+    step's input (the paper's protocol: back at 0 deg; reversals inside the range do not
+    start one).
     """
     n = inputs.size
     change = np.sign(np.diff(inputs)).astype(int)  # change[i]: from step i to step i + 1
@@ -210,7 +250,8 @@ def _directions(inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         direction[i] = came or upcoming[i] or (direction[i - 1] if i > 0 else 1)
     repetition = np.ones(n, dtype=int)
     for i in range(1, n):
-        repetition[i] = repetition[i - 1] + (1 if direction[i - 1] < 0 < direction[i] else 0)
+        again = direction[i - 1] < 0 < direction[i] and abs(inputs[i] - inputs[0]) <= 1e-9
+        repetition[i] = repetition[i - 1] + (1 if again else 0)
     return direction, repetition
 
 
@@ -256,19 +297,17 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
     previous = np.append(np.nan, rot[:-1])
     rest = np.array([at_rest(v, r, p) for v, r, p in zip(vel, rot, previous)], dtype=bool)
     usable = rest & np.isfinite(ticks['disk'])
-    # The model publishes its twist and the joint values it solved for together, once per
-    # solve: pair them in order, so a late prediction still finds its input.
+    # The model publishes its twist, its reading and the joint values it solved for
+    # together, once per solve: pair them, so a late prediction still finds its input.
     t_mj, model_joints = bag_read.joint_state_series(bag, contract.MODEL_JOINT_STATES,
                                                   [contract.INNER_ROTATION])
-    model_for = None
-    if t_mj.size and t_model.size:
-        if t_mj.size == t_model.size:
-            model_for = model_joints[:, 0]
-        else:  # some missing (recording started late): the next one before the next twist
-            k = np.searchsorted(t_mj, t_model, side='left')
-            bound = np.append(t_model[1:], np.inf)
-            ok = (k < t_mj.size) & (t_mj[np.minimum(k, t_mj.size - 1)] < bound)
-            model_for = np.where(ok, model_joints[np.minimum(k, t_mj.size - 1), 0], np.nan)
+    stamps, _ = bag_read.joint_state_series(bag, contract.MODEL_JOINT_STATES, [],
+                                            use_header_stamp=True)
+    stamps = np.where(stamps > 0.0, stamps, t_mj)
+    model_for = _solved_for(t_model, t_mj, model_joints[:, 0], stamps)
+    t_pred, predicted = bag_read.float64_series(bag, MODEL_DISK_READING)
+    predicted_for = _solved_for(t_pred, t_mj, model_joints[:, 0], stamps)
+    predicted_reading = np.full(n, np.nan)
     for i in range(n):
         if t_js.size:
             j = int(np.searchsorted(t_js, t_cmd[i], side='left'))
@@ -295,15 +334,10 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
             if b > a:
                 reading[i] = disk[b - 1]
                 settled[i] = True
-        if model_for is not None:  # the prediction made for this input, after the command
-            a, b = np.searchsorted(t_model, [t_cmd[i], hard_ends[i]], side='left')
-            hit = np.flatnonzero(np.abs(model_for[a:b] - cmd[i]) <= 1e-9)
-            if hit.size:
-                prediction[i] = model[a + hit[0]]
-        else:
-            a, b = np.searchsorted(t_model, [t_cmd[i], ends[i]], side='left')
-            if b > a:
-                prediction[i] = model[b - 1]
+        prediction[i] = _prediction(t_model, model, model_for, t_cmd[i], ends[i],
+                                    hard_ends[i], cmd[i])
+        predicted_reading[i] = _prediction(t_pred, predicted, predicted_for, t_cmd[i], ends[i],
+                                           hard_ends[i], cmd[i])
     if np.all(np.isnan(translation)):
         _, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
         translation[:] = tr[-1] if tr.size else 0.0
@@ -319,4 +353,44 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
     return Steps(time=t_cmd, input=cmd, translation=translation, direction=direction,
                  repetition=repetition, reading=reading, model=prediction, settled=settled,
                  model_source=model_source, segmentation=segmentation,
-                 model_in_bag=~missing)
+                 model_in_bag=~missing, predicted_reading=predicted_reading)
+
+
+# s: how much earlier than its command a prediction may be logged (the recorder takes the
+# command and the model's answer on separate subscriptions, so it may log them in either order)
+_REORDER = 0.25
+
+
+def _solved_for(t_series: np.ndarray, t_joints: np.ndarray, joints: np.ndarray,
+                stamps: np.ndarray):
+    """(rotation rad, stamp s) of what each prediction of a series was made for, from the
+    model's joint states (one per prediction: paired in order when the counts agree, else
+    the nearest in time, as some are missing when the recording started late); None
+    without them. The stamp is the command's (or when the model node got it).
+    """
+    if not (t_joints.size and t_series.size):
+        return None
+    if t_joints.size == t_series.size:
+        return joints, stamps
+    k = np.clip(np.searchsorted(t_joints, t_series), 1, t_joints.size - 1)
+    nearer = np.where(np.abs(t_joints[k - 1] - t_series) <= np.abs(t_joints[k] - t_series), k - 1, k)
+    if t_joints.size == 1:
+        nearer = np.zeros(t_series.size, dtype=int)
+    return joints[nearer], stamps[nearer]
+
+
+def _prediction(t, values, solved_for, t_cmd, end, hard_end, command) -> float:
+    """The prediction of a series made for ``command``: of those for its value logged
+    from _REORDER before it to the command after next, the one whose stamp is nearest the
+    command's log time; without joint states to pair with, the last one of the step. NaN
+    when there is none.
+    """
+    if solved_for is not None:
+        rotation, stamp = solved_for
+        a, b = np.searchsorted(t, [t_cmd - _REORDER, hard_end], side='left')
+        hit = a + np.flatnonzero(np.abs(rotation[a:b] - command) <= 1e-9)
+        if not hit.size:
+            return math.nan
+        return float(values[hit[np.argmin(np.abs(stamp[hit] - t_cmd))]])
+    a, b = np.searchsorted(t, [t_cmd, end], side='left')
+    return float(values[b - 1]) if b > a else math.nan

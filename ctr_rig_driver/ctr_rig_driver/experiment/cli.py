@@ -1,11 +1,24 @@
-"""Run the paper's twist experiment: bring the system up, drive the protocol, record, analyse.
+"""Run a twist experiment: bring the system up, drive the protocol, record, analyse.
 
 Usage::
 
     experiment                                                # the default: 0 -> 360 -> 0 deg, 1 deg, 3 reps
     experiment --step 30 --repetitions 1 --output runs/quick
     experiment --plant-param hysteresis_width=0 --plant-param friction_noise=0
+    experiment --protocol minor-loops --model-config runs/cal/calibrated.yaml --plant-param seed=1
+    experiment --protocol random --protocol-seed 7 --reversals 20
     experiment --no-bringup                                   # nodes already running (real rig, ros2 launch)
+
+Protocols (``protocol``): ``paper`` (start -> end -> start, ``--range``), ``minor-loops``
+(turning points 0, 180, 90, 270, 150, 210, 170, 190, 176, 184, 180, 360, 0 deg) and
+``random`` (a seeded walk, leg amplitudes drawn from 2 to 90 deg), all in ``--step``
+degrees. ``--protocol-seed`` is the walk's; the simulated rig's noise has its own
+(``--plant-param seed=N``).
+
+Configurations: ``--config`` is the rig's (the simulated rig's "true" tubes) and the
+analysis's base; ``--model-config`` (e.g. the file ``calibrate --write-config`` wrote) goes
+to the model node alone, so a run tests a model against a rig it was not built from; the
+analysis takes its model side from it too (also with ``--no-bringup``).
 
 What it does:
 
@@ -15,8 +28,9 @@ What it does:
    ``<output>/bag`` (rosbag2, MCAP). Their output goes to ``<output>/logs/``. It waits
    (with a timeout) until the nodes subscribe to the command topics and the recorder has
    subscribed to the commands, the rig's readings and the model's twist.
-2. Protocol: translation ``--translation`` on ``/ctr/inner_translation/command``, then per
-   repetition the inputs start -> end (counter-clockwise) and back in ``--step`` degrees on
+2. Protocol: translation ``--translation`` on ``/ctr/inner_translation/command``; then the
+   rig's ``~/reset`` and the model's ``~/reset_history`` (both start from one relaxed state);
+   then per repetition the protocol's inputs in ``--step`` degrees on
    ``/ctr/inner_rotation/command`` (std_msgs/Float64, or ``--command-topic joint_commands``:
    a sensor_msgs/JointState naming both joints), with the contract's COMMAND_QOS, the ROS
    default profile: exactly what ``ros2 topic pub`` sends. After each command it waits until
@@ -51,6 +65,7 @@ from ctr_msgs_py import contract
 from ctr_msgs_py.node import StopRequest
 
 from .errors import EXIT_USAGE, UsageError
+from .protocol import DEFAULT_REVERSALS, MINOR_LOOP_TURNS, PROTOCOLS
 from .run import DEFAULT_PUBLISH_RATE, run
 
 __all__ = ['build_parser', 'parse_args', 'main']
@@ -72,16 +87,25 @@ def _range(text: str) -> tuple[float, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='experiment',
-        description="Run the paper's twist experiment (0 -> 360 deg CCW and back, 3 "
-                    'repetitions) on the simulated rig or a real one, record it as a rosbag2 '
-                    'bag and analyse it.')
+        description="Run a twist experiment (by default the paper's: 0 -> 360 deg CCW and "
+                    'back, 3 repetitions) on the simulated rig or a real one, record it as a '
+                    'rosbag2 bag and analyse it.')
     g = p.add_argument_group('protocol')
+    g.add_argument('--protocol', choices=PROTOCOLS, default='paper',
+                   help='paper (default): START -> END and back; minor-loops: turning points '
+                        f'{", ".join(str(t) for t in MINOR_LOOP_TURNS)} deg; random: a seeded '
+                        'walk with leg amplitudes from 2 to 90 deg')
     g.add_argument('--step', type=float, default=1.0, metavar='DEG',
                    help='input step, degrees (default 1)')
-    g.add_argument('--range', type=_range, default=(0.0, 360.0), metavar='[START:]END',
-                   help='input range, degrees (default 0:360); each repetition goes '
-                        'START -> END and back')
-    g.add_argument('--repetitions', type=int, default=3, metavar='N', help='default 3')
+    g.add_argument('--range', type=_range, default=None, metavar='[START:]END',
+                   help='input range, degrees (default 0:360); paper: each repetition goes '
+                        'START -> END and back; random: the walk stays inside it')
+    g.add_argument('--repetitions', type=int, default=None, metavar='N',
+                   help='default 3 for paper, 1 otherwise')
+    g.add_argument('--protocol-seed', type=int, default=None, metavar='N',
+                   help='seed of the random walk (default 0; the rig\'s noise: --plant-param seed=)')
+    g.add_argument('--reversals', type=int, default=None, metavar='N',
+                   help=f'reversals of the random walk (default {DEFAULT_REVERSALS})')
     g.add_argument('--translation', type=float, default=0.0, metavar='M',
                    help='inner tube translation during the sweep, m (default 0)')
     g.add_argument('--dwell', type=float, default=0.0, metavar='S',
@@ -102,7 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help='progress display on stderr (default: a bar on a terminal, else lines)')
     s = p.add_argument_group('system')
     s.add_argument('--config', default=None, metavar='YAML',
-                   help='parameter file for the nodes and the analysis (default config/rig.yaml)')
+                   help='parameter file for the rig and the analysis, and for the model node '
+                        'unless --model-config (default config/rig.yaml)')
+    s.add_argument('--model-config', default=None, metavar='YAML',
+                   help='parameter file for the model node alone (e.g. from calibrate '
+                        '--write-config); the analysis\'s model side')
     s.add_argument('--no-bringup', dest='bringup', action='store_false',
                    help='do not start the model node and rig driver: use the running ones '
                         '(real rig, ros2 launch); the recorder is still started')

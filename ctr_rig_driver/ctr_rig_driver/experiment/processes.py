@@ -102,16 +102,17 @@ def ros_value(value: Any) -> str:
 
 
 def bring_up(out: Path, config: Path, bringup: bool, publish_rate: float,
-             overrides: dict) -> list[Process]:
+             overrides: dict, model_config: Path | None = None) -> list[Process]:
     """Start the nodes (model node and rig driver unless ``bringup`` is False) and the
-    recorder writing ``out/bag``; their output goes to ``out/logs/``.
+    recorder writing ``out/bag``; their output goes to ``out/logs/``. The rig driver reads
+    ``config``, the model node ``model_config`` (default ``config``).
     """
     logs = out / 'logs'
     logs.mkdir()
     procs = []
     if bringup:
         procs.append(Process('model node', ['ctr_model.model_node', '--ros-args',
-                                            '--params-file', str(config)],
+                                            '--params-file', str(model_config or config)],
                              logs / 'model_node.log'))
         rig_args = ['ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(config),
                     '-p', f'publish_rate:={ros_value(float(publish_rate))}']

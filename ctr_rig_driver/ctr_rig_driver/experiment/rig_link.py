@@ -1,5 +1,7 @@
 """The runner's link to the rig: a node in the runner's process that commands the rig
-exactly as ``ros2 topic pub`` does and watches its joint states and disk readings.
+exactly as ``ros2 topic pub`` does, watches its joint states and disk readings (and the
+model's joint states), and calls the reset services of the rig (``~/reset``) and of the
+model node (``~/reset_history``).
 """
 from __future__ import annotations
 
@@ -10,12 +12,18 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from ctr_msgs_py import contract
 
 from ..rig import ROTATION_TOLERANCE, TRANSLATION_TOLERANCE, at_rest, on_target
 
-__all__ = ['RigLink']
+__all__ = ['RigLink', 'RIG_RESET', 'MODEL_RESET_HISTORY']
+
+RIG_RESET = f'/{contract.RIG_NODE}/reset'
+"""The rig driver's reset: rotation 0 at once, translation kept, hysteresis relaxed."""
+MODEL_RESET_HISTORY = f'/{contract.MODEL_NODE}/reset_history'
+"""The model node's reset of its reading history, relaxed at its current input."""
 
 
 class RigLink:
@@ -40,6 +48,11 @@ class RigLink:
                                       contract.STATE_QOS)
         self.node.create_subscription(Float64, contract.RIG_DISK_READING, self._on_disk,
                                       contract.STATE_QOS)
+        self.node.create_subscription(JointState, contract.MODEL_JOINT_STATES, self._on_model,
+                                      contract.PREDICTION_QOS)
+        self._services = {name: self.node.create_client(Trigger, name)
+                          for name in (RIG_RESET, MODEL_RESET_HISTORY)}
+        self.model_rotation = math.nan   # the input of the model's latest prediction, rad
         self.seq = 0
         self.joints: list[tuple[int, float, float, float, float]] = []  # seq, rot, vrot, tr, vtr
         self.disk: list[tuple[int, float]] = []
@@ -68,6 +81,13 @@ class RigLink:
         self.disk.append((self.seq, float(msg.data)))
         if len(self.disk) > 64:
             del self.disk[:32]
+
+    def _on_model(self, msg) -> None:
+        names = list(msg.name)
+        if contract.INNER_ROTATION in names:
+            i = names.index(contract.INNER_ROTATION)
+            if i < len(msg.position):
+                self.model_rotation = float(msg.position[i])
 
     def spin(self, timeout: float = 0.005) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -122,6 +142,20 @@ class RigLink:
             return False
         last = recent[-samples:]
         return last[-1][0] > at_rest_seq and all(v == last[-1][1] for _, v in last)
+
+    def call_trigger(self, service: str, wait, timeout: float) -> tuple[bool, str] | None:
+        """Call a std_srvs/Trigger ``service``: (success, message), or None when no node
+        offers it within ``timeout`` s. ``wait(predicate, timeout)`` spins until the predicate
+        holds (the runner's wait, which also watches its children and stop requests).
+        """
+        client = self._services[service]
+        if not wait(client.service_is_ready, timeout):
+            return None
+        future = client.call_async(Trigger.Request())
+        if not wait(future.done, max(timeout, 10.0)) or future.result() is None:
+            return False, f'{service} did not answer'
+        result = future.result()
+        return bool(result.success), str(result.message)
 
     def heard_from_rig(self, mark: int) -> bool:
         return bool(self.joints) and self.joints[-1][0] > mark

@@ -5,6 +5,17 @@ and waits until the rig has settled on it, and says how that went (:class:`StepO
 A fault (a node the runner started died, or the rig went silent) goes to the fault policy
 (``faults``), which decides whether the run stops or brings the rig back and repeats the
 step. :class:`RunRecord` is what ``experiment.json`` holds.
+
+History: the rig's hysteresis and the model node's predicted reading both remember the
+input path, so they must start together. At the start of a run the runner resets the rig
+(``~/reset``: rotation 0, hysteresis relaxed) and then the model's history
+(``~/reset_history``, relaxed at the model's current input, which it first brings to the
+rig's). It keeps the path since then by its turning points (``history.InputPath``). After
+a fault: a restarted model node is reset at the same start and sent the turning points
+again as ordinary commands, in one burst (the model's history advances through every
+command; the rig, already where the burst ends, barely moves); a restarted rig driver
+(fresh hysteresis) is reset, and the model's history with it, at the rig's input. Either
+way the re-sent commands are in the bag. A node without the service is warned about once.
 :func:`run` is the whole experiment, from checked options to the analysed bag.
 """
 from __future__ import annotations
@@ -24,12 +35,14 @@ from ctr_model.params import default_params_file
 from ctr_msgs_py import contract
 
 from ..analysis import report
+from ..rig import ROTATION_TOLERANCE
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, Interrupted, SystemFault, UsageError
 from .faults import Fault, FaultPolicy
+from .history import InputPath
 from .processes import Process, bring_up, take_down
 from .progress import Progress
 from .protocol import Protocol, plant_overrides
-from .rig_link import RigLink
+from .rig_link import MODEL_RESET_HISTORY, RIG_RESET, RigLink
 
 __all__ = ['RunRecord', 'StepOutcome', 'ExperimentRun', 'run', 'FAST_PLANT',
            'DEFAULT_PUBLISH_RATE']
@@ -39,6 +52,7 @@ __all__ = ['RunRecord', 'StepOutcome', 'ExperimentRun', 'run', 'FAST_PLANT',
 FAST_PLANT = {'rotation_rate': 20.0}
 DEFAULT_PUBLISH_RATE = 500.0
 SILENT_STEPS = 3   # unsettled steps in a row without a rig sample: the rig has gone silent
+SERVICE_TIMEOUT = 2.0  # s: a node already in the graph offers its services by then
 
 
 @dataclass
@@ -58,6 +72,7 @@ class RunRecord:
     mean_step_ms: float | None = None
     interrupted: bool = False
     faults: list[dict] = field(default_factory=list)
+    resets: list[dict] = field(default_factory=list)
     processes: dict = field(default_factory=dict)
 
     def write(self, folder: Path) -> Path:
@@ -82,11 +97,15 @@ class ExperimentRun:
     """
 
     def __init__(self, ns: argparse.Namespace, protocol: Protocol, config: Path, out: Path,
-                 overrides: dict, record: RunRecord, stop: Callable[[], bool]):
+                 overrides: dict, record: RunRecord, stop: Callable[[], bool],
+                 model_config: Path | None = None):
         self.ns = ns
         self.protocol = protocol
         self.steps = protocol.steps()
         self.config = config
+        self.model_config = model_config
+        self.path = InputPath(0.0)
+        self._warned: set[str] = set()
         self.out = out
         self.overrides = overrides
         self.record = record
@@ -124,10 +143,12 @@ class ExperimentRun:
         returns warnings.
         """
         ns = self.ns
-        self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides)
+        self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides,
+                              self.model_config)
         self.link = RigLink(self.command_topic)
         warnings = self._wait_ready(ns.bringup, ns.startup_timeout)
         self.reach_translation()
+        self.reset_together('start of the run', 0)
         self.record.startup_s = time.monotonic() - self.started
         return warnings
 
@@ -196,6 +217,7 @@ class ExperimentRun:
         if self._dead_process_fault(i):
             return StepOutcome.REPEAT
         mark = self.link.command_rotation(rotation)
+        self.path.push(rotation)
         deadline = time.monotonic() + self.ns.settle_timeout
         while time.monotonic() < deadline:
             self.link.spin(0.005)
@@ -273,9 +295,11 @@ class ExperimentRun:
         print(f'experiment: {decision.message}', file=sys.stderr, flush=True)
         link = self.link
         mark = link.seq
+        restarted = None
         if decision.action == 'restart':
             process = next(p for p in self.procs if p.name == fault.process)
             process.restart()
+            restarted = process.name
             name = contract.MODEL_NODE if process.name == 'model node' else contract.RIG_NODE
 
             def back() -> bool:
@@ -287,12 +311,93 @@ class ExperimentRun:
         if not self.wait(back, self.policy.fault_timeout):
             entry['action'] = 'stopped'
             raise SystemFault(self.policy.gave_up(fault, len(self.steps)))
+        self.reach_translation()
+        if restarted is None and not self._rig_where_left():
+            restarted = 'rig driver'   # a silent rig that came back elsewhere: restarted
+        if restarted == 'rig driver':
+            self.reset_together('the rig driver restarted (fresh hysteresis)', fault.step)
+        elif restarted == 'model node':
+            self.rebuild_model_history(fault.step)
         entry['action'] = 'resumed'
         entry['resumed_after_s'] = round(time.monotonic() - self.started - entry['time_s'], 3)
-        self.reach_translation()
+        what = {'rig driver': ' (the restarted rig starts with fresh hysteresis: rig and model '
+                              'reset together)',
+                'model node': ' (the model\'s reading history rebuilt from the turning points '
+                              'so far)'}.get(restarted, '')
         print(f'experiment: resumed at step {fault.step + 1} after '
-              f'{entry["resumed_after_s"]:.1f} s (a restarted rig starts with fresh '
-              'hysteresis)', file=sys.stderr, flush=True)
+              f'{entry["resumed_after_s"]:.1f} s{what}', file=sys.stderr, flush=True)
+
+    # -- history ------------------------------------------------------------------------
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            if self.progress is not None:
+                self.progress.clear()
+            print(f'experiment: warning: {text}', file=sys.stderr, flush=True)
+
+    def _rig_where_left(self) -> bool:
+        """Whether the rig's latest joint state shows it at the last commanded rotation."""
+        joints = self.link.joints
+        rotation = joints[-1][1] if joints else math.nan
+        return not math.isfinite(rotation) or abs(rotation - self.path.current) <= 2 * ROTATION_TOLERANCE
+
+    def _bring_model_to(self, rotation: float) -> None:
+        """Command ``rotation`` unless the model is there; wait for the rig and the model."""
+        link = self.link
+        here = link.model_rotation if math.isfinite(link.model_rotation) else self.path.current
+        if here == rotation:
+            return
+        mark = link.command_rotation(rotation)
+        self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples)
+                  and link.model_rotation == rotation, max(self.ns.settle_timeout, 10.0))
+
+    def reset_together(self, why: str, step: int) -> None:
+        """Reset the rig (rotation 0, relaxed) and the model's history at the same input."""
+        link = self.link
+        entry = {'step': step, 'why': why}
+        rig = link.call_trigger(RIG_RESET, self.wait, SERVICE_TIMEOUT)
+        entry['rig'] = rig[1] if rig else None
+        if rig is None or not rig[0]:
+            self._warn_once('rig', f'the rig offers no {RIG_RESET} (std_srvs/Trigger)'
+                            + (f' or refused it ({rig[1]})' if rig else '')
+                            + ': its hysteresis starts from wherever it is')
+            joints = link.joints
+            origin = joints[-1][1] if joints and math.isfinite(joints[-1][1]) else self.path.current
+        else:
+            origin = 0.0
+            mark = link.seq  # the reset puts the rotation at 0 at once: wait to see it there
+            self.wait(lambda: link.settled(mark, 0.0, None, 1), max(self.ns.settle_timeout, 5.0))
+        self._bring_model_to(origin)
+        model = link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT)
+        entry['model'] = model[1] if model else None
+        if model is None or not model[0]:
+            self._warn_once('model', f'the model node offers no {MODEL_RESET_HISTORY} '
+                            '(std_srvs/Trigger)' + (f' or refused it ({model[1]})' if model else '')
+                            + ': its predicted reading keeps its own history')
+        self.path.reset(origin)
+        entry['origin_deg'] = math.degrees(origin)
+        self.record.resets.append(entry)
+
+    def rebuild_model_history(self, step: int) -> None:
+        """A restarted model node: reset at the run's start, then the turning points again."""
+        link = self.link
+        entry = {'step': step, 'why': 'the model node restarted (history rebuilt)'}
+        here = link.model_rotation if math.isfinite(link.model_rotation) else 0.0
+        model = None
+        if here == self.path.origin:
+            model = link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT)
+        entry['model'] = model[1] if model else None
+        if model is None or not model[0]:
+            self._warn_once('model', f'the model node offers no {MODEL_RESET_HISTORY} '
+                            '(std_srvs/Trigger)' + (f' or refused it ({model[1]})' if model else '')
+                            + ': its predicted reading keeps its own history')
+        replay = self.path.replay()
+        for rotation in replay:
+            link.command_rotation(rotation)
+        current = self.path.current
+        self.wait(lambda: link.model_rotation == current, max(self.ns.settle_timeout, 10.0))
+        entry['replayed_deg'] = [math.degrees(r) for r in replay]
+        self.record.resets.append(entry)
 
     # -- take-down ----------------------------------------------------------------------
     def take_down(self) -> None:
@@ -334,10 +439,21 @@ def new_output(requested: str | None) -> Path:
     raise UsageError(f'cannot find a free output folder next to {base}')
 
 
-def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path]:
-    """The protocol, the plant overrides and the configuration, or UsageError."""
-    protocol = Protocol(step_deg=ns.step, start_deg=ns.range[0], end_deg=ns.range[1],
-                        repetitions=ns.repetitions, translation=ns.translation, dwell=ns.dwell)
+def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path, Path | None]:
+    """The protocol, the plant overrides, the configuration and the model's, or UsageError."""
+    if ns.protocol == 'minor-loops' and ns.range is not None:
+        raise UsageError('--range: the minor-loops protocol has its own turning points')
+    if ns.protocol != 'random' and (ns.protocol_seed is not None or ns.reversals is not None):
+        raise UsageError('--protocol-seed, --reversals: only for --protocol random')
+    start, end = ns.range if ns.range is not None else (0.0, 360.0)
+    extra = {}
+    if ns.protocol == 'random':
+        extra = {'seed': 0 if ns.protocol_seed is None else ns.protocol_seed}
+        if ns.reversals is not None:
+            extra['reversals'] = ns.reversals
+    protocol = Protocol(step_deg=ns.step, start_deg=start, end_deg=end,
+                        repetitions=ns.repetitions, translation=ns.translation, dwell=ns.dwell,
+                        kind=ns.protocol, **extra)
     if ns.settle_timeout <= 0 or ns.settle_samples < 1 or ns.startup_timeout <= 0:
         raise UsageError('--settle-timeout, --startup-timeout: must be > 0 s; '
                          '--settle-samples: at least 1')
@@ -350,7 +466,10 @@ def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path]:
     config = Path(ns.config) if ns.config else default_params_file()
     if not config.is_file():
         raise UsageError(f'--config: no such file {config}')
-    return protocol, overrides, config
+    model_config = Path(ns.model_config) if ns.model_config else None
+    if model_config is not None and not model_config.is_file():
+        raise UsageError(f'--model-config: no such file {model_config}')
+    return protocol, overrides, config, model_config
 
 
 def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) -> int:
@@ -358,7 +477,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
     ``output`` (the run folder), ``record`` (RunRecord) and ``summary`` (the analysis).
     """
     result = result if result is not None else {}
-    protocol, overrides, config = _checked(ns)
+    protocol, overrides, config, model_config = _checked(ns)
     out = new_output(ns.output)
     result['output'] = out
     record = RunRecord(command=sys.argv[:], protocol=asdict(protocol),
@@ -367,7 +486,9 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
                        started_at=datetime.now().isoformat(timespec='seconds'))
     result['record'] = record
     print(f'experiment: output in {out}', flush=True)
-    experiment = ExperimentRun(ns, protocol, config, out, overrides, record, stop)
+    print(f'experiment: protocol {protocol.describe()}'
+          + (f'; model configuration {model_config}' if model_config else ''), flush=True)
+    experiment = ExperimentRun(ns, protocol, config, out, overrides, record, stop, model_config)
     status = 0
     try:
         for warning in experiment.bring_up():
@@ -398,7 +519,7 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
     print(f'experiment: recorded {bag}', flush=True)
     if ns.analyze:
         try:
-            summary = report.analyze(bag, out, config)
+            summary = report.analyze(bag, out, config, model_config=model_config)
         except report.AnalysisError as exc:
             print(f'experiment: analysis failed: {exc}', file=sys.stderr)
             return EXIT_FAILED

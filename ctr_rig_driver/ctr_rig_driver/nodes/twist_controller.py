@@ -11,26 +11,33 @@ disk reads whole turns) and commands the inner tube's rotation on
 
 1. feed-forward: the inverse of the model's twist map, psi such that the mechanics core's
    distal twist alpha(psi) = target, at the translation the rig reads, rounded to the
-   indexer's steps;
+   indexer's steps. With a calibrated reading model (``reading.*``, as the model node
+   reads them: the file ``calibrate --write-config`` writes), the inverse of the predicted
+   reading instead: the controller keeps the model's history along the commands it sent,
+   relaxed where it first sees the rig (a rig reset: call ``~/reset_history`` with the
+   rig's ``~/reset``), and takes the indexer step whose predicted reading is nearer;
 2. feedback (``feedback: true``): once the rig has settled on the command
    (``settle_samples`` joint states on it and at rest, ``ctr_rig_driver.rig``, and a fresh
    disk reading), the error e = target - reading of /ctr/rig/disk_reading is integrated:
-   command += gain * e / alpha'(command), in whole indexer steps (at least one step while
-   |e| > tolerance), then it waits for the rig to settle again; until |e| <= ``tolerance``
-   or ``max_iterations`` corrections.
+   command += gain * e / slope, the slope of the predicted reading along the correction
+   (with a reading model) or alpha'(command) (without), in whole indexer steps (at least
+   one step while |e| > tolerance), then it waits for the rig to settle again; until
+   |e| <= ``tolerance`` or ``max_iterations`` corrections.
 
 Status on /ctr/controller/status (diagnostic_msgs/DiagnosticStatus ``twist_controller``) on
 every new target, every correction and when done, and every ``status_period`` s: values
 state (idle, moving, settled, failed), settled (True once the controller is done with the
 target and the rig is at rest), within_tolerance, target, reading, error, command,
-feedforward (rad, and *_deg twins), iterations, feedback, tolerance, settle_time (s from
-the target to settled). Level OK (idle, moving, settled within tolerance), WARN (settled
+feedforward, predicted (the predicted reading at the command; the elastic twist without a
+reading model) (rad, and *_deg twins), iterations, feedback, tolerance, reading_model,
+settle_time (s from the target to settled). Level OK (idle, moving, settled within tolerance), WARN (settled
 outside the tolerance: feed-forward alone, or max_iterations used up), ERROR (the rig did
 not settle within ``settle_timeout``). A non-finite target is rejected with a warning and
 counted (``targets_rejected``); the controller keeps its last target.
 
-A new target restarts from the feed-forward. Exit status: 0 on SIGINT/shutdown; 2 with one
-line on stderr for a bad configuration.
+A new target restarts from the feed-forward. Service ``~/reset_history`` (std_srvs/Trigger):
+relax the reading history at the rig's current input. Exit status: 0 on SIGINT/shutdown; 2
+with one line on stderr for a bad configuration.
 """
 from __future__ import annotations
 
@@ -42,16 +49,19 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from ctr_model import tube_parameters
 from ctr_model.mechanics import MODELS
+from ctr_model.params import default_tube_parameters, tube_set_from_parameters
 from ctr_msgs_py import contract, convert
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               refuse_bad_changes, run_node)
-from ctr_msgs_py.parameters import ParameterSpec, check_all
+from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 
-from ..control.twist_loop import FeedForward, TwistLoop
+from ..control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop
 from ..rig import DEGREE, at_rest, on_target
+from . import reading_parameters
 
 NODE_NAME = contract.CONTROLLER_NODE
 
@@ -78,6 +88,28 @@ def startup_check(values) -> None:
     """The start-up values of the controller's parameters (files and -p)."""
     tube_parameters.check_tube_values(values)
     check_all(PARAMETERS, values)
+    check_all(reading_parameters.READING_PARAMETERS, values)
+    tubes = tube_set_from_parameters({**default_tube_parameters(), **{
+        k: v for k, v in values.items() if k.startswith('tubes.') or k == 'translation_limits'}})
+    reading_parameters.reading_model(values, tubes, 0.0)   # the reading model as a whole
+
+
+def reading_feedforward(feedforward: FeedForward, values, tubes) -> ReadingFeedForward | None:
+    """The reading model's inverse for ``reading.*`` ``values`` (None for ``none``); the
+    model is rebuilt per translation (moment friction's contact follows it). ConfigError.
+    """
+    first = reading_parameters.reading_model(values, tubes, 0.0)
+    if first.kind == 'none':
+        return None
+    models = {0: first}
+
+    def model_at(translation: float):
+        key = int(round(translation * 1e6))
+        if key not in models:
+            models[key] = reading_parameters.reading_model(values, tubes, translation)
+        return models[key]
+
+    return ReadingFeedForward(feedforward, model_at)
 
 
 class TwistController(Node):
@@ -89,10 +121,13 @@ class TwistController(Node):
         super().__init__(NODE_NAME, **kwargs)
         tubes = tube_parameters.declare_tube_parameters(self)
         values = declare_parameters(self, PARAMETERS)
-        self.loop = TwistLoop(FeedForward(tubes, values['model']))
+        reading = reading_parameters.declare_reading_parameters(self)
+        feedforward = FeedForward(tubes, values['model'])
+        self.loop = TwistLoop(feedforward, reading=reading_feedforward(feedforward, reading, tubes))
         self._configure_loop()
 
         self._translation = 0.0
+        self._rotation = math.nan
         self._joint_seen = False
         self._disk = math.nan
         self._disk_count = 0
@@ -115,6 +150,7 @@ class TwistController(Node):
                                  contract.STATE_QOS)
         self.create_subscription(Float64, contract.RIG_DISK_READING, self._on_disk,
                                  contract.STATE_QOS)
+        self.create_service(Trigger, '~/reset_history', self._on_reset_history)
         self._status_timer = self.create_timer(self.get_parameter('status_period').value,
                                                self._heartbeat)
         self.add_pre_set_parameters_callback(lambda ps: accept_integers_for_doubles(self, ps))
@@ -123,7 +159,10 @@ class TwistController(Node):
         self.get_logger().info(
             f'twist controller up: feedback {"on" if self.loop.feedback else "off"}, gain '
             f'{self.loop.gain:g}, tolerance {math.degrees(self.loop.tolerance):g} deg, '
-            f'max {self.loop.max_iterations} iterations')
+            f'max {self.loop.max_iterations} iterations, reading model {self._reading_kind()}')
+
+    def _reading_kind(self) -> str:
+        return self.get_parameter('reading.model').value
 
     # ------------------------------------------------------------------ parameters
 
@@ -139,17 +178,55 @@ class TwistController(Node):
         result = tube_parameters.check_tube_change(self, parameters)
         if not result.successful:
             return result
-        return refuse_bad_changes(PARAMETERS, parameters)
+        for specs in (PARAMETERS, reading_parameters.READING_PARAMETERS):
+            result = refuse_bad_changes(specs, parameters)
+            if not result.successful:
+                return result
+        if reading_parameters.touches_reading(parameters) or tube_parameters.touches_tubes(parameters):
+            try:
+                tubes = tube_parameters.tube_set_from_node(self, parameters)
+                reading_parameters.reading_model(reading_parameters.reading_values(self, parameters),
+                                                 tubes, self._translation)
+            except (ConfigError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:
-        if tube_parameters.touches_tubes(parameters) or any(p.name == 'model' for p in parameters):
-            self.loop.ff = FeedForward(tube_parameters.tube_set_from_node(self),
-                                       self.get_parameter('model').value)
+        rebuild = tube_parameters.touches_tubes(parameters) or any(p.name == 'model' for p in parameters)
+        if rebuild or reading_parameters.touches_reading(parameters):
+            tubes = tube_parameters.tube_set_from_node(self)
+            feedforward = FeedForward(tubes, self.get_parameter('model').value) if rebuild else self.loop.ff
+            self.loop.ff = feedforward
+            self.loop.reading = reading_feedforward(
+                feedforward, reading_parameters.reading_values(self), tubes)
+            self._relax_reading()
         if any(p.name == 'status_period' for p in parameters):
             self.destroy_timer(self._status_timer)
             self._status_timer = self.create_timer(self.get_parameter('status_period').value,
                                                    self._heartbeat)
         self._configure_loop()
+
+    # ------------------------------------------------------------------ reading history
+
+    def _relax_reading(self) -> bool:
+        """Relax the reading history at the rig's current input; False before the rig is seen."""
+        if self.loop.reading is None or not math.isfinite(self._rotation):
+            return False
+        self.loop.reading.relax(self._rotation, self._translation)
+        return True
+
+    def _on_reset_history(self, request, response):
+        if self.loop.reading is None:
+            response.success = True
+            response.message = 'reading.model is none: the feed-forward inverts the elastic twist'
+        elif self._relax_reading():
+            response.success = True
+            response.message = (f'reading history relaxed at rotation {self._rotation!r} rad, '
+                                f'translation {self._translation!r} m')
+        else:
+            response.success = False
+            response.message = f'no rig joint states on {contract.RIG_JOINT_STATES} yet'
+        return response
 
     # ------------------------------------------------------------------ loop
 
@@ -190,6 +267,11 @@ class TwistController(Node):
         speeds = dict(zip(msg.name, msg.velocity)) if len(msg.velocity) == len(msg.name) else {}
         if contract.INNER_TRANSLATION in values:
             self._translation = float(values[contract.INNER_TRANSLATION])
+        if contract.INNER_ROTATION in values:
+            first = not math.isfinite(self._rotation)
+            self._rotation = float(values[contract.INNER_ROTATION])
+            if first:
+                self._relax_reading()   # the rig as first seen: taken as freshly reset
         self._joint_seen = True
         if self._state != 'moving':
             return
@@ -252,7 +334,8 @@ class TwistController(Node):
         values = {
             'state': self._state, 'settled': settled, 'within_tolerance': within,
             'target': s.target, 'reading': s.reading, 'error': s.error, 'command': s.command,
-            'feedforward': s.feedforward, 'iterations': s.iterations,
+            'feedforward': s.feedforward, 'predicted': s.predicted, 'iterations': s.iterations,
+            'predicted_deg': math.degrees(s.predicted), 'reading_model': self._reading_kind(),
             'target_deg': math.degrees(s.target), 'reading_deg': math.degrees(s.reading),
             'error_deg': math.degrees(s.error), 'command_deg': math.degrees(s.command),
             'feedback': self.loop.feedback, 'gain': self.loop.gain,

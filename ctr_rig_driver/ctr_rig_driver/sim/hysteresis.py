@@ -1,13 +1,21 @@
 """What comes between the true distal twist and the pointer: hysteresis and stick-slip.
 
-Both are driven by the path of the twist only, never by time, so the same input path read
-at any speed or step size gives the same readings (docs/model.md §9). Angles in rad.
+Two hysteresis mechanisms (``plant.hysteresis_model``): :class:`PrandtlIshlinskii`, NiTi
+hysteresis and friction of constant width, and :class:`MomentFriction`, Coulomb friction
+at the distal contact whose width follows the bending interaction moment there. Both, and
+the stick-slip noise, are driven by the path of the twist only, never by time, so the same
+input path read at any speed or step size gives the same readings (docs/model.md §9).
+Angles in rad, translations in m.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
-__all__ = ['PrandtlIshlinskii', 'StickSlip']
+__all__ = ['HYSTERESIS_MODELS', 'PrandtlIshlinskii', 'MomentFriction', 'StickSlip']
+
+HYSTERESIS_MODELS = ('prandtl_ishlinskii', 'moment_friction')
 
 
 class PrandtlIshlinskii:
@@ -30,24 +38,61 @@ class PrandtlIshlinskii:
         self.thresholds = r_max * np.arange(1, n + 1) / n
         self.reset(initial)
 
-    def reset(self, value: float) -> None:
-        """Relaxed state: every play centred on ``value`` (rad)."""
+    def reset(self, value: float, translation: float = 0.0) -> None:
+        """Relaxed state: every play centred on ``value`` (rad); the translation is not used."""
         self._plays = np.full(self.thresholds.shape, float(value))
         self.input = float(value)
         self.output = float(value)
 
-    def update(self, value: float) -> float:
+    def _half_widths(self, value: float, translation: float) -> np.ndarray:
+        return self.thresholds
+
+    def update(self, value: float, translation: float = 0.0) -> float:
         """Move the input to ``value`` (rad) along a monotone path; returns the output, rad.
 
         A play's state after a monotone path depends only on its end point, so calling this
         once per step, at any step size, gives the same result.
         """
         value = float(value)
-        self._plays = np.clip(self._plays, value - self.thresholds, value + self.thresholds)
+        half = self._half_widths(value, translation)
+        self._plays = np.clip(self._plays, value - half, value + half)
         # Written as input + mean offset so width 0 returns the input bit for bit.
         self.input = value
         self.output = value + float(np.mean(self._plays - value))
         return self.output
+
+
+class MomentFriction(PrandtlIshlinskii):
+    """Coulomb friction at the distal contact: the mean of ``elements`` plays whose
+    thresholds follow the contact, r_i s(x, d), with r_i as for Prandtl-Ishlinskii and
+    ``shape(x, d)`` in [0, 1] (``contact.DistalContact.shape``: the friction torque,
+    proportional to the bending interaction moment there, times the torsional compliance
+    that turns it into twist, normalised to 1 where the tubes fight most).
+
+    So ``width`` is the saturated forward/reverse difference where s = 1, and the loop is
+    narrower wherever the interaction moment is smaller. Iwan's parallel slip elements: a
+    spread of thresholds rounds the corners. A monotone move clips every play to
+    x -+ r_i s(x) at its end point, exact (rate-independent) while r_max |ds/dx| < 1, which
+    ``check_slope`` enforces. Input and output in rad; the translation d in m.
+    """
+
+    def __init__(self, width: float, elements: int, shape: Callable[[float, float], float],
+                 initial: float = 0.0, translation: float = 0.0):
+        self.shape = shape
+        super().__init__(width, elements, initial)
+        self.reset(initial, translation)
+
+    def check_slope(self, steepest: float) -> None:
+        """ValueError unless r_max times the steepest |ds/dx| is below 1."""
+        r_max = float(self.thresholds[-1]) if self.thresholds.size else 0.0
+        if r_max * steepest >= 1.0:
+            raise ValueError(f'hysteresis_width: {self.width:g} rad is too wide for moment '
+                             f'friction on these tubes (its largest play {r_max:g} rad times '
+                             f'the steepest slope of the friction shape, {steepest:g}, is not '
+                             'below 1)')
+
+    def _half_widths(self, value: float, translation: float) -> np.ndarray:
+        return self.thresholds * self.shape(value, translation)
 
 
 class StickSlip:

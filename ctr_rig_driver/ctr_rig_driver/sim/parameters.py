@@ -16,6 +16,7 @@ from ctr_model.mechanics.tubes import DEFAULT_TRANSLATION_LIMITS
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
 from ..rig import DEGREE
+from .hysteresis import HYSTERESIS_MODELS
 
 __all__ = ['PLANT_PARAMETERS', 'PlantParameters', 'MIN_FRICTION_NOISE']
 
@@ -35,10 +36,16 @@ PLANT_PARAMETERS: dict[str, ParameterSpec] = {
         1e-5, "step of the ball screw's scale (0: reads exactly)", 'm', (0.0, 0.01)),
     'disk_resolution': ParameterSpec(
         DEGREE, 'step of the graduated distal disk (0: reads exactly)', 'rad', (0.0, math.pi / 2)),
+    'hysteresis_model': ParameterSpec(
+        'prandtl_ishlinskii', 'mechanism of the hysteresis of the twist: prandtl_ishlinskii '
+        '(NiTi hysteresis and friction of constant width) or moment_friction (Coulomb friction '
+        'at the distal contact, proportional to the bending interaction moment there: widest '
+        'where the tubes fight most)', one_of=HYSTERESIS_MODELS),
     'hysteresis_width': ParameterSpec(
-        13.0 * DEGREE, 'forward/reverse difference of the saturated NiTi/friction hysteresis '
-        'loop of the twist (Prandtl-Ishlinskii; 0: none); the default 13 deg measures 14 deg '
-        'with the default noise and disk, as the paper measured', 'rad', (0.0, math.pi / 2)),
+        13.0 * DEGREE, 'forward/reverse difference of the saturated hysteresis loop of the '
+        'twist (moment_friction: where the tubes fight most; 0: none); the default 13 deg '
+        'measures 14 deg with the default noise and disk, as the paper measured', 'rad',
+        (0.0, math.pi / 2)),
     'hysteresis_elements': ParameterSpec(
         8, 'play operators of the hysteresis (1: backlash with a parallelogram loop; more: '
         'thresholds spread evenly up to the largest, a loop with rounded corners)', '', (1, 1000)),
@@ -69,6 +76,7 @@ class PlantParameters:
     translation_rate: float = _DEFAULT['translation_rate']
     translation_resolution: float = _DEFAULT['translation_resolution']
     disk_resolution: float = _DEFAULT['disk_resolution']
+    hysteresis_model: str = _DEFAULT['hysteresis_model']
     hysteresis_width: float = _DEFAULT['hysteresis_width']
     hysteresis_elements: int = _DEFAULT['hysteresis_elements']
     friction_noise: float = _DEFAULT['friction_noise']

@@ -6,7 +6,8 @@ Signal chain of the disk reading (docs/model.md §9), each stage a small class w
                                                                +-> twist model (true distal twist)
     translation command -> BallScrew (rate limit, end stops) --+        |
                                                                         v
-                     PrandtlIshlinskii (NiTi hysteresis, inter-tube friction)
+       PrandtlIshlinskii (NiTi hysteresis, inter-tube friction) or MomentFriction
+       (Coulomb friction at the distal contact, width following the interaction moment)
                                                                         v
                              StickSlip (seeded friction noise) -> Disk (1 degree scale)
 
@@ -27,7 +28,8 @@ from ctr_model.params import load_tube_set
 
 from ..rig import DEGREE
 from .actuators import BallScrew, Disk, Indexer, finite
-from .hysteresis import PrandtlIshlinskii, StickSlip
+from .contact import DistalContact
+from .hysteresis import MomentFriction, PrandtlIshlinskii, StickSlip
 from .parameters import PlantParameters
 
 __all__ = ['TwistModel', 'CoreTwistModel', 'PlantReading', 'CommandResult', 'RigPlant',
@@ -127,22 +129,30 @@ class RigPlant:
     ``twist_model(rotation, translation) -> twist`` gives the true distal twist (rad). By
     default it is the mechanics core (model ``parameters.model``) on the rig's own "true"
     tubes: ``tubes`` (default: the rig's parameter file, :func:`rig_tube_set`) with the
-    plant's translation limits and ``parameters.shear_modulus_scale`` applied. Starts at
-    rotation 0 and the translation in range closest to 0, with relaxed hysteresis.
+    plant's translation limits and ``parameters.shear_modulus_scale`` applied. Moment
+    friction (``parameters.hysteresis_model``) acts at the distal contact of those true
+    tubes. Starts at rotation 0 and the translation in range closest to 0, with relaxed
+    hysteresis. ValueError ``name: reason`` for a hysteresis these tubes cannot have.
     """
 
     def __init__(self, parameters: PlantParameters | None = None,
                  twist_model: TwistModel | None = None, tubes=None):
         self.parameters = p = parameters if parameters is not None else PlantParameters()
+        tubes = rig_tube_set() if tubes is None else tubes
+        true_tubes = tubes.with_changes(translation_limits=p.translation_limits) \
+            .with_shear_modulus_scale(p.shear_modulus_scale)
         if twist_model is None:
-            tubes = rig_tube_set() if tubes is None else tubes
-            tubes = tubes.with_changes(translation_limits=p.translation_limits)
-            twist_model = CoreTwistModel(tubes.with_shear_modulus_scale(p.shear_modulus_scale),
-                                         p.model)
+            twist_model = CoreTwistModel(true_tubes, p.model)
         self.twist_model = twist_model
         self.indexer = Indexer(p.rotation_rate, p.indexer_resolution)
         self.screw = BallScrew(p.translation_rate, p.translation_resolution, p.translation_limits)
-        self.hysteresis = PrandtlIshlinskii(p.hysteresis_width, p.hysteresis_elements)
+        self.contact = None
+        if p.hysteresis_model == 'moment_friction':
+            self.contact = DistalContact(true_tubes)
+            self.hysteresis = MomentFriction(p.hysteresis_width, p.hysteresis_elements,
+                                             self._friction_shape)
+        else:
+            self.hysteresis = PrandtlIshlinskii(p.hysteresis_width, p.hysteresis_elements)
         self.friction = StickSlip(p.friction_noise, p.seed)
         self.disk = Disk(p.disk_resolution)
         self.reset()
@@ -161,8 +171,16 @@ class RigPlant:
             reset()
         self.time = 0.0
         self.true_twist = float(self.twist_model(self.indexer.position, self.screw.position))
-        self.hysteresis.reset(self.true_twist)
+        if self.contact is not None:
+            self._friction_shape(self.true_twist, self.screw.position)  # refuse a bad width now
+        self.hysteresis.reset(self.true_twist, self.screw.position)
         self.friction.reset(self.true_twist)
+
+    def _friction_shape(self, twist: float, translation: float) -> float:
+        """The moment-friction shape at the contact; refuses a width too wide for it."""
+        value = self.contact.shape(twist, translation)
+        self.hysteresis.check_slope(self.contact.steepest)
+        return value
 
     def command(self, rotation: float | None = None, translation: float | None = None) -> CommandResult:
         """Set new targets (rad, m); None keeps an axis's target. A translation past an end
@@ -189,7 +207,7 @@ class RigPlant:
         self.time += dt
         if (self.indexer.position, self.screw.position) != before:
             self.true_twist = float(self.twist_model(self.indexer.position, self.screw.position))
-            self.friction.update(self.hysteresis.update(self.true_twist))
+            self.friction.update(self.hysteresis.update(self.true_twist, self.screw.position))
         return self.reading()
 
     @property
