@@ -289,7 +289,7 @@ def test_not_a_bag_is_one_line(tmp_path, capsys):
     assert err.startswith('analyze: ') and 'metadata.yaml' in err and '\n' not in err
 
 
-# --------------------------------------------------------------------------- any path, and the predicted reading
+# ------------------------------------------------------------------ any path, and the predicted reading
 
 def plant_operator(width=13.0 * DEGREE, n=8) -> ReadingModel:
     """The default plant's hysteresis as a reading model (what a perfect calibration gives)."""

@@ -29,7 +29,6 @@ bag itself, never from the runner's state:
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 from pathlib import Path
 
 import numpy as np
@@ -273,7 +272,7 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
     t_cmd, cmd = _commands(bag, contract.ROTATION_COMMAND, contract.INNER_ROTATION)
     ticks = _rig_ticks(bag)
     t_js, rot, vel = ticks['t'], ticks['rotation'], ticks['rotation_velocity']
-    t_model, model = bag_read.float64_series(bag, contract.MODEL_DISTAL_TWIST)
+    t_model, model_values = bag_read.float64_series(bag, contract.MODEL_DISTAL_TWIST)
     tol = 0.5 * resolution
     segmentation = 'commands'
     ends = np.append(t_cmd[1:], np.inf)
@@ -303,11 +302,12 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
                                                   [contract.INNER_ROTATION])
     stamps, _ = bag_read.joint_state_series(bag, contract.MODEL_JOINT_STATES, [],
                                             use_header_stamp=True)
-    stamps = np.where(stamps > 0.0, stamps, t_mj)
-    model_for = _solved_for(t_model, t_mj, model_joints[:, 0], stamps)
+    solved = (t_mj, model_joints[:, 0], np.where(stamps > 0.0, stamps, t_mj))
+    model = _paired(t_model, model_values, solved, t_cmd, cmd)
     t_pred, predicted = bag_read.float64_series(bag, MODEL_DISK_READING)
-    predicted_for = _solved_for(t_pred, t_mj, model_joints[:, 0], stamps)
-    predicted_reading = np.full(n, np.nan)
+    predicted_reading = _paired(t_pred, predicted, solved, t_cmd, cmd)
+    if predicted_reading is None:
+        predicted_reading = np.full(n, np.nan)
     for i in range(n):
         if t_js.size:
             j = int(np.searchsorted(t_js, t_cmd[i], side='left'))
@@ -334,10 +334,12 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
             if b > a:
                 reading[i] = disk[b - 1]
                 settled[i] = True
-        prediction[i] = _prediction(t_model, model, model_for, t_cmd[i], ends[i],
-                                    hard_ends[i], cmd[i])
-        predicted_reading[i] = _prediction(t_pred, predicted, predicted_for, t_cmd[i], ends[i],
-                                           hard_ends[i], cmd[i])
+        if model is not None:
+            prediction[i] = model[i]
+        else:   # no joint states to pair with: the last twist of the step
+            a, b = np.searchsorted(t_model, [t_cmd[i], ends[i]], side='left')
+            if b > a:
+                prediction[i] = model_values[b - 1]
     if np.all(np.isnan(translation)):
         _, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
         translation[:] = tr[-1] if tr.size else 0.0
@@ -356,41 +358,53 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
                  model_in_bag=~missing, predicted_reading=predicted_reading)
 
 
-# s: how much earlier than its command a prediction may be logged (the recorder takes the
-# command and the model's answer on separate subscriptions, so it may log them in either order)
-_REORDER = 0.25
+# s: how much later than the model node received a command the recorder may log it and
+# still be taken for the command answered (the recorder and the model node take it on
+# their own subscriptions); below the time between two commands of a protocol
+_REORDER = 2e-3
+# s: how much later than that the recorder, behind, may log the command answered
+_RECORDER_LAG = 0.05
+# s: how long a model node behind may take to answer a command
+_PAIRING_WINDOW = 1.0
 
 
-def _solved_for(t_series: np.ndarray, t_joints: np.ndarray, joints: np.ndarray,
-                stamps: np.ndarray):
-    """(rotation rad, stamp s) of what each prediction of a series was made for, from the
-    model's joint states (one per prediction: paired in order when the counts agree, else
-    the nearest in time, as some are missing when the recording started late); None
-    without them. The stamp is the command's (or when the model node got it).
+def _paired(t_series, values, solved, t_cmd, cmd):
+    """Per step, the value of the series (a prediction of the model node) made for the
+    step's command, NaN where there is none; None without the model's joint states.
+
+    ``solved``: the model's joint states (log times, rotations, stamps), one per prediction:
+    the joint values it predicted for, stamped with the command's stamp or when the node
+    received it (paired with the series in order when the counts agree, else the nearest
+    in time, as some are missing when the recording started late). Predictions answer
+    commands in order, each the newest the node had received (the ones in between are
+    superseded). So a prediction goes to the last command after the one answered before
+    that has its value and was logged by its stamp (within _REORDER, and at most
+    _PAIRING_WINDOW before it); failing that (the recorder behind), to the first such
+    command logged up to _RECORDER_LAG after it. A prediction no command asked for (at
+    start, after a reset) finds none.
     """
+    t_joints, joints, stamps = solved
     if not (t_joints.size and t_series.size):
         return None
     if t_joints.size == t_series.size:
-        return joints, stamps
-    k = np.clip(np.searchsorted(t_joints, t_series), 1, t_joints.size - 1)
-    nearer = np.where(np.abs(t_joints[k - 1] - t_series) <= np.abs(t_joints[k] - t_series), k - 1, k)
-    if t_joints.size == 1:
-        nearer = np.zeros(t_series.size, dtype=int)
-    return joints[nearer], stamps[nearer]
-
-
-def _prediction(t, values, solved_for, t_cmd, end, hard_end, command) -> float:
-    """The prediction of a series made for ``command``: of those for its value logged
-    from _REORDER before it to the command after next, the one whose stamp is nearest the
-    command's log time; without joint states to pair with, the last one of the step. NaN
-    when there is none.
-    """
-    if solved_for is not None:
-        rotation, stamp = solved_for
-        a, b = np.searchsorted(t, [t_cmd - _REORDER, hard_end], side='left')
-        hit = a + np.flatnonzero(np.abs(rotation[a:b] - command) <= 1e-9)
+        index = np.arange(t_series.size)
+    elif t_joints.size == 1:
+        index = np.zeros(t_series.size, dtype=int)
+    else:
+        k = np.clip(np.searchsorted(t_joints, t_series), 1, t_joints.size - 1)
+        index = np.where(np.abs(t_joints[k - 1] - t_series) <= np.abs(t_joints[k] - t_series),
+                         k - 1, k)
+    out = np.full(cmd.size, np.nan)
+    first = 0
+    for value, rotation, stamp in zip(values, joints[index], stamps[index]):
+        a = max(int(np.searchsorted(t_cmd, stamp - _PAIRING_WINDOW)), first)
+        by_stamp = int(np.searchsorted(t_cmd, stamp + _REORDER, side='right'))
+        within = int(np.searchsorted(t_cmd, stamp + _RECORDER_LAG, side='right'))
+        hit = a + np.flatnonzero(np.abs(cmd[a:within] - rotation) <= 1e-9)
         if not hit.size:
-            return math.nan
-        return float(values[hit[np.argmin(np.abs(stamp[hit] - t_cmd))]])
-    a, b = np.searchsorted(t, [t_cmd, end], side='left')
-    return float(values[b - 1]) if b > a else math.nan
+            continue
+        before = hit[hit < by_stamp]
+        m = int(before[-1]) if before.size else int(hit[0])
+        out[m] = value
+        first = m + 1
+    return out

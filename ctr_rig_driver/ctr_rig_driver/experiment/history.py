@@ -1,10 +1,14 @@
-"""The input path since the rig and the model were last reset, by its turning points.
+"""The input path since the rig and the model were last reset, by its dominant turning points.
 
-The model node's reading history (and the rig's hysteresis) is rate-independent: after a
-monotone move its state depends only on where the move ended. So the path since a reset
-is known exactly by where it started, where it turned back and where it is now, and a
-model node that lost its history (restarted) gets it back when those points are sent to
-it again as ordinary commands, after a reset at the same start. Pure Python; rad.
+The rig's hysteresis and the model node's reading history are rate-independent (after a
+monotone move the state depends only on where it ended), have return-point memory (coming
+back to a reversal point restores the state there) and wipe out (passing a reversal point
+erases the loops inside it). So the path since a reset is known by where it started and
+its dominant reversals: alternating maxima and minima, each pair nested inside the one
+before; the other reversals were wiped out. Sent again from a reset at the same start,
+those points rebuild the model's history exactly; walked by the rig, they bring it back to
+the state it was in, since every excursion among them closes on a point it already had.
+Pure Python; rad.
 """
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ __all__ = ['InputPath']
 
 
 class InputPath:
-    """The rotation commands since the last reset, kept as turning points."""
+    """The rotation commands since the last reset, kept as dominant turning points."""
 
     def __init__(self, origin: float = 0.0):
         self.reset(origin)
@@ -25,15 +29,19 @@ class InputPath:
     def push(self, rotation: float) -> None:
         """A rotation command (rad) was sent."""
         rotation = float(rotation)
-        last = self._points[-1]
-        if rotation == last:
+        points = self._points
+        if rotation == points[-1]:
             return
-        direction = 1 if rotation > last else -1
-        if len(self._points) > 1 and direction == self._direction:
-            self._points[-1] = rotation          # the same monotone move, further on
+        direction = 1 if rotation > points[-1] else -1
+        if len(points) > 1 and direction == self._direction:
+            points[-1] = rotation          # the same monotone move, further on
         else:
-            self._points.append(rotation)        # a reversal at the previous point
+            points.append(rotation)        # a reversal at the previous point
         self._direction = direction
+        # passing the reversal before the last one wipes out the loop between them (the
+        # start is no reversal: the relaxed state it left is not wiped out)
+        while len(points) >= 4 and direction * (points[-1] - points[-3]) >= 0.0:
+            del points[-3:-1]
 
     @property
     def origin(self) -> float:
@@ -45,11 +53,11 @@ class InputPath:
         return self._points[-1]
 
     def turning_points(self) -> list[float]:
-        """Origin, every reversal and the current rotation, in order (rad)."""
+        """Origin, the dominant reversals and the current rotation, in order (rad)."""
         return list(self._points)
 
     def replay(self) -> list[float]:
-        """The commands that rebuild the path from a reset at the origin: every turning point
-        after the origin (empty when nothing moved).
+        """The commands that rebuild the path from a reset at the origin: the turning
+        points after the origin (empty when nothing moved).
         """
         return list(self._points[1:])

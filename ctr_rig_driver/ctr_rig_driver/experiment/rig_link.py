@@ -53,6 +53,8 @@ class RigLink:
         self._services = {name: self.node.create_client(Trigger, name)
                           for name in (RIG_RESET, MODEL_RESET_HISTORY)}
         self.model_rotation = math.nan   # the input of the model's latest prediction, rad
+        self.model_translation = math.nan  # m
+        self.model_count = 0             # the model's joint states received
         self.seq = 0
         self.joints: list[tuple[int, float, float, float, float]] = []  # seq, rot, vrot, tr, vtr
         self.disk: list[tuple[int, float]] = []
@@ -84,10 +86,18 @@ class RigLink:
 
     def _on_model(self, msg) -> None:
         names = list(msg.name)
-        if contract.INNER_ROTATION in names:
-            i = names.index(contract.INNER_ROTATION)
-            if i < len(msg.position):
-                self.model_rotation = float(msg.position[i])
+        self.model_count += 1
+        for name, attribute in ((contract.INNER_ROTATION, 'model_rotation'),
+                                (contract.INNER_TRANSLATION, 'model_translation')):
+            if name in names:
+                i = names.index(name)
+                if i < len(msg.position):
+                    setattr(self, attribute, float(msg.position[i]))
+
+    def model_at(self, rotation: float, translation: float) -> bool:
+        """Whether the model's latest prediction was made for this input (rad, m)."""
+        return (abs(self.model_rotation - rotation) <= 1e-12
+                and abs(self.model_translation - translation) <= 1e-12)
 
     def spin(self, timeout: float = 0.005) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -156,6 +166,14 @@ class RigLink:
             return False, f'{service} did not answer'
         result = future.result()
         return bool(result.success), str(result.message)
+
+    def matched(self) -> tuple[int, int]:
+        """Subscriptions matched with the (rotation, translation) command publishers: a
+        node's subscription in the graph may not have matched yet, and what is published
+        before it does is not delivered to it.
+        """
+        return (self.pub_rotation.get_subscription_count(),
+                self.pub_translation.get_subscription_count())
 
     def heard_from_rig(self, mark: int) -> bool:
         return bool(self.joints) and self.joints[-1][0] > mark

@@ -10,12 +10,13 @@ History: the rig's hysteresis and the model node's predicted reading both rememb
 input path, so they must start together. At the start of a run the runner resets the rig
 (``~/reset``: rotation 0, hysteresis relaxed) and then the model's history
 (``~/reset_history``, relaxed at the model's current input, which it first brings to the
-rig's). It keeps the path since then by its turning points (``history.InputPath``). After
-a fault: a restarted model node is reset at the same start and sent the turning points
-again as ordinary commands, in one burst (the model's history advances through every
-command; the rig, already where the burst ends, barely moves); a restarted rig driver
-(fresh hysteresis) is reset, and the model's history with it, at the rig's input. Either
-way the re-sent commands are in the bag. A node without the service is warned about once.
+rig's). It keeps the path since then by its dominant turning points
+(``history.InputPath``). After a fault: a restarted model node is reset at the same start
+and the turning points are commanded again, the rig settling on each (the model rebuilds
+its history exactly; the rig, walking back through reversals it already had, returns to
+the state it was in); a restarted rig driver (fresh hysteresis) is reset, and the model's
+history with it, at the rig's input. Either way the extra commands are in the bag, as
+ordinary steps. A node without the service is warned about once.
 :func:`run` is the whole experiment, from checked options to the analysed bag.
 """
 from __future__ import annotations
@@ -106,6 +107,7 @@ class ExperimentRun:
         self.model_config = model_config
         self.path = InputPath(0.0)
         self._warned: set[str] = set()
+        self._matched = (0, 0)   # command subscriptions matched once the system was up
         self.out = out
         self.overrides = overrides
         self.record = record
@@ -147,6 +149,7 @@ class ExperimentRun:
                               self.model_config)
         self.link = RigLink(self.command_topic)
         warnings = self._wait_ready(ns.bringup, ns.startup_timeout)
+        self._matched = self.link.matched()
         self.reach_translation()
         self.reset_together('start of the run', 0)
         self.record.startup_s = time.monotonic() - self.started
@@ -219,14 +222,20 @@ class ExperimentRun:
         mark = self.link.command_rotation(rotation)
         self.path.push(rotation)
         deadline = time.monotonic() + self.ns.settle_timeout
+        translation = self.protocol.translation
         while time.monotonic() < deadline:
             self.link.spin(0.005)
-            if self.link.settled(mark, rotation, None, self.ns.settle_samples):
+            # settled, and answered by the model node when one publishes (a node kept
+            # waiting would supersede commands, and its subscription could drop some)
+            if self.link.settled(mark, rotation, None, self.ns.settle_samples) and (
+                    not self.link.model_count or self.link.model_at(rotation, translation)):
                 self._silent = 0
                 self._dwell()
                 return StepOutcome.SETTLED
             if self.stop():
                 raise Interrupted()
+            if not all(p.alive() for p in self.procs):
+                break
         if self._dead_process_fault(i):
             return StepOutcome.REPEAT
         self._silent = 0 if self.link.heard_from_rig(mark) else self._silent + 1
@@ -295,6 +304,7 @@ class ExperimentRun:
         print(f'experiment: {decision.message}', file=sys.stderr, flush=True)
         link = self.link
         mark = link.seq
+        model_mark = link.model_count
         restarted = None
         if decision.action == 'restart':
             process = next(p for p in self.procs if p.name == fault.process)
@@ -304,7 +314,9 @@ class ExperimentRun:
 
             def back() -> bool:
                 subscribed = name in link.subscribers(link.command_topic)
-                return subscribed and (name != contract.RIG_NODE or link.heard_from_rig(mark))
+                matched = all(now >= then for now, then in zip(link.matched(), self._matched))
+                return subscribed and matched and (name != contract.RIG_NODE
+                                                   or link.heard_from_rig(mark))
         else:
             def back() -> bool:
                 return link.heard_from_rig(mark)
@@ -317,7 +329,7 @@ class ExperimentRun:
         if restarted == 'rig driver':
             self.reset_together('the rig driver restarted (fresh hysteresis)', fault.step)
         elif restarted == 'model node':
-            self.rebuild_model_history(fault.step)
+            self.rebuild_model_history(fault.step, model_mark)
         entry['action'] = 'resumed'
         entry['resumed_after_s'] = round(time.monotonic() - self.started - entry['time_s'], 3)
         what = {'rig driver': ' (the restarted rig starts with fresh hysteresis: rig and model '
@@ -342,14 +354,18 @@ class ExperimentRun:
         return not math.isfinite(rotation) or abs(rotation - self.path.current) <= 2 * ROTATION_TOLERANCE
 
     def _bring_model_to(self, rotation: float) -> None:
-        """Command ``rotation`` unless the model is there; wait for the rig and the model."""
+        """Command ``rotation`` unless the model is there; wait until the model has predicted
+        for it at the run's translation (and the rig has settled on it).
+        """
         link = self.link
+        translation = self.protocol.translation
         here = link.model_rotation if math.isfinite(link.model_rotation) else self.path.current
-        if here == rotation:
-            return
-        mark = link.command_rotation(rotation)
-        self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples)
-                  and link.model_rotation == rotation, max(self.ns.settle_timeout, 10.0))
+        if here != rotation:
+            mark = link.command_rotation(rotation)
+            self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples),
+                      max(self.ns.settle_timeout, 10.0))
+        if link.model_count:   # a model node that publishes its joint states
+            self.wait(lambda: link.model_at(rotation, translation), SERVICE_TIMEOUT)
 
     def reset_together(self, why: str, step: int) -> None:
         """Reset the rig (rotation 0, relaxed) and the model's history at the same input."""
@@ -378,13 +394,25 @@ class ExperimentRun:
         entry['origin_deg'] = math.degrees(origin)
         self.record.resets.append(entry)
 
-    def rebuild_model_history(self, step: int) -> None:
-        """A restarted model node: reset at the run's start, then the turning points again."""
+    def rebuild_model_history(self, step: int, model_mark: int) -> None:
+        """A restarted model node: reset at the run's start, then the turning points again,
+        the rig settling on each. ``model_mark``: the model joint states received before
+        the restart.
+        """
         link = self.link
         entry = {'step': step, 'why': 'the model node restarted (history rebuilt)'}
-        here = link.model_rotation if math.isfinite(link.model_rotation) else 0.0
+        origin, translation = self.path.origin, self.protocol.translation
+        # The new node starts where it is configured to and must be at the origin to reset.
+        # Its first predictions may go out before this link has matched it, so the
+        # translation (where the rig already is) is sent again until one is heard.
+        deadline = time.monotonic() + max(self.ns.settle_timeout, 10.0)
+        while not (link.model_count > model_mark and link.model_at(origin, translation)) \
+                and time.monotonic() < deadline:
+            link.command_translation(translation)
+            self.wait(lambda: link.model_count > model_mark and link.model_at(origin, translation),
+                      0.5)
         model = None
-        if here == self.path.origin:
+        if link.model_count > model_mark and link.model_at(origin, translation):
             model = link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT)
         entry['model'] = model[1] if model else None
         if model is None or not model[0]:
@@ -393,9 +421,10 @@ class ExperimentRun:
                             + ': its predicted reading keeps its own history')
         replay = self.path.replay()
         for rotation in replay:
-            link.command_rotation(rotation)
-        current = self.path.current
-        self.wait(lambda: link.model_rotation == current, max(self.ns.settle_timeout, 10.0))
+            mark = link.command_rotation(rotation)
+            self.path.push(rotation)
+            self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples),
+                      self.ns.settle_timeout)
         entry['replayed_deg'] = [math.degrees(r) for r in replay]
         self.record.resets.append(entry)
 
