@@ -274,16 +274,25 @@ def test_random_protocol_is_a_seeded_walk_with_amplitudes_from_2_to_90_degrees(s
     assert min(x) >= 100 and max(x) <= 160 and np.all(np.abs(np.diff(x)) == pytest.approx(2.0))
 
 
-def test_input_path_keeps_the_turning_points_since_the_reset():
+def test_input_path_keeps_the_dominant_turning_points_since_the_reset():
     path = InputPath(0.0)
     assert path.turning_points() == [0.0] and path.replay() == [] and path.current == 0.0
-    for x in (1, 2, 3, 3, 2, 1, 5, 6, 4):
+    for x in (1, 2, 3, 3, 2, 1, 2):
         path.push(float(x))
-    assert path.turning_points() == [0.0, 3.0, 1.0, 6.0, 4.0]
-    assert path.replay() == [3.0, 1.0, 6.0, 4.0] and path.current == 4.0
+    assert path.turning_points() == [0.0, 3.0, 1.0, 2.0] and path.current == 2.0
+    for x in (5, 6, 4):            # past 3: the loop 3 -> 1 -> 2 is wiped out
+        path.push(float(x))
+    assert path.turning_points() == [0.0, 6.0, 4.0] and path.replay() == [6.0, 4.0]
+    path.reset(0.0)
+    for _, x, _ in Protocol(kind='minor-loops').steps()[:1 + 180 + 90 + 180 + 120 + 60 + 40 + 20]:
+        path.push(x)               # ... 270 -> 150 -> 210 -> 170 -> 190: nested, all kept
+    assert [round(math.degrees(p)) for p in path.turning_points()] == [0, 270, 150, 210, 170, 190]
+    path.push(math.radians(215.0))  # past 210: 210 and 170 go
+    assert [round(math.degrees(p)) for p in path.turning_points()] == [0, 270, 150, 215]
     path.reset(0.5)
-    path.push(0.2)
-    assert path.turning_points() == [0.5, 0.2] and path.origin == 0.5
+    path.push(-1.0)                # the start is no reversal: never wiped out
+    path.push(2.0)
+    assert path.turning_points() == [0.5, -1.0, 2.0] and path.origin == 0.5
 
 
 def test_progress_bar_on_a_terminal_and_lines_elsewhere():

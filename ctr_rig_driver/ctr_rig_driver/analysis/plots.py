@@ -85,23 +85,34 @@ def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
 def plot_fig9(steps: Steps, summary: dict, path: Path) -> None:
     """Every leg's readings (legs repeated over the repetitions averaged), forward and
     reverse in their own colours, the model node's predicted readings dashed beside them,
-    the largest forward/reverse difference annotated.
+    the largest forward/reverse difference annotated; below, the same legs as the reading
+    minus the elastic twist, where the loops (minor ones too) show at their own scale.
     """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
+    fig, (ax, low) = plt.subplots(2, 1, figsize=(6.4, 7.6), dpi=120, sharex=True,
+                                  gridspec_kw={'height_ratios': [3, 2]})
     groups = leg_groups(steps)
+    keys = np.round(steps.input * 1e6).astype(np.int64)
     labelled = set()
     for group in groups:
         forward = group['direction'] > 0
         word = 'forward (CCW)' if forward else 'reverse (CW)'
-        colour = 'C0' if forward else 'C1'
-        ax.plot(np.degrees(group['input']), np.degrees(group['reading']), '-', color=colour,
-                lw=1.2, label=f'measured, {word}' if ('m', forward) not in labelled else None)
+        colour, dashed = ('C0', 'C2') if forward else ('C1', 'C4')
+        x = np.degrees(group['input'])
+        # the elastic twist at these inputs (the model's, the same for every leg)
+        sel = np.isin(steps.leg, group['legs']) & steps.settled
+        order = {k: v for k, v in zip(keys[sel], steps.model[sel])}
+        elastic = np.array([order[k] for k in np.round(group['input'] * 1e6).astype(np.int64)])
+        first = ('m', forward) not in labelled
+        ax.plot(x, np.degrees(group['reading']), '-', color=colour, lw=1.2,
+                label=f'measured, {word}' if first else None)
+        low.plot(x, np.degrees(group['reading'] - elastic), '-', color=colour, lw=1.0)
         labelled.add(('m', forward))
         if np.any(np.isfinite(group['predicted'])):
-            ax.plot(np.degrees(group['input']), np.degrees(group['predicted']), '--',
-                    color='C2' if forward else 'C4', lw=1.0,
-                    label=f'predicted, {word}' if ('p', forward) not in labelled else None)
+            first = ('p', forward) not in labelled
+            ax.plot(x, np.degrees(group['predicted']), '--', color=dashed, lw=1.0,
+                    label=f'predicted, {word}' if first else None)
+            low.plot(x, np.degrees(group['predicted'] - elastic), '--', color=dashed, lw=1.0)
             labelled.add(('p', forward))
     big = summary['largest_forward_reverse_difference']
     if big['value_deg'] is not None:
@@ -115,12 +126,15 @@ def plot_fig9(steps: Steps, summary: dict, path: Path) -> None:
                     fontsize=9, arrowprops=dict(arrowstyle='->', color='0.4', lw=0.8),
                     bbox=dict(boxstyle='round', fc='white', ec='0.7'))
     reps, legs = steps.repetitions, int(np.max(steps.leg)) if len(steps) else 0
-    ax.set_xlabel('input rotation of the inner tube [deg]')
     ax.set_ylabel('disk reading [deg]')
     ax.set_title(f'Forward against reverse readings (cf. Fig. 9): {_plural(legs, "leg")}, '
                  f'{_plural(reps, "repetition")}', fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc='lower right', fontsize=8)
+    low.axhline(0.0, color='k', lw=0.6)
+    low.set_xlabel('input rotation of the inner tube [deg]')
+    low.set_ylabel('reading - elastic twist [deg]')
+    low.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
