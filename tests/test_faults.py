@@ -310,9 +310,13 @@ def test_experiment_resumes_after_a_dead_rig_driver_when_asked(start_process, ro
     assert record['processes'] == {'model node': 0, 'rig driver': 0, 'recorder': 0}
     bag = bagio.read_bag(out / 'bag')
     recorded = [m.data for _, m in bag[contract.ROTATION_COMMAND]]
-    # every input of the protocol was commanded; the faulted step twice
+    # every input of the protocol was commanded; the faulted step twice, and 0 once more
+    # (the restarted rig is reset at 0, the model's history with it there)
     assert sorted(set(recorded)) == sorted(set(protocol_inputs(10, 1)))
-    assert len(recorded) in (total_steps, total_steps + 1)
+    assert len(recorded) in (total_steps + 1, total_steps + 2)
+    reset = record['resets'][-1]
+    assert reset['why'] == 'the rig driver restarted (fresh hysteresis)'
+    assert reset['rig'].startswith('plant reset: rotation 0 rad') and reset['origin_deg'] == 0.0
 
 
 def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_path):
