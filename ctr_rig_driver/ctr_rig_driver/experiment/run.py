@@ -17,6 +17,12 @@ its history exactly; the rig, walking back through reversals it already had, ret
 the state it was in); a restarted rig driver (fresh hysteresis) is reset, and the model's
 history with it, at the rig's input. Either way the extra commands are in the bag, as
 ordinary steps. A node without the service is warned about once.
+
+A step is done when the rig has settled on it and, while a model node answers, the model
+has predicted for it: a model node kept busy would supersede commands (and leave steps
+without a prediction in the bag). A model node that has not answered two steps in a row
+within MODEL_GRACE is no longer waited for, until it answers again.
+
 :func:`run` is the whole experiment, from checked options to the analysed bag.
 """
 from __future__ import annotations
@@ -54,6 +60,7 @@ FAST_PLANT = {'rotation_rate': 20.0}
 DEFAULT_PUBLISH_RATE = 500.0
 SILENT_STEPS = 3   # unsettled steps in a row without a rig sample: the rig has gone silent
 SERVICE_TIMEOUT = 2.0  # s: a node already in the graph offers its services by then
+MODEL_GRACE = 2.0      # s: how long a settled step waits for the model node's answer
 
 
 @dataclass
@@ -108,6 +115,7 @@ class ExperimentRun:
         self.path = InputPath(0.0)
         self._warned: set[str] = set()
         self._matched = (0, 0)   # command subscriptions matched once the system was up
+        self._model_misses = 0   # steps in a row the model node did not answer
         self.out = out
         self.overrides = overrides
         self.record = record
@@ -203,13 +211,25 @@ class ExperimentRun:
         return warnings
 
     def reach_translation(self) -> None:
-        """Command the protocol's translation and wait for it (the ball screw is slow)."""
+        """Command the protocol's translation and wait for it (the ball screw is slow), and
+        for a model node's answer: sent again until one comes, as a node just (re)started
+        may not have matched the command's publisher yet.
+        """
+        link = self.link
         translation = self.protocol.translation
-        mark = self.link.command_translation(translation)
-        if not self.wait(lambda: self.link.settled(mark, None, translation,
-                                                   self.ns.settle_samples),
+        mark = link.command_translation(translation)
+        if not self.wait(lambda: link.settled(mark, None, translation, self.ns.settle_samples),
                          max(60.0, self.ns.settle_timeout)):
             raise SystemFault(f'the rig did not reach translation {translation} m')
+        if not (self.ns.bringup or link.publishers(contract.MODEL_JOINT_STATES)):
+            return
+        deadline = time.monotonic() + max(self.ns.settle_timeout, 10.0)
+        while time.monotonic() < deadline:
+            count = link.model_count
+            if self.wait(lambda: link.model_count > count
+                         and abs(link.model_translation - translation) <= 1e-12, 0.5):
+                return
+            link.command_translation(translation)
 
     # -- the protocol -------------------------------------------------------------------
     def step(self, i: int) -> StepOutcome:
@@ -221,21 +241,10 @@ class ExperimentRun:
             return StepOutcome.REPEAT
         mark = self.link.command_rotation(rotation)
         self.path.push(rotation)
-        deadline = time.monotonic() + self.ns.settle_timeout
-        translation = self.protocol.translation
-        while time.monotonic() < deadline:
-            self.link.spin(0.005)
-            # settled, and answered by the model node when one publishes (a node kept
-            # waiting would supersede commands, and its subscription could drop some)
-            if self.link.settled(mark, rotation, None, self.ns.settle_samples) and (
-                    not self.link.model_count or self.link.model_at(rotation, translation)):
-                self._silent = 0
-                self._dwell()
-                return StepOutcome.SETTLED
-            if self.stop():
-                raise Interrupted()
-            if not all(p.alive() for p in self.procs):
-                break
+        if self._answered(mark, rotation, self.ns.settle_timeout):
+            self._silent = 0
+            self._dwell()
+            return StepOutcome.SETTLED
         if self._dead_process_fault(i):
             return StepOutcome.REPEAT
         self._silent = 0 if self.link.heard_from_rig(mark) else self._silent + 1
@@ -247,6 +256,31 @@ class ExperimentRun:
             return StepOutcome.REPEAT
         self._dwell()
         return StepOutcome.UNSETTLED
+
+    def _answered(self, mark: int, rotation: float, timeout: float) -> bool:
+        """Wait until the rig has settled on ``rotation`` (commanded at message count
+        ``mark``) and the model node has answered (see the module's docstring); False when
+        the rig did not settle within ``timeout`` s or a child process died.
+        """
+        link = self.link
+        translation = self.protocol.translation
+        deadline = time.monotonic() + timeout
+        settled_at = None
+        while time.monotonic() < deadline:
+            link.spin(0.005)
+            if self.stop():
+                raise Interrupted()
+            if not all(p.alive() for p in self.procs):
+                return False
+            answered = link.model_at(rotation, translation)
+            if settled_at is None and link.settled(mark, rotation, None, self.ns.settle_samples):
+                settled_at = time.monotonic()
+            if settled_at is not None:
+                waiting = bool(link.model_count) and self._model_misses < 2
+                if answered or not waiting or time.monotonic() - settled_at > MODEL_GRACE:
+                    self._model_misses = 0 if answered else self._model_misses + int(waiting)
+                    return True
+        return False
 
     def _dwell(self) -> None:
         if self.protocol.dwell > 0:
@@ -361,10 +395,9 @@ class ExperimentRun:
         translation = self.protocol.translation
         here = link.model_rotation if math.isfinite(link.model_rotation) else self.path.current
         if here != rotation:
-            mark = link.command_rotation(rotation)
-            self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples),
-                      max(self.ns.settle_timeout, 10.0))
-        if link.model_count:   # a model node that publishes its joint states
+            self._answered(link.command_rotation(rotation), rotation,
+                           max(self.ns.settle_timeout, 10.0))
+        elif link.model_count:   # a model node that publishes its joint states
             self.wait(lambda: link.model_at(rotation, translation), SERVICE_TIMEOUT)
 
     def reset_together(self, why: str, step: int) -> None:
@@ -423,8 +456,7 @@ class ExperimentRun:
         for rotation in replay:
             mark = link.command_rotation(rotation)
             self.path.push(rotation)
-            self.wait(lambda: link.settled(mark, rotation, None, self.ns.settle_samples),
-                      self.ns.settle_timeout)
+            self._answered(mark, rotation, self.ns.settle_timeout)
         entry['replayed_deg'] = [math.degrees(r) for r in replay]
         self.record.resets.append(entry)
 
