@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 
 from ctr_msgs_py import contract
+from ctr_rig_driver.analysis import statistics
+from ctr_rig_driver.analysis import steps as analysis_steps
 from ctr_rig_driver.bag import read as bagio
 from ctr_rig_driver.experiment.history import InputPath
 from ctr_rig_driver.experiment.protocol import MINOR_LOOP_TURNS, Protocol
@@ -125,7 +127,7 @@ def test_minor_loops_predicted_by_a_calibrated_model(start_process, tmp_path):
     out = tmp_path / 'run'
     proc = run_experiment(start_process, '--protocol', 'minor-loops', '--step', '2',
                           '--model-config', str(calibrated), '--plant-param', 'seed=1',
-                          '--output', str(out))
+                          '--output', str(out), '--no-analyze')
     assert proc.proc.returncode == 0, proc.stdout + proc.stderr
     assert f'model configuration {calibrated}' in proc.stdout
     steps = Protocol(kind='minor-loops', step_deg=2.0).steps()
@@ -135,18 +137,16 @@ def test_minor_loops_predicted_by_a_calibrated_model(start_process, tmp_path):
     assert record['options']['model_config'] == str(calibrated)
     start = record['resets'][0]
     assert start['step'] == 0 and start['rig'].startswith('plant reset: rotation 0 rad')
+    # the analysis without its figures (the figures: test_analyze)
+    steps_of_bag = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(out / 'bag'))
+    summary = statistics.summarize(steps_of_bag, {})
     # the rig was reset before the first step: its readings are the plant's from a reset
-    rows = csv_rows(out / 'twist.csv')
-    measured = np.radians([float(r['reading_deg']) for r in rows])
-    np.testing.assert_allclose(measured, offline(inputs, seed=1), atol=1e-9)
-    summary = json.loads((out / 'summary.json').read_text())
-    assert summary['model_config'] == str(calibrated)
+    np.testing.assert_allclose(steps_of_bag.reading, offline(inputs, seed=1), atol=1e-9)
     assert summary['protocol']['turning_points_deg'] == pytest.approx(list(MINOR_LOOP_TURNS))
     assert summary['protocol']['legs'] == len(MINOR_LOOP_TURNS) - 1
     assert summary['model_error']['all_steps']['rms_deg'] > 5.0       # the elastic twist
     if not hasattr(contract, 'MODEL_DISK_READING'):
         pytest.skip('the model node of this tree publishes no /ctr/model/disk_reading')
-    assert 'reading prediction (reading - predicted reading): RMS' in proc.stdout
     prediction = summary['reading_prediction']
     assert prediction['samples'] >= 0.95 * len(steps)
     assert prediction['rms_deg'] <= 0.5 and prediction['max_abs_deg'] <= 2.0, prediction
