@@ -13,7 +13,7 @@ import pytest
 from ctr_rig_driver import rig
 from ctr_rig_driver.experiment.errors import UsageError
 from ctr_rig_driver.experiment.faults import Fault, FaultPolicy
-from ctr_rig_driver.experiment.run import RunRecord
+from ctr_rig_driver.experiment.record import RunRecord
 
 STEPS = 25
 

@@ -341,8 +341,8 @@ class ManualRun(ExperimentRun):
     """
 
     def __init__(self, ns: argparse.Namespace, protocol, config, out, overrides, record, stop,
-                 stdin_fd: int | None = None):
-        super().__init__(ns, protocol, config, out, {}, record, stop)
+                 model_config=None, *, stdin_fd: int | None = None):
+        super().__init__(ns, protocol, config, out, {}, record, stop, model_config)
         record.plant_overrides = {}
         self.session = ManualSession(self.steps)
         fd = sys.stdin.fileno() if stdin_fd is None else stdin_fd
@@ -354,7 +354,8 @@ class ManualRun(ExperimentRun):
     # -- bring-up -----------------------------------------------------------------------
     def bring_up(self) -> list[str]:
         ns = self.ns
-        self.procs = bring_up(self.out, self.config, True, ns.publish_rate, {}, rig_driver=False)
+        self.procs = bring_up(self.out, self.config, True, ns.publish_rate, {},
+                              self.model_config, rig_driver=False)
         self.link = RigLink(self.command_topic)
         self.rig = ManualRig(self.link.node)
         self._wait_connected(ns.startup_timeout)

@@ -4,34 +4,48 @@
 and waits until the rig has settled on it, and says how that went (:class:`StepOutcome`).
 A fault (a node the runner started died, or the rig went silent) goes to the fault policy
 (``faults``), which decides whether the run stops or brings the rig back and repeats the
-step. :class:`RunRecord` is what ``experiment.json`` holds.
-:func:`run` is the whole experiment, from checked options to the analysed bag.
+step. ``record.RunRecord`` is what ``experiment.json`` holds.
+
+History: the rig's hysteresis and the model node's predicted reading both remember the
+input path, so they must start together. At the start of a run the runner resets the rig
+(``~/reset``: rotation 0, hysteresis relaxed) and then the model's history
+(``~/reset_history``, relaxed at the model's current input, which it first brings to the
+rig's). It keeps the path since then by its dominant turning points
+(``history.InputPath``). After a fault: a restarted model node is reset at the same start
+and the turning points are commanded again, the rig settling on each (the model rebuilds
+its history exactly; the rig, walking back through reversals it already had, returns to
+the state it was in); a restarted rig driver (fresh hysteresis) is reset, and the model's
+history with it, at the rig's input. Either way the extra commands are in the bag, as
+ordinary steps. A node without the service is warned about once.
+
+A step is done when the rig has settled on it and, while a model node answers, the model
+has predicted for it: a model node kept busy would supersede commands (and leave steps
+without a prediction in the bag). A model node that has not answered two steps in a row
+within MODEL_GRACE is no longer waited for, until it answers again.
 """
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict, dataclass, field
-from datetime import datetime
 import enum
-import json
 import math
 from pathlib import Path
 import sys
 import time
 from typing import Callable
 
-from ctr_model.params import default_params_file
 from ctr_msgs_py import contract
 
-from ..analysis import report
-from .errors import EXIT_FAILED, EXIT_INTERRUPTED, Interrupted, SystemFault, UsageError
+from .errors import Interrupted, SystemFault
 from .faults import Fault, FaultPolicy
+from .history import InputPath
 from .processes import Process, bring_up, take_down
 from .progress import Progress
-from .protocol import Protocol, plant_overrides
+from .protocol import Protocol
+from .record import RunRecord
+from .resets import HistoryResets
 from .rig_link import RigLink
 
-__all__ = ['RunRecord', 'StepOutcome', 'ExperimentRun', 'run', 'FAST_PLANT',
+__all__ = ['StepOutcome', 'ExperimentRun', 'FAST_PLANT',
            'DEFAULT_PUBLISH_RATE']
 
 # Simulated-rig settings the bring-up uses unless --plant-param says otherwise (speed only:
@@ -39,35 +53,8 @@ __all__ = ['RunRecord', 'StepOutcome', 'ExperimentRun', 'run', 'FAST_PLANT',
 FAST_PLANT = {'rotation_rate': 20.0}
 DEFAULT_PUBLISH_RATE = 500.0
 SILENT_STEPS = 3   # unsettled steps in a row without a rig sample: the rig has gone silent
+MODEL_GRACE = 2.0      # s: how long a settled step waits for the model node's answer
 
-
-@dataclass
-class RunRecord:
-    """What experiment.json holds."""
-
-    command: list[str]
-    protocol: dict
-    options: dict
-    plant_overrides: dict = field(default_factory=dict)
-    started_at: str = ''
-    startup_s: float | None = None
-    protocol_s: float | None = None
-    teardown_s: float | None = None
-    steps_done: int = 0
-    unsettled_steps: list[int] = field(default_factory=list)
-    mean_step_ms: float | None = None
-    interrupted: bool = False
-    faults: list[dict] = field(default_factory=list)
-    processes: dict = field(default_factory=dict)
-
-    def write(self, folder: Path) -> Path:
-        """Write ``folder/experiment.json``; returns its path."""
-        path = folder / 'experiment.json'
-        path.write_text(json.dumps(asdict(self), indent=2, default=str) + '\n')
-        return path
-
-
-# --------------------------------------------------------------------------- the run
 
 class StepOutcome(enum.Enum):
     SETTLED = 'settled'        # the rig settled on the input
@@ -75,18 +62,24 @@ class StepOutcome(enum.Enum):
     REPEAT = 'repeat'          # a fault was resumed from: command this step again
 
 
-class ExperimentRun:
+class ExperimentRun(HistoryResets):
     """The state of one run: processes, the link to the rig, the record, the fault policy.
 
     ``stop()`` is polled everywhere the run waits; once true the run raises Interrupted.
     """
 
     def __init__(self, ns: argparse.Namespace, protocol: Protocol, config: Path, out: Path,
-                 overrides: dict, record: RunRecord, stop: Callable[[], bool]):
+                 overrides: dict, record: RunRecord, stop: Callable[[], bool],
+                 model_config: Path | None = None):
         self.ns = ns
         self.protocol = protocol
         self.steps = protocol.steps()
         self.config = config
+        self.model_config = model_config
+        self.path = InputPath(0.0)
+        self._warned: set[str] = set()
+        self._matched = (0, 0)   # command subscriptions matched once the system was up
+        self._model_misses = 0   # steps in a row the model node did not answer
         self.out = out
         self.overrides = overrides
         self.record = record
@@ -124,10 +117,13 @@ class ExperimentRun:
         returns warnings.
         """
         ns = self.ns
-        self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides)
+        self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides,
+                              self.model_config)
         self.link = RigLink(self.command_topic)
         warnings = self._wait_ready(ns.bringup, ns.startup_timeout)
+        self._matched = self.link.matched()
         self.reach_translation()
+        self.reset_together('start of the run', 0)
         self.record.startup_s = time.monotonic() - self.started
         return warnings
 
@@ -179,13 +175,25 @@ class ExperimentRun:
         return warnings
 
     def reach_translation(self) -> None:
-        """Command the protocol's translation and wait for it (the ball screw is slow)."""
+        """Command the protocol's translation and wait for it (the ball screw is slow), and
+        for a model node's answer: sent again until one comes, as a node just (re)started
+        may not have matched the command's publisher yet.
+        """
+        link = self.link
         translation = self.protocol.translation
-        mark = self.link.command_translation(translation)
-        if not self.wait(lambda: self.link.settled(mark, None, translation,
-                                                   self.ns.settle_samples),
+        mark = link.command_translation(translation)
+        if not self.wait(lambda: link.settled(mark, None, translation, self.ns.settle_samples),
                          max(60.0, self.ns.settle_timeout)):
             raise SystemFault(f'the rig did not reach translation {translation} m')
+        if not (self.ns.bringup or link.publishers(contract.MODEL_JOINT_STATES)):
+            return
+        deadline = time.monotonic() + max(self.ns.settle_timeout, 10.0)
+        while time.monotonic() < deadline:
+            count = link.model_count
+            if self.wait(lambda: link.model_count > count
+                         and abs(link.model_translation - translation) <= 1e-12, 0.5):
+                return
+            link.command_translation(translation)
 
     # -- the protocol -------------------------------------------------------------------
     def step(self, i: int) -> StepOutcome:
@@ -196,15 +204,11 @@ class ExperimentRun:
         if self._dead_process_fault(i):
             return StepOutcome.REPEAT
         mark = self.link.command_rotation(rotation)
-        deadline = time.monotonic() + self.ns.settle_timeout
-        while time.monotonic() < deadline:
-            self.link.spin(0.005)
-            if self.link.settled(mark, rotation, None, self.ns.settle_samples):
-                self._silent = 0
-                self._dwell()
-                return StepOutcome.SETTLED
-            if self.stop():
-                raise Interrupted()
+        self.path.push(rotation)
+        if self._answered(mark, rotation, self.ns.settle_timeout):
+            self._silent = 0
+            self._dwell()
+            return StepOutcome.SETTLED
         if self._dead_process_fault(i):
             return StepOutcome.REPEAT
         self._silent = 0 if self.link.heard_from_rig(mark) else self._silent + 1
@@ -216,6 +220,31 @@ class ExperimentRun:
             return StepOutcome.REPEAT
         self._dwell()
         return StepOutcome.UNSETTLED
+
+    def _answered(self, mark: int, rotation: float, timeout: float) -> bool:
+        """Wait until the rig has settled on ``rotation`` (commanded at message count
+        ``mark``) and the model node has answered (see the module's docstring); False when
+        the rig did not settle within ``timeout`` s or a child process died.
+        """
+        link = self.link
+        translation = self.protocol.translation
+        deadline = time.monotonic() + timeout
+        settled_at = None
+        while time.monotonic() < deadline:
+            link.spin(0.005)
+            if self.stop():
+                raise Interrupted()
+            if not all(p.alive() for p in self.procs):
+                return False
+            answered = link.model_at(rotation, translation)
+            if settled_at is None and link.settled(mark, rotation, None, self.ns.settle_samples):
+                settled_at = time.monotonic()
+            if settled_at is not None:
+                waiting = bool(link.model_count) and self._model_misses < 2
+                if answered or not waiting or time.monotonic() - settled_at > MODEL_GRACE:
+                    self._model_misses = 0 if answered else self._model_misses + int(waiting)
+                    return True
+        return False
 
     def _dwell(self) -> None:
         if self.protocol.dwell > 0:
@@ -273,26 +302,48 @@ class ExperimentRun:
         print(f'experiment: {decision.message}', file=sys.stderr, flush=True)
         link = self.link
         mark = link.seq
+        model_mark = link.model_count
+        restarted = None
         if decision.action == 'restart':
             process = next(p for p in self.procs if p.name == fault.process)
             process.restart()
+            restarted = process.name
             name = contract.MODEL_NODE if process.name == 'model node' else contract.RIG_NODE
 
             def back() -> bool:
                 subscribed = name in link.subscribers(link.command_topic)
-                return subscribed and (name != contract.RIG_NODE or link.heard_from_rig(mark))
+                matched = all(now >= then for now, then in zip(link.matched(), self._matched))
+                return subscribed and matched and (name != contract.RIG_NODE
+                                                   or link.heard_from_rig(mark))
         else:
             def back() -> bool:
                 return link.heard_from_rig(mark)
         if not self.wait(back, self.policy.fault_timeout):
             entry['action'] = 'stopped'
             raise SystemFault(self.policy.gave_up(fault, len(self.steps)))
+        self.reach_translation()
+        if restarted is None and not self._rig_where_left():
+            restarted = 'rig driver'   # a silent rig that came back elsewhere: restarted
+        if restarted == 'rig driver':
+            self.reset_together('the rig driver restarted (fresh hysteresis)', fault.step)
+        elif restarted == 'model node':
+            self.rebuild_model_history(fault.step, model_mark)
         entry['action'] = 'resumed'
         entry['resumed_after_s'] = round(time.monotonic() - self.started - entry['time_s'], 3)
-        self.reach_translation()
+        what = {'rig driver': ' (the restarted rig starts with fresh hysteresis: rig and model '
+                              'reset together)',
+                'model node': ' (the model\'s reading history rebuilt from the turning points '
+                              'so far)'}.get(restarted, '')
         print(f'experiment: resumed at step {fault.step + 1} after '
-              f'{entry["resumed_after_s"]:.1f} s (a restarted rig starts with fresh '
-              'hysteresis)', file=sys.stderr, flush=True)
+              f'{entry["resumed_after_s"]:.1f} s{what}', file=sys.stderr, flush=True)
+
+    # -- history ------------------------------------------------------------------------
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            if self.progress is not None:
+                self.progress.clear()
+            print(f'experiment: warning: {text}', file=sys.stderr, flush=True)
 
     # -- take-down ----------------------------------------------------------------------
     def take_down(self) -> None:
@@ -306,114 +357,3 @@ class ExperimentRun:
         self.record.processes = take_down(self.procs)
         self.record.teardown_s = time.monotonic() - t_down
         self.record.write(self.out)
-
-
-def new_output(requested: str | None) -> Path:
-    """The run's folder: ``requested`` (must not exist) or a new ``runs/<timestamp>``."""
-    if requested is not None:
-        out = Path(requested)
-        if out.exists():
-            raise UsageError(f'output folder {out} already exists; choose another')
-        try:
-            out.mkdir(parents=True)
-        except FileExistsError:
-            raise UsageError(f'output folder {out} already exists; choose another') from None
-        except OSError as exc:
-            raise UsageError(f'--output: cannot create {out}: {exc.strerror or exc}') from None
-        return out
-    base = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
-    for k in range(1, 100):
-        out = base if k == 1 else base.with_name(f'{base.name}-{k}')
-        try:
-            out.mkdir(parents=True)
-            return out
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise UsageError(f'cannot create {out}: {exc.strerror or exc}') from None
-    raise UsageError(f'cannot find a free output folder next to {base}')
-
-
-def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path]:
-    """The protocol, the plant overrides and the configuration, or UsageError."""
-    protocol = Protocol(step_deg=ns.step, start_deg=ns.range[0], end_deg=ns.range[1],
-                        repetitions=ns.repetitions, translation=ns.translation, dwell=ns.dwell)
-    if getattr(ns, 'manual', False):
-        from .manual import check_options
-        check_options(ns)
-    if ns.settle_timeout <= 0 or ns.settle_samples < 1 or ns.startup_timeout <= 0:
-        raise UsageError('--settle-timeout, --startup-timeout: must be > 0 s; '
-                         '--settle-samples: at least 1')
-    if not (1.0 <= ns.publish_rate <= 1000.0):
-        raise UsageError(f'--publish-rate: must be in [1, 1000] Hz, got {ns.publish_rate}')
-    if ns.plant_param and not ns.bringup:
-        raise UsageError('--plant-param: only for the simulated rig the runner brings up '
-                         '(not with --no-bringup)')
-    overrides = {**FAST_PLANT, **plant_overrides(ns.plant_param)} if ns.bringup else {}
-    config = Path(ns.config) if ns.config else default_params_file()
-    if not config.is_file():
-        raise UsageError(f'--config: no such file {config}')
-    return protocol, overrides, config
-
-
-def _experiment(ns: argparse.Namespace, *args) -> ExperimentRun:
-    """The run: the simulated or running rig, or (``--manual``) a person at the rig."""
-    if getattr(ns, 'manual', False):
-        from .manual import ManualRun
-        return ManualRun(ns, *args)
-    return ExperimentRun(ns, *args)
-
-
-def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) -> int:
-    """The whole experiment; returns the exit status. ``result`` (if given) receives
-    ``output`` (the run folder), ``record`` (RunRecord) and ``summary`` (the analysis).
-    """
-    result = result if result is not None else {}
-    protocol, overrides, config = _checked(ns)
-    out = new_output(ns.output)
-    result['output'] = out
-    record = RunRecord(command=sys.argv[:], protocol=asdict(protocol),
-                       options={k: v for k, v in vars(ns).items() if k != 'plant_param'},
-                       plant_overrides=overrides,
-                       started_at=datetime.now().isoformat(timespec='seconds'))
-    result['record'] = record
-    print(f'experiment: output in {out}', flush=True)
-    experiment = _experiment(ns, protocol, config, out, overrides, record, stop)
-    status = 0
-    try:
-        for warning in experiment.bring_up():
-            print(f'experiment: warning: {warning}', file=sys.stderr, flush=True)
-        experiment.run_protocol()
-        print(f'experiment: {len(experiment.steps)} steps in {record.protocol_s:.1f} s '
-              f'({record.mean_step_ms:.1f} ms per step), {len(record.unsettled_steps)} not '
-              f'settled within {ns.settle_timeout:g} s', flush=True)
-    except Interrupted:
-        record.interrupted = True
-        status = EXIT_INTERRUPTED
-    except SystemFault as exc:
-        print(f'experiment: {exc}', file=sys.stderr, flush=True)
-        status = EXIT_FAILED
-    finally:
-        experiment.take_down()
-    bag = out / 'bag'
-    if status == EXIT_INTERRUPTED:
-        print(f'experiment: interrupted after {record.steps_done} steps; everything stopped, '
-              f'the bag is closed: {bag} (analyze it with: analyze {bag})', file=sys.stderr)
-        return status
-    if status:
-        return status
-    if record.processes.get('recorder') not in (0, None):
-        print(f'experiment: the recorder exited with status {record.processes["recorder"]} '
-              f'(log: {out / "logs" / "recorder.log"})', file=sys.stderr)
-        return EXIT_FAILED
-    print(f'experiment: recorded {bag}', flush=True)
-    if ns.analyze:
-        try:
-            summary = report.analyze(bag, out, config)
-        except report.AnalysisError as exc:
-            print(f'experiment: analysis failed: {exc}', file=sys.stderr)
-            return EXIT_FAILED
-        result['summary'] = summary
-        print(report.headline(summary), flush=True)
-        print(f'experiment: wrote {", ".join(summary["outputs"].values())} to {out}', flush=True)
-    return 0
