@@ -16,7 +16,7 @@ from conftest import CONFIG
 from ctr_msgs_py import contract
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, rig_tube_set, sweep_readings
-from ctr_rig_driver.control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop
+from ctr_rig_driver.control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop, twist_slope
 from ctr_model.mechanics import ReadingModel
 from ctr_model.params import load_tube_set
 from ctr_msgs_py.param_file import load_parameters
@@ -44,8 +44,13 @@ def test_feedforward_inverts_the_model(feedforward):
     assert feedforward.inverse(math.pi) == pytest.approx(math.pi)   # coplanar: output = input
     assert math.degrees(feedforward.inverse(math.radians(66.4169))) == pytest.approx(90.0, abs=1e-3)
     assert feedforward.monotone
-    slopes = [feedforward.slope(x) for x in np.linspace(0.0, 2 * math.pi, 50)]
-    assert min(slopes) > 0.3 and max(slopes) < 3.0
+    # the correction's slope is the core's analytic d twist / d input: it matches the table
+    inputs = np.linspace(0.1, 2 * math.pi - 0.1, 25)
+    slopes = np.array([twist_slope(feedforward, x) for x in inputs])
+    table = np.array([(feedforward.twist(x + 1e-3) - feedforward.twist(x - 1e-3)) / 2e-3
+                      for x in inputs])
+    np.testing.assert_allclose(slopes, table, rtol=2e-3)
+    assert slopes.min() > 0.3 and slopes.max() < 3.0
     # at another translation the map (and so the inverse) changes
     assert feedforward.inverse(math.radians(90.0), 0.05) != feedforward.inverse(math.radians(90.0))
 

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 from ctr_model.mechanics import (ReadingModel, advance, elastic_for_reading, relaxed_state,
-                                 sweep)
+                                 solve, sweep)
 
 from ..rig import DEGREE, quantize
 
@@ -71,20 +71,18 @@ class FeedForward:
         turns = math.floor(target / table[-1])
         return float(np.interp(target - turns * table[-1], table, self.rotations)) + turns * TWO_PI
 
-    def slope(self, rotation: float, translation: float = 0.0) -> float:
-        """d alpha / d psi at ``rotation`` (finite difference on the table), > 0."""
-        table = self.table(translation)
-        h = self.rotations[1]
-        r = rotation - math.floor(rotation / TWO_PI) * TWO_PI
-        i = min(int(r / h), len(table) - 2)
-        return max(float(table[i + 1] - table[i]) / h, 0.05)
+
+MIN_SLOPE = 0.05   # d twist / d input below this (near a fold) would ask for huge steps
 
 
 def twist_slope(feedforward: FeedForward, rotation: float, translation: float = 0.0) -> float:
-    """d elastic twist / d input at ``rotation`` (rad) and ``translation`` (m), > 0: the
-    slope of the feed-forward's table (the core's analytic derivative can stand in here).
+    """d elastic twist / d input at ``rotation`` (rad) and ``translation`` (m), at least
+    MIN_SLOPE: the core's analytic derivative (``solve(..., jacobian=True)``) on the branch
+    reached from rotation 0, as the feed-forward's table follows it.
     """
-    return feedforward.slope(rotation, translation)
+    sol = solve(feedforward.tubes, rotation, translation, samples=0, model=feedforward.model,
+                jacobian=True)
+    return max(float(sol.jacobian.distal_twist[0]), MIN_SLOPE)
 
 
 class ReadingFeedForward:
