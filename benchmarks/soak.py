@@ -3,7 +3,7 @@
 Usage (from the repository root, in the venv)::
 
     python benchmarks/soak.py            # the long soak: ~3 minutes
-    python benchmarks/soak.py --short    # what tests/test_soak_short.py runs: ~40 s
+    python benchmarks/soak.py --short    # what tests/test_soak_short.py runs: ~30 s
     python benchmarks/soak.py --json results.json
 
 The soak runs in its own ROS domain (``--domain``, default 101; an inherited
@@ -13,13 +13,18 @@ processes in that domain would disturb the counts), with localhost-only discover
 Phases, each against real node processes over DDS:
 
 1. flood: the model node under a 5 kHz JointState command flood (long 30 s, short 5 s).
-   Held if the node stays up, every prediction it publishes is at most ``--max-age`` s
-   older than the newest command (latest wins: no backlog), the last command is answered
+   Held if the node stays up, builds no backlog (latest wins: the median age of a
+   prediction, time since the command it answers was sent, in the last quarter of the
+   flood is at most twice that of the first quarter + 50 ms), the last command is answered
    and equals ``ctr_model.mechanics.solve``, nothing is rejected, and its resident memory
    (VmRSS) after the flood is within ``--rss-slack-mib`` of what it was after a 1 s warm-up.
+   The long soak also bounds every age by ``--max-age`` (1 s); the short mode, which must
+   hold on a loaded machine, does not bound speed.
 2. record: the recorder under 1 kHz on each of 3 topics (long 60 s, short 5 s). Held if
-   every message published (and acknowledged) is in the closed bag: lost = published -
-   recorded = 0.
+   every message published (and acknowledged) is in the closed bag, in order (lost =
+   published - recorded = 0), and the recorder's own account in the bag (what
+   ``summary.json`` reports as ``recording``) says the same. Reports the longest time a
+   message waited in the recorder's history and the largest backlog one take found.
 3. faults (long: 3 rounds, short: 1): the rig driver SIGKILLed and restarted while the
    model node runs (the model answers throughout; the driver's readings come back on the
    same subscription); the model node SIGKILLed and restarted (a client repeating its
@@ -66,7 +71,7 @@ for _i, _arg in enumerate(sys.argv):
     elif _arg.startswith('--domain='):
         os.environ['ROS_DOMAIN_ID'] = _arg.split('=', 1)[1]
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-_venv = Path(sys.executable).resolve().parents[1]
+_venv = Path(sys.prefix)   # the venv itself: its python is only a link to the base interpreter
 if str(_venv) not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
     os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
         p for p in (str(_venv), os.environ.get('AMENT_PREFIX_PATH', '')) if p)
@@ -273,6 +278,15 @@ class Model:
 
 # --------------------------------------------------------------------------- phases
 
+BACKLOG_FACTOR = 2.0
+BACKLOG_SLACK_S = 0.05
+
+
+def _median(values: list[float]) -> float:
+    ordered = sorted(values)
+    return ordered[len(ordered) // 2] if ordered else math.inf
+
+
 def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age: float,
                 rss_slack_mib: float) -> dict:
     proc = Proc('model_node', MODEL, logs)
@@ -323,7 +337,13 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
         ages_sorted = sorted(ages)
         p99 = ages_sorted[int(0.99 * (len(ages_sorted) - 1))] if ages else math.inf
         worst = ages_sorted[-1] if ages else math.inf
-        ok = (worst <= max_age and growth_mib <= rss_slack_mib
+        # no backlog: the ages of the last quarter of the flood do not grow against the
+        # first quarter's (a backlog grows without bound; scheduling noise does not)
+        quarter = max(len(ages) // 4, 1)
+        early, late = _median(ages[:quarter]), _median(ages[-quarter:])
+        no_backlog = late <= BACKLOG_FACTOR * early + BACKLOG_SLACK_S
+        ok = (no_backlog and (max_age is None or worst <= max_age)
+              and growth_mib <= rss_slack_mib
               and values.get('commands_rejected') == '0' and values.get('solve_failures') == '0')
         exact = solve(TUBES, 0.4, -0.02)
         twist_ok = abs(float(values['distal_twist']) - exact.distal_twist) <= TOL
@@ -336,7 +356,10 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
                          accepted=values.get('commands_accepted'),
                          superseded=values.get('commands_superseded'),
                          age_p99_ms=round(1e3 * p99, 1), age_max_ms=round(1e3 * worst, 1),
-                         max_age_ms=1e3 * max_age, answer_after_ms=round(1e3 * answer_s, 1),
+                         age_p50_first_quarter_ms=round(1e3 * early, 1),
+                         age_p50_last_quarter_ms=round(1e3 * late, 1), no_backlog=no_backlog,
+                         max_age_ms=None if max_age is None else 1e3 * max_age,
+                         answer_after_ms=round(1e3 * answer_s, 1),
                          rss_warm_mib=round(rss_warm / 1024, 1),
                          rss_end_mib=round(rss_end / 1024, 1),
                          rss_growth_mib=round(growth_mib, 2), rss_slack_mib=rss_slack_mib))
@@ -379,10 +402,19 @@ def phase_record(client: Client, logs: Path, seconds: float, rate: float, topics
         [m.data for _, m in msgs] == [float(i) for i in range(n)]
         for t, msgs in bagio.read_bag(out, names).items())
     lost = published - recorded
-    return dict(phase='record', ok=bool(status == 0 and acked and lost == 0 and in_order),
+    # what the recorder itself says it missed (summary.json's ``recording``)
+    accounting = bagio.recorder_accounting(out) or {}
+    said = {t: (accounting.get('recording') or {}).get(t, {}).get('lost') for t in names}
+    said_lost = None if None in said.values() else sum(said.values())
+    ok = status == 0 and acked and lost == 0 and in_order and said_lost == lost
+    return dict(phase='record', ok=bool(ok),
                 load=f'{topics} x {rate / 1000:g} kHz x {seconds:g} s recorder',
                 faults='-', bad='-', lost=f'{lost} of {published}',
                 details=dict(published=published, recorded=recorded, lost=lost,
+                             recorder_says_lost=said_lost,
+                             longest_wait_ms=round(1e3 * accounting.get('longest_wait_s', math.nan), 1),
+                             largest_backlog=accounting.get('largest_backlog'),
+                             history_depth=accounting.get('history_depth'),
                              achieved_rate_hz=round(n / elapsed), all_acked=acked,
                              in_order=in_order, recorder_exit=status))
 
@@ -444,10 +476,14 @@ def phase_faults(client: Client, logs: Path, rounds: int) -> dict:
                 details=dict(figures, notes=notes))
 
 
+SIGKILL_LOSS_S = 0.25
+"""What a SIGKILL of the recorder may lose: the last 0.25 s (docs/guarantees.md)."""
+
+
 def _recorder_kill(client: Client, logs: Path, k: int, rate=1000.0) -> tuple:
     out = logs / f'kill-{k}-{time.monotonic_ns()}' / 'bag'
     out.parent.mkdir()
-    proc = Proc('recorder', recorder_args(out), logs)        # default flush_period 1.0 s
+    proc = Proc('recorder', recorder_args(out), logs)        # the default flush_period
     # a topic of its own: a killed recorder's reader stays in the graph until its lease ends
     topic = f'/ctr/soak/kill_{k}'
     pub = client.node.create_publisher(Float64, topic, QoSProfile(depth=2000))
@@ -486,8 +522,8 @@ def _recorder_kill(client: Client, logs: Path, k: int, rate=1000.0) -> tuple:
     if values != [float(i) for i in range(len(values))]:
         raise SoakError('what survived the SIGKILL is not a gap-free prefix')
     lost = n - len(values)
-    if lost > 1.0 * rate + 300:              # one default flush period + DDS queue
-        raise SoakError(f'lost {lost} messages (more than one flush period)')
+    if lost > SIGKILL_LOSS_S * rate:
+        raise SoakError(f'lost {lost} messages on SIGKILL (more than {SIGKILL_LOSS_S:g} s)')
     return lost, round(lost / rate, 3)
 
 
@@ -578,14 +614,17 @@ def main(argv=None) -> int:
                         'ROS_DOMAIN_ID is ignored so a soak never floods a live rig)')
     p.add_argument('--phases', default='flood,record,faults,bad',
                    help='comma-separated subset of flood,record,faults,bad')
-    p.add_argument('--max-age', type=float, default=1.0,
-                   help='largest allowed age of a prediction under the flood, s (default 1)')
+    p.add_argument('--max-age', type=float, default=None,
+                   help='largest allowed age of a prediction under the flood, s (default: '
+                        '1 in the long soak; none in --short, which holds under load)')
     p.add_argument('--rss-slack-mib', type=float, default=16.0,
                    help='allowed growth of the model node RSS under the flood, MiB')
     ns = p.parse_args(argv)
     if not 0 <= ns.domain <= 232 or str(ns.domain) != os.environ['ROS_DOMAIN_ID']:
         p.error(f'--domain: expected an integer 0..232, got {ns.domain}')
     short = ns.short
+    if ns.max_age is None and not short:
+        ns.max_age = 1.0
     phases = set(ns.phases.split(','))
     print(f'soak ({"short" if short else "long"}) in ROS_DOMAIN_ID '
           f'{os.environ["ROS_DOMAIN_ID"]}, localhost discovery', flush=True)

@@ -25,10 +25,10 @@ from ..bag import read as bag_read
 from ..rig import PAPER_LOOP_PERCENT, PAPER_LOOP_WIDTH_DEG
 from .calibration import calibrate_steps
 from .plots import plot_calibration, plot_centerline, plot_fig8, plot_fig9
-from .statistics import summarize
+from .statistics import recording_total, summarize
 from .steps import AnalysisError, Steps, extract_steps, read_experiment_bag
 
-__all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline']
+__all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline', 'recording_line']
 
 OUTPUT_FILES = {
     'csv': 'twist.csv',
@@ -85,6 +85,8 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     counts = bag_read.topic_counts(bag_path)
     result = calibrate_steps(steps, tubes) if calibrate and steps.settled.sum() >= 3 else None
     summary = summarize(steps, counts, result)
+    summary['recording'] = bag_read.recording(bag_path)
+    summary['recording_total'] = recording_total(summary['recording'])
     summary['bag'] = str(bag_path)
     summary['config'] = str(config)
     summary['analysed_at'] = datetime.now().isoformat(timespec='seconds')
@@ -101,6 +103,21 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     summary['outputs'] = {kind: OUTPUT_FILES[kind] for kind in written}
     paths['summary'].write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def recording_line(total: dict | None) -> str:
+    """What the recording holds and missed, one line (an incomplete bag says so)."""
+    total = total or {}
+    received = total.get('received', 0)
+    if total.get('complete') is False:
+        where = ', '.join(f'{t} {n}' for t, n in total.get('lost_on', {}).items())
+        more = '' if total.get('lost') is not None else ' (and an unknown number elsewhere)'
+        return (f'recording: INCOMPLETE: {sum(total.get("lost_on", {}).values())} messages '
+                f'lost{more} ({where}); {received} recorded')
+    if total.get('complete') is None:
+        return (f'recording: {received} messages, lost unknown (a bag this project\'s '
+                'recorder did not write, or a topic with several publishers whose history filled)')
+    return f'recording: {received} messages, 0 lost'
 
 
 def headline(summary: dict) -> str:
@@ -127,4 +144,6 @@ def headline(summary: dict) -> str:
                      f'{cal["hysteresis_half_width_deg"]:.2f} +/- '
                      f'{cal["hysteresis_half_width_uncertainty_deg"]:.2f} deg; RMS '
                      f'{cal["rms_before_deg"]:.2f} -> {cal["rms_after_deg"]:.2f} deg')
+    if 'recording_total' in summary:
+        lines.append(recording_line(summary['recording_total']))
     return '\n'.join(lines)

@@ -11,7 +11,7 @@ import numpy as np
 from .calibration import CalibrationResult
 from .steps import Steps
 
-__all__ = ['leg_means', 'largest_difference', 'summarize', 'clean_json']
+__all__ = ['leg_means', 'largest_difference', 'summarize', 'clean_json', 'recording_total']
 
 
 def _key(values: np.ndarray) -> np.ndarray:
@@ -130,6 +130,23 @@ def summarize(steps: Steps, counts: dict[str, int],
         'calibration': calibration.as_dict() if calibration is not None else None,
     }
     return clean_json(summary)
+
+
+def recording_total(recording: dict[str, dict] | None) -> dict[str, Any]:
+    """Totals of a ``{topic: {received, lost}}`` recording: messages received, lost (None if
+    any topic's loss is unknown) and whether the bag is complete (True: nothing lost; False:
+    a gap; None: unknown). Topics that lost messages are listed with their counts.
+    """
+    entries = (recording or {}).values()
+    received = sum(int(e.get('received') or 0) for e in entries)
+    losses = [e.get('lost') for e in entries]
+    known = bool(recording) and None not in losses
+    lost = sum(int(k) for k in losses if k is not None)
+    complete = False if lost > 0 else (True if known else None)
+    return {'received': received, 'lost': lost if known else None,
+            'complete': complete,
+            'lost_on': {t: e['lost'] for t, e in sorted((recording or {}).items())
+                        if e.get('lost')}}
 
 
 def clean_json(value):

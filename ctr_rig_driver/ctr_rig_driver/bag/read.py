@@ -6,16 +6,20 @@ stored in the bag, falling back to the ROS 2 Jazzy typestore. Times are bag log
 times: ns since the Unix epoch as ints, or s as float64 in the ``*_series`` helpers
 (float64 resolves ~0.25 us at today's epoch values).
 
+``recording`` says what the recording received and missed per topic: the recorder's own
+count (``bag.loss``, stored in ``metadata.yaml``), or for a bag another tool recorded, the
+message counts with ``lost`` unknown.
+
 ``read_mcap_tolerant`` reads what a killed recorder left behind: an MCAP file
 without summary, footer and ``metadata.yaml``. It keeps every complete chunk and drops
-the incomplete tail, with the official ``mcap`` reader and the ``mcap-ros2-support``
-records are read by the official ``mcap`` reader and decoded by rosbags with the
-definitions stored in the file, as ``read_bag`` decodes a complete bag.
+the incomplete tail: the records are read by the official ``mcap`` reader and decoded by
+rosbags with the definitions stored in the file, as ``read_bag`` decodes a complete bag.
 """
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+import json
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +30,9 @@ from mcap.stream_reader import StreamReader
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
+import yaml
+
+from .loss import RECORDING_KEY
 
 Bag = Mapping[str, list[tuple[int, Any]]]
 """Topic -> [(log time ns, deserialized message)] in log-time order."""
@@ -61,6 +68,39 @@ def topic_counts(path: str | Path) -> dict[str, int]:
     """Count messages per topic, as the bag's metadata lists them."""
     with AnyReader([Path(path)], default_typestore=_typestore()) as reader:
         return {topic: info.msgcount for topic, info in reader.topics.items()}
+
+
+def recorder_accounting(path: str | Path) -> dict | None:
+    """What the project's recorder stored about the recording (``recording``: per topic
+    received and lost, ``history_depth``, ``largest_backlog``, ``longest_wait_s``), or None
+    for a bag without it (recorded by another tool, or not closed).
+    """
+    try:
+        with open(Path(path) / 'metadata.yaml') as stream:
+            meta = yaml.safe_load(stream)
+        text = meta['rosbag2_bagfile_information']['custom_data'][RECORDING_KEY]
+        stored = json.loads(text)
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return None
+    if not isinstance(stored, dict) or not isinstance(stored.get('recording'), dict):
+        return None
+    return stored
+
+
+def recording(path: str | Path) -> dict[str, dict] | None:
+    """``{topic: {'received': n, 'lost': k}}`` of a bag; ``lost`` is None where unknown (every
+    topic of a bag the project's recorder did not write). None if the bag cannot be read.
+    """
+    stored = recorder_accounting(path)
+    if stored is not None:
+        return {topic: {'received': int(entry.get('received', 0)),
+                        'lost': None if entry.get('lost') is None else int(entry['lost'])}
+                for topic, entry in sorted(stored['recording'].items())}
+    try:
+        counts = topic_counts(path)
+    except Exception:   # rosbags raises several kinds for a missing or broken bag
+        return None
+    return {topic: {'received': count, 'lost': None} for topic, count in sorted(counts.items())}
 
 
 def topic_types(path: str | Path) -> dict[str, str]:

@@ -24,6 +24,8 @@ from ctr_model.params import default_params_file
 from ctr_msgs_py import contract
 
 from ..analysis import report
+from ..analysis.statistics import recording_total
+from ..bag import read as bag_read
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, Interrupted, SystemFault, UsageError
 from .faults import Fault, FaultPolicy
 from .processes import Process, bring_up, take_down
@@ -59,6 +61,8 @@ class RunRecord:
     interrupted: bool = False
     faults: list[dict] = field(default_factory=list)
     processes: dict = field(default_factory=dict)
+    recording: dict | None = None
+    """The bag's ``{topic: {received, lost}}`` (bag.read.recording), as summary.json's."""
 
     def write(self, folder: Path) -> Path:
         """Write ``folder/experiment.json``; returns its path."""
@@ -305,6 +309,10 @@ class ExperimentRun:
         t_down = time.monotonic()
         self.record.processes = take_down(self.procs)
         self.record.teardown_s = time.monotonic() - t_down
+        self.record.recording = bag_read.recording(self.out / 'bag')
+        if recording_total(self.record.recording)['complete'] is False:
+            print(f'experiment: warning: {report.recording_line(recording_total(self.record.recording))}',
+                  file=sys.stderr, flush=True)
         self.record.write(self.out)
 
 

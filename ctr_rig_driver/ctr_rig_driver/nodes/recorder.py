@@ -13,28 +13,42 @@ over the wire. The log time of a message (ns since the Unix epoch) is the DDS re
 (``log_time: source``). Each connection carries the message definition, RIHS01 hash and
 the publishers' QoS (``ctr_rig_driver.bag.write``).
 
+What it missed: each message's ``publication_sequence_number`` (and, on topics with several
+publishers, DDS's message-lost event) is counted per topic (``ctr_rig_driver.bag.loss``);
+the first loss on a topic is warned about once, and the bag's ``metadata.yaml`` carries
+``{topic: {received, lost}}`` (``lost`` null where it cannot be known) under
+``custom_data.ctr_recording``, which ``analyze`` reports and the experiment runner copies.
+
+Never stalling its subscriptions: each time the executor hands it a message, it takes
+everything else already waiting in that subscription's history in the same call (a batch),
+so the per-message cost is a take and an append, not a trip through the executor; the
+history (``qos_depth``) only has to cover the longest time the process is not scheduled.
+
 Stopping: SIGINT and SIGTERM stop discovery, drain what has already arrived (until no
 message came for ``drain_quiet`` s, at most ``drain_timeout`` s), close the bag (MCAP
 summary and ``metadata.yaml``), print one summary line to stdout and exit 0; a second
 signal skips the drain. A bad parameter or an existing output folder: one line, exit 2.
 
-A SIGKILL loses what arrived since the last flush: every ``flush_period`` s the recorder
-closes the MCAP chunk and flushes the file (rosbags itself writes a chunk only at 1 MiB or
-on close); ``bag.read.read_mcap_tolerant`` reads every complete chunk of such a file.
-The flush uses rosbags' ``McapWriter.close_chunk()``, which is not documented API; without
-it the recorder warns once and keeps rosbags' behaviour. docs/guarantees.md gives the
-measured losses.
+A SIGKILL loses what arrived since the last flush: at least every ``flush_period`` s
+(checked after each batch, and by a timer when nothing arrives) the recorder closes the
+MCAP chunk and flushes the file (rosbags itself writes a chunk only at 1 MiB or on close);
+``bag.read.read_mcap_tolerant`` reads every complete chunk of such a file. The flush uses
+rosbags' ``McapWriter.close_chunk()``, which is not documented API; without it the recorder
+warns once and keeps rosbags' behaviour. docs/guarantees.md gives the measured losses.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from datetime import datetime
 import functools
+import json
 from pathlib import Path
 import re
 import time
 from typing import Any
 
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -46,9 +60,13 @@ from ctr_msgs_py import contract
 from ctr_msgs_py.node import StopRequest, declare_parameters, run_node
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
+from ..bag.loss import RECORDING_KEY, recording_entry, TopicTally, total_lost
 from ..bag.write import ensure_type, import_message_class, subscription_qos, to_rosbags_qos
 
 NODE_NAME = contract.RECORDER_NODE
+BATCH_PERIOD = 0.005
+"""After a batch, the recorder waits this long (s) before it takes again, so each wake-up
+is shared by many messages; the history holds ``qos_depth`` messages per topic meanwhile."""
 DEFAULT_REGEX = r'^/ctr/.*|^/diagnostics$'
 
 PARAMETERS: dict[str, ParameterSpec] = {
@@ -59,9 +77,9 @@ PARAMETERS: dict[str, ParameterSpec] = {
     'topic_regex': ParameterSpec(DEFAULT_REGEX, 'Python regular expression (re.search) '
                                  'selecting the topics to record when topics is not set'),
     'discovery_period': ParameterSpec(0.5, 'period of the topic discovery', 's', (1e-3, 3600.0)),
-    'flush_period': ParameterSpec(1.0, 'close the MCAP chunk and flush the file this often, '
-                                  'bounding what a SIGKILL loses; 0: only every 1 MiB', 's',
-                                  (0.0, 3600.0)),
+    'flush_period': ParameterSpec(0.15, 'close the MCAP chunk and flush the file at least this '
+                                  'often, bounding what a SIGKILL loses; 0: only every 1 MiB',
+                                  's', (0.0, 3600.0)),
     'status_period': ParameterSpec(5.0, 'period of the status log line; 0: off', 's',
                                    (0.0, 3600.0)),
     'drain_quiet': ParameterSpec(0.3, 'on shutdown, stop draining after this long without a '
@@ -120,9 +138,16 @@ class RecorderConfig:
 class _Recorded:
     """One recorded topic."""
 
+    topic: str
     connection: Connection
-    subscription: Any
-    count: int = 0
+    msg_class: type
+    tally: TopicTally
+    subscription: Any = None
+    warned: bool = False
+
+    @property
+    def count(self) -> int:
+        return self.tally.received
 
 
 @dataclass
@@ -145,6 +170,8 @@ class Recorder(Node):
         self._timers: list[Any] = []
         self._discovery_timer = None
         self._flush_ok = True
+        self._next_flush = 0.0
+        self._took = False
         self.config = RecorderConfig.from_values(declare_parameters(self, PARAMETERS))
         self.start()
 
@@ -202,22 +229,79 @@ class Recorder(Node):
         connection = self.writer.add_connection(
             topic, msgtype, msgdef=msgdef, rihs01=rihs01,
             offered_qos_profiles=[to_rosbags_qos(p.qos_profile) for p in publishers])
-        recorded = _Recorded(connection, None)
+        recorded = _Recorded(topic, connection, msg_class, TopicTally(
+            self.config.qos_depth, frozenset(_gid(p) for p in publishers)))
         recorded.subscription = self.create_subscription(
             msg_class, topic, functools.partial(self._on_message, recorded),
-            subscription_qos(publishers, self.config.qos_depth), raw=True)
+            subscription_qos(publishers, self.config.qos_depth), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=functools.partial(self._on_lost, recorded)))
         self.recorded[topic] = recorded
         self.get_logger().info(f'subscribed to {topic} [{msgtype}]')
 
     def _on_message(self, recorded: _Recorded, data: bytes, info: dict) -> None:
+        """Write this message and every other one already waiting, on every topic (a batch)."""
+        self._write(recorded, data, info)
+        self._drain(recorded, 1, info)
+        for other in self.recorded.values():
+            if other is not recorded and other.subscription is not None:
+                self._drain(other, 0, None)
+        self._took = True
+        if self.config.flush_period > 0 and time.monotonic() >= self._next_flush:
+            self.flush()
+
+    def _drain(self, recorded: _Recorded, taken: int, first_info: dict | None) -> None:
+        """Take what waits in the history of ``recorded`` (``taken`` already written)."""
+        now_ns = time.time_ns()
+        try:
+            handle = recorded.subscription.handle
+            with handle:
+                while taken < self.config.qos_depth:
+                    item = handle.take_message(recorded.msg_class, True)
+                    if item is None:
+                        break
+                    if first_info is None:
+                        first_info = item[1]
+                    self._write(recorded, *item)
+                    taken += 1
+        except InvalidHandle:   # destroyed while shutting down
+            pass
+        if taken:
+            arrived = first_info.get('received_timestamp') if isinstance(first_info, dict) else None
+            waited = max(now_ns - int(arrived), 0) * 1e-9 if arrived else 0.0
+            recorded.tally.on_batch(taken, waited)
+
+    def _write(self, recorded: _Recorded, data: bytes, info: dict) -> None:
+        info = info if isinstance(info, dict) else {}
         key = 'source_timestamp' if self.config.log_time == 'source' else 'received_timestamp'
-        stamp = info.get(key) if isinstance(info, dict) else None
+        stamp = info.get(key)
         self.writer.write(recorded.connection, int(stamp) if stamp else time.time_ns(), data)
-        recorded.count += 1
         self.stats.total += 1
+        missing = recorded.tally.on_message(info.get('publication_sequence_number'),
+                                            functools.partial(self._publisher_gids, recorded.topic))
+        if missing:
+            self._warn_lost(recorded, f'{missing} messages missing before publication '
+                                      f'sequence number {info.get("publication_sequence_number")}')
+
+    def _on_lost(self, recorded: _Recorded, event: QoSMessageLostInfo) -> None:
+        recorded.tally.on_lost_event(event.total_count_change)
+        self._warn_lost(recorded, f'DDS reported {event.total_count_change} messages lost')
+
+    def _warn_lost(self, recorded: _Recorded, what: str) -> None:
+        if not recorded.warned:
+            recorded.warned = True
+            self.get_logger().warning(f'{recorded.topic}: {what}; the bag is incomplete '
+                                      '(the count is in the summary)')
+
+    def _publisher_gids(self, topic: str) -> list[tuple]:
+        try:
+            return [_gid(p) for p in self.get_publishers_info_by_topic(topic)]
+        except Exception:   # the graph is gone (shutting down): nothing can be attributed
+            return [(), ()]
 
     def flush(self) -> None:
         """Write the pending MCAP chunk and flush the file, so a SIGKILL loses less."""
+        self._next_flush = time.monotonic() + self.config.flush_period
         storage = self.writer.storage if self.writer is not None else None
         if storage is None or not self._flush_ok:
             return
@@ -235,10 +319,24 @@ class Recorder(Node):
     def _log_status(self) -> None:
         self.get_logger().info(f'status: {self.summary()}')
 
+    def recording(self) -> dict[str, dict]:
+        """``{topic: {received, lost}}`` so far (``lost`` None where unknown)."""
+        return recording_entry({t: r.tally for t, r in self.recorded.items()})
+
     def summary(self) -> str:
-        """Messages per recorded topic, one line."""
-        per_topic = ', '.join(f'{t}: {r.count}' for t, r in sorted(self.recorded.items()))
-        return f'{self.stats.total} messages ({per_topic or "no topics"})'
+        """Messages per recorded topic and what was lost, one line."""
+        recording = self.recording()
+        per_topic = ', '.join(
+            f'{t}: {e["received"]}' + ('' if e['lost'] == 0 else
+                                      f' ({"?" if e["lost"] is None else e["lost"]} lost)')
+            for t, e in recording.items())
+        lost = total_lost(recording) if recording else 0
+        tallies = [r.tally for r in self.recorded.values()]
+        backlog = max((t.largest_backlog for t in tallies), default=0)
+        wait = max((t.longest_wait_s for t in tallies), default=0.0)
+        return (f'{self.stats.total} messages ({per_topic or "no topics"}), '
+                f'{"unknown" if lost is None else lost} lost; largest backlog {backlog} '
+                f'of history {self.config.qos_depth}, longest wait {1e3 * wait:.0f} ms')
 
     def stop_discovery(self) -> None:
         """Stop discovering: no new subscriptions from now on."""
@@ -255,6 +353,9 @@ class Recorder(Node):
             try:
                 while not stop:
                     executor.spin_once(timeout_sec=0.1)
+                    if self._took:      # let the next batch gather (the history holds it)
+                        self._took = False
+                        time.sleep(BATCH_PERIOD)
                 self.stop_discovery()
                 self.drain(executor, should_abort=lambda: stop.count > 1)
             finally:
@@ -289,7 +390,18 @@ class Recorder(Node):
         for timer in self._timers:
             timer.cancel()
         if self.writer is not None and self.writer.storage is not None:
+            tallies = [r.tally for r in self.recorded.values()]
+            self.writer.set_custom_data(RECORDING_KEY, json.dumps({
+                'recording': self.recording(),
+                'history_depth': self.config.qos_depth,
+                'largest_backlog': max((t.largest_backlog for t in tallies), default=0),
+                'longest_wait_s': round(max((t.longest_wait_s for t in tallies), default=0.0), 6),
+            }, sort_keys=True))
             self.writer.close()
+
+
+def _gid(endpoint: TopicEndpointInfo) -> tuple:
+    return tuple(endpoint.endpoint_gid)
 
 
 def main(args: list[str] | None = None) -> int:
