@@ -4,6 +4,20 @@ Tests import the working tree (not a stale install): the three package folders g
 sys.path here and on PYTHONPATH for the node processes the tests start. Every test
 that starts nodes gets its own ROS_DOMAIN_ID and localhost-only discovery, so tests
 never see each other's traffic or send discovery off the machine.
+
+Waiting: every wait is for an event (``wait_for``, ``RosClient.wait_for``, a process
+exit) and its deadline is multiplied by one factor, ``TIMEOUT_SCALE`` (environment
+variable ``CTR_TEST_TIMEOUT_SCALE``, default 3: the deadlines written in the tests are
+what an idle machine needs with room to spare, and a 2-core machine with every core busy
+elsewhere takes up to three times as long). A passing test never waits out a deadline,
+so the factor costs time only when something is wrong. A retry period (a command repeated
+until it is answered) is not a deadline: ``scale=False``.
+
+DDS timing: ``tests/fastdds_profile.xml`` (``FASTRTPS_DEFAULT_PROFILES_FILE``, for the test
+process and every process it starts, unless already set) makes Fast DDS repeat itself
+sooner (writer heartbeats every 0.1 s, participant announcements every 0.5 s) so a test
+does not wait up to 3 s for an acknowledgement or a discovery it needs; QoS and
+everything the nodes do are unchanged. The benchmarks run with Fast DDS's defaults.
 """
 from __future__ import annotations
 
@@ -16,6 +30,17 @@ import time
 import pytest
 
 from worktree import CONFIG, ROOT, SOURCES, claim_domain, node_env  # noqa: F401
+
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(ROOT / 'tests' / 'fastdds_profile.xml'))
+
+TIMEOUT_SCALE = float(os.environ.get('CTR_TEST_TIMEOUT_SCALE', '3'))
+if not TIMEOUT_SCALE > 0:
+    raise ValueError(f'CTR_TEST_TIMEOUT_SCALE must be > 0, got {TIMEOUT_SCALE}')
+
+
+def scaled(seconds: float) -> float:
+    """A deadline of ``seconds`` (as an idle machine needs) for this machine."""
+    return seconds * TIMEOUT_SCALE
 
 
 @pytest.fixture
@@ -41,12 +66,19 @@ class NodeProcess:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
+    def wait_exit(self, timeout=15.0) -> int | None:
+        """Wait (scaled deadline) for the process to exit by itself; its status, or None."""
+        try:
+            return self.proc.wait(timeout=scaled(timeout))
+        except subprocess.TimeoutExpired:
+            return None
+
     def stop(self, sig=signal.SIGINT, timeout=10.0) -> int:
-        """Send ``sig``, wait, collect output; returns the exit status."""
+        """Send ``sig``, wait (scaled deadline), collect output; returns the exit status."""
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
         try:
-            out, err = self.proc.communicate(timeout=timeout)
+            out, err = self.proc.communicate(timeout=scaled(timeout))
         except subprocess.TimeoutExpired:
             self.proc.kill()
             out, err = self.proc.communicate()
@@ -70,9 +102,10 @@ def start_process(ros_domain):
         node.stop()
 
 
-def wait_for(predicate, timeout=10.0, interval=0.01, spin=None):
-    """Poll ``predicate`` (spinning ``spin()`` between polls) until true or timeout."""
-    deadline = time.monotonic() + timeout
+def wait_for(predicate, timeout=10.0, interval=0.01, spin=None, scale=True):
+    """Poll ``predicate`` (spinning ``spin()`` between polls) until true or the deadline
+    (``timeout`` s, scaled unless ``scale`` is False)."""
+    deadline = time.monotonic() + (scaled(timeout) if scale else timeout)
     while time.monotonic() < deadline:
         if spin is not None:
             spin()
@@ -106,8 +139,9 @@ class RosClient:
         self.node.create_subscription(msg_type, topic, received.append, qos, raw=raw)
         return received
 
-    def wait_for(self, predicate, timeout=10.0) -> bool:
-        return wait_for(predicate, timeout=timeout, spin=self.spin_once)
+    def wait_for(self, predicate, timeout=10.0, scale=True) -> bool:
+        """Spin until ``predicate()`` or the deadline (scaled unless ``scale`` is False)."""
+        return wait_for(predicate, timeout=timeout, spin=self.spin_once, scale=scale)
 
     def wait_for_subscriber(self, publisher, timeout=10.0) -> bool:
         return self.wait_for(lambda: publisher.get_subscription_count() > 0, timeout)

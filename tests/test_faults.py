@@ -8,15 +8,13 @@ Promises:
 - the experiment runner reports a dead rig driver in words, stops, takes the system down
   and leaves a closed, readable bag holding every command up to the fault;
 - the recorder killed with SIGKILL leaves a bag readable up to its last flushed chunk
-  (``bagio.read_mcap_tolerant``): per topic a gap-free prefix; the loss is bounded by the
-  flush period.
+  (``bagio.read_mcap_tolerant``): per topic a gap-free prefix, at most the last 0.25 s lost.
 """
 from __future__ import annotations
 
 import json
 import os
 import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -26,7 +24,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from conftest import CONFIG
+from conftest import CONFIG, scaled, wait_for
 from ctr_model.mechanics import solve
 from ctr_msgs_py import contract
 from ctr_rig_driver.bag import read as bagio
@@ -37,6 +35,7 @@ RIG = ('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', s
        '-p', 'diagnostics_period:=0.1', '-p', 'plant.rotation_rate:=20.0')
 MODEL_ARGS = (*MODEL, '--ros-args', '--params-file', str(CONFIG), '-p', 'diagnostics_period:=0.2')
 RIG_STATUS = 'ctr_rig_driver: rig'
+SIGKILL_LOSS_S = 0.25   # what a SIGKILL of the recorder may lose (docs/guarantees.md)
 
 
 def rig_values(diagnostics):
@@ -47,21 +46,28 @@ def rig_values(diagnostics):
     return {}
 
 
+RETRY_PERIOD = 0.5   # s between repeats of an unanswered command (not a deadline)
+
+
 def predict_with_retry(m, rotation, translation, timeout=20.0):
-    """Publish a stamped command every 0.5 s until its prediction arrives (a client that
-    does not know the node restarted just repeats its command); returns the time taken."""
+    """Publish a stamped command every RETRY_PERIOD s until its prediction arrives (a client
+    that does not know the node restarted just repeats its command), within ``timeout``
+    (scaled); returns the time taken."""
     start = time.monotonic()
-    deadline = start + timeout
+    deadline = start + scaled(timeout)
     while time.monotonic() < deadline:
         m.mark()
         stamp = m.send_joint_state(contract.JOINT_NAMES, (rotation, translation))
-        try:
-            _, path, frames = m.wait_prediction(rotation, translation, stamp, timeout=0.5)
-        except AssertionError:
+        answered = m.client.wait_for(lambda: any(
+            (js.header.stamp.sec, js.header.stamp.nanosec) == stamp
+            for js in m.joints[m._mark['joints']:]), RETRY_PERIOD, scale=False)
+        if not answered:
             continue
+        _, path, frames = m.wait_prediction(rotation, translation, stamp)
         assert_matches(solve(TUBES, rotation, translation), path, frames)
         return time.monotonic() - start
-    raise AssertionError(f'no prediction for ({rotation}, {translation}) within {timeout} s')
+    raise AssertionError(f'no prediction for ({rotation}, {translation}) within '
+                         f'{scaled(timeout):g} s')
 
 
 def test_rig_driver_killed_model_unaffected_and_driver_rejoins(start_process, ros_client):
@@ -88,11 +94,11 @@ def test_rig_driver_killed_model_unaffected_and_driver_rejoins(start_process, ro
     assert ros_client.wait_for(lambda: len(joints) > seen + 5, 20.0), rig2.stderr
     rejoin_s = time.monotonic() - killed_at
     # and the same publisher's commands reach it
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + scaled(10.0)
     while time.monotonic() < deadline:
         m.pub_rot.publish(Float64(data=2.0))
-        if ros_client.wait_for(
-                lambda: rig_values(diagnostics).get('rotation_target') == '2.0', 0.5):
+        if ros_client.wait_for(lambda: rig_values(diagnostics).get('rotation_target') == '2.0',
+                               RETRY_PERIOD, scale=False):
             break
     assert rig_values(diagnostics).get('rotation_target') == '2.0'
     assert ros_client.wait_for(lambda: abs(joints[-1].position[0] - 2.0) < 0.02, 10.0)
@@ -125,8 +131,8 @@ def test_model_node_killed_and_restarted_rejoins(start_process, ros_client):
 
 
 def child_pid(parent: int, module: str, timeout=30.0) -> int:
-    """PID of the child of ``parent`` running ``python -m module``."""
-    deadline = time.monotonic() + timeout
+    """PID of the child of ``parent`` running ``python -m module`` (scaled deadline)."""
+    deadline = time.monotonic() + scaled(timeout)
     while time.monotonic() < deadline:
         for entry in Path('/proc').iterdir():
             if not entry.name.isdigit():
@@ -169,13 +175,8 @@ def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, 
     assert proc.alive(), proc.stop()
     os.kill(rig_pid, signal.SIGKILL)
     killed = len(commands)
-    try:
-        proc.proc.wait(timeout=60.0)
-    except subprocess.TimeoutExpired:
-        pass
+    proc.wait_exit(60.0)
     status = proc.stop()
-    # give the test client the commands still in flight (DDS, reliable)
-    ros_client.wait_for(lambda: False, 0.3)
     assert status == 1, (status, proc.stdout, proc.stderr)
     assert 'experiment: rig driver exited with status -9' in proc.stderr, proc.stderr
     assert 'Traceback' not in proc.stdout + proc.stderr
@@ -214,10 +215,7 @@ def test_experiment_without_bringup_reports_silent_rig_and_stops(start_process, 
         proc.stop()
     assert proc.alive(), (proc.stop(), proc.stderr)
     assert rig.stop(signal.SIGKILL) == -signal.SIGKILL
-    try:
-        proc.proc.wait(timeout=30.0)
-    except subprocess.TimeoutExpired:
-        pass
+    proc.wait_exit(30.0)
     status = proc.stop()
     assert status == 1, (status, proc.stderr)
     assert f'no rig joint states on {contract.RIG_JOINT_STATES}' in proc.stderr, proc.stderr
@@ -236,10 +234,8 @@ def test_experiment_without_bringup_reports_silent_rig_and_stops(start_process, 
 def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
         start_process, ros_client, tmp_path):
     out = tmp_path / 'bag'
-    flush = 0.25
     recorder = start_process('-m', 'ctr_rig_driver.nodes.recorder', '--ros-args', '-p',
-                             f'output:={out}', '-p', 'status_period:=0.0', '-p',
-                             f'flush_period:={flush}')
+                             f'output:={out}', '-p', 'status_period:=0.0')   # default flush
     qos = QoSProfile(depth=1000)
     topics = ['/ctr/soak/a', '/ctr/soak/b', '/ctr/soak/c']
     pubs = [ros_client.node.create_publisher(Float64, t, qos) for t in topics]
@@ -258,12 +254,8 @@ def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
     first, more, rate = 500, 300, 1000.0
     burst(0, first, rate)
     assert all(p.wait_for_all_acked(Duration(seconds=5.0)) for p in pubs)
-    deadline = time.monotonic() + 5.0       # flushed within a flush period or two
-    while time.monotonic() < deadline:
-        scan = bagio.scan_mcap(out)
-        if all(len(scan.messages.get(t, [])) >= first for t in topics):
-            break
-        time.sleep(0.05)
+    assert wait_for(lambda: all(len(bagio.scan_mcap(out).messages.get(t, [])) >= first
+                                for t in topics), 5.0, interval=0.05)   # flushed
     burst(first, more, rate)
     assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
 
@@ -276,9 +268,10 @@ def test_recorder_sigkill_several_topics_loses_only_the_last_flush_period(
         np.testing.assert_array_equal(values, np.arange(len(values)))   # gap-free prefix
         assert len(values) >= first, (t, len(values))                    # flushed: kept
         lost[t] = first + more - len(values)
-        # at most one flush period of messages (+ what was queued in DDS/rclpy)
-        assert lost[t] <= flush * rate + 150, lost
-    print(f'recorder SIGKILL (flush_period {flush} s, 3 topics at 1 kHz): lost {lost}, '
+        # the promise: at most the last 0.25 s (one default flush period and what was
+        # still queued in DDS/rclpy)
+        assert lost[t] <= SIGKILL_LOSS_S * rate, lost
+    print(f'recorder SIGKILL (default flush_period, 3 topics at 1 kHz): lost {lost}, '
           f'{scan.unread_bytes} B unread tail')
 
 
@@ -295,7 +288,7 @@ def test_experiment_resumes_after_a_dead_rig_driver_when_asked(start_process, ro
     assert ros_client.wait_for(lambda: len(commands) >= 10 or not proc.alive(), 60.0)
     assert proc.alive(), proc.stop()
     os.kill(rig_pid, signal.SIGKILL)
-    proc.proc.wait(timeout=120.0)
+    proc.wait_exit(120.0)
     status = proc.stop()
     assert status == 0, (status, proc.stdout, proc.stderr)
     assert 'experiment: fault: rig driver exited with status -9' in proc.stderr, proc.stderr
@@ -325,11 +318,10 @@ def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_pa
                 ('ctr_model.model_node', 'ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver.nodes.recorder')]
     assert ros_client.wait_for(lambda: len(commands) >= 3 or not proc.alive(), 60.0)   # running
     proc.stop(signal.SIGKILL)
-    deadline = time.monotonic() + 20.0
-    while time.monotonic() < deadline and any(Path(f'/proc/{pid}').exists() and
-                                               'Z' not in _state(pid) for pid in children):
-        time.sleep(0.1)
-    assert not [pid for pid in children if Path(f'/proc/{pid}').exists() and 'Z' not in _state(pid)]
+    def running():
+        return [pid for pid in children if Path(f'/proc/{pid}').exists() and 'Z' not in _state(pid)]
+    wait_for(lambda: not running(), 20.0, interval=0.1)
+    assert not running()
     # the recorder closed its bag on the SIGTERM
     assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()
 
@@ -350,13 +342,16 @@ def test_experiment_without_bringup_waits_for_a_restarted_rig_when_asked(start_p
     proc = start_process('-m', 'ctr_rig_driver.experiment', '--config', str(CONFIG),
                          '--progress', 'off', '--no-analyze', '--no-bringup', '--step', '30',
                          '--repetitions', '1', '--settle-timeout', '0.5', '--output', str(out),
-                         '--on-fault', 'resume', '--fault-timeout', '60')
+                         '--on-fault', 'resume', '--fault-timeout', '60',
+                         # long enough that the kill falls inside the protocol, however late
+                         # this test's subscription matched the runner's commands
+                         '--dwell', '0.25')
     assert ros_client.wait_for(lambda: len(commands) >= 4 or not proc.alive(), 60.0), proc.stop()
     assert rig.stop(signal.SIGKILL) == -signal.SIGKILL
     assert ros_client.wait_for(lambda: 'waiting up to 60 s for the rig to come back' in
                                _read_stderr_so_far(proc), 30.0)
     start_process(*RIG)                                  # the lab restarts the driver
-    proc.proc.wait(timeout=120.0)
+    proc.wait_exit(120.0)
     assert proc.stop() == 0, proc.stderr
     assert 'experiment: resumed at step' in proc.stderr
     record = json.loads((out / 'experiment.json').read_text())

@@ -1,11 +1,13 @@
-"""Recorder node and bag reading helpers, across processes over real DDS.
+"""Recorder node and bag reading helpers, across processes over real DDS; the loss
+accounting (``ctr_rig_driver.bag.loss``) without DDS.
 
-Every test starts ``python -m ctr_rig_driver.nodes.recorder`` in its own ROS domain,
+Every node test starts ``python -m ctr_rig_driver.nodes.recorder`` in its own ROS domain,
 publishes from the test process once the recorder has subscribed (polled, no fixed
 sleeps), stops it with a signal and reads the bag back with rosbags.
 """
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 import signal
@@ -23,10 +25,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 import yaml
 
+from conftest import wait_for
+from ctr_rig_driver.analysis import report, statistics
 from ctr_rig_driver.bag import read as bagio
+from ctr_rig_driver.bag.loss import TopicTally, recording_entry, total_lost
+from ctr_rig_driver.bag.write import import_message_class
+from ctr_rig_driver.sim.parameters import PlantParameters
+from ctr_rig_driver.sim.plant import RigPlant
+from test_analyze import protocol, write_protocol_bag
 
 RECORDER = ('-m', 'ctr_rig_driver.nodes.recorder')
 QOS = QoSProfile(depth=1000)  # deep enough that a 1 kHz burst never overwrites unacked samples
+SIGKILL_LOSS_S = 0.25         # what a SIGKILL of the recorder may lose (docs/guarantees.md)
 
 
 def start_recorder(start_process, output: Path, **params):
@@ -70,20 +80,26 @@ def test_records_every_float64_in_order_and_stops_cleanly_on_sigint(
     wait_subscribed(ros_client, pub, recorder)
 
     n = 2000
+    started = time.time()
     publish_paced(pub, (Float64(data=float(i)) for i in range(n)), 1000.0)
     assert all_acked(pub)
+    acked = time.time()
     assert recorder.stop(signal.SIGINT) == 0, recorder.stderr
     assert 'Traceback' not in recorder.stderr
     [line] = summary_lines(recorder.stdout)
-    assert '/ctr/value: 2000' in line
+    assert '/ctr/value: 2000' in line and ', 0 lost;' in line
 
     bag = bagio.read_bag(out)
     t_s, values = bagio.float64_series(bag, '/ctr/value')
     assert len(values) == n
     np.testing.assert_array_equal(values, np.arange(n, dtype=float))
     assert np.all(np.diff(t_s) >= 0)
-    assert 1.0 < t_s[-1] - t_s[0] < 10.0  # ~2 s at 1 kHz; log times are real receive times
-    assert abs(t_s[-1] - time.time()) < 60.0
+    # log times are the real receive times: between the first publish and the last ack,
+    # and at least the paced duration apart (2 s at 1 kHz)
+    assert started - 0.01 <= t_s[0] and t_s[-1] <= acked + 0.01
+    assert t_s[-1] - t_s[0] >= (n - 1) / 1000.0 - 0.01
+    # what the recording received and missed, as summary.json reports it
+    assert bagio.recording(out) == {'/ctr/value': {'received': n, 'lost': 0}}
 
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['storage_identifier'] == 'mcap'
@@ -176,15 +192,17 @@ def test_regex_selects_topics(start_process, ros_client, tmp_path):
     keep = ros_client.node.create_publisher(Float64, '/ctr/keep', QOS)
     drop = ros_client.node.create_publisher(Float64, '/ctr/drop', QOS)
     wait_subscribed(ros_client, keep, recorder)
-    # Both topics existed for the same discovery round; give it two more rounds.
-    ros_client.wait_for(lambda: drop.get_subscription_count() > 0, timeout=1.2)
+    # A topic announced after /ctr/drop: once the recorder took it, its discovery had
+    # /ctr/drop in view too (one participant's endpoints are announced in order).
+    probe = ros_client.node.create_publisher(Float64, '/ctr/keep_probe', QOS)
+    wait_subscribed(ros_client, probe, recorder)
     assert drop.get_subscription_count() == 0
     for i in range(20):
         keep.publish(Float64(data=float(i)))
         drop.publish(Float64(data=-1.0))
     assert all_acked(keep)
     assert recorder.stop(signal.SIGINT) == 0, recorder.stderr
-    assert bagio.topic_counts(out) == {'/ctr/keep': 20}
+    assert bagio.topic_counts(out) == {'/ctr/keep': 20, '/ctr/keep_probe': 0}
 
 
 def test_topics_list_overrides_regex(start_process, ros_client, tmp_path):
@@ -209,7 +227,7 @@ def test_existing_output_folder_is_refused_and_untouched(start_process, tmp_path
     out.mkdir()
     (out / 'keep.txt').write_text('previous run')
     recorder = start_recorder(start_process, out)
-    recorder.proc.wait(timeout=15)
+    recorder.wait_exit()
     assert recorder.stop() == 2
     expected = f'ctr_recorder: output: folder {out} already exists; choose another'
     assert recorder.stderr.strip() == expected
@@ -226,7 +244,7 @@ def test_existing_output_folder_is_refused_and_untouched(start_process, tmp_path
 def test_bad_parameter_exits_2_with_one_line(start_process, tmp_path, params, name):
     out = tmp_path / 'bag'
     recorder = start_recorder(start_process, out, **params)
-    recorder.proc.wait(timeout=15)
+    recorder.wait_exit()
     assert recorder.stop() == 2
     [line] = recorder.stderr.strip().splitlines()
     assert line.startswith(f'ctr_recorder: {name}: ')
@@ -235,17 +253,17 @@ def test_bad_parameter_exits_2_with_one_line(start_process, tmp_path, params, na
 
 
 def _wait_flushed(out: Path, topic: str, count: int, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if len(bagio.scan_mcap(out).messages.get(topic, [])) >= count:
-            return True
-        time.sleep(0.05)
-    return False
+    def flushed():
+        try:
+            return len(bagio.scan_mcap(out).messages.get(topic, [])) >= count
+        except (OSError, ValueError):   # not created yet / header not flushed yet
+            return False
+    return wait_for(flushed, timeout, interval=0.05)
 
 
-def test_sigkill_loses_at_most_the_last_flush_period(start_process, ros_client, tmp_path):
+def test_sigkill_loses_at_most_the_last_quarter_second(start_process, ros_client, tmp_path):
     out = tmp_path / 'bag'
-    recorder = start_recorder(start_process, out, flush_period=0.2)
+    recorder = start_recorder(start_process, out)             # the default flush_period
     pub = ros_client.node.create_publisher(Float64, '/ctr/value', QOS)
     wait_subscribed(ros_client, pub, recorder)
 
@@ -265,12 +283,13 @@ def test_sigkill_loses_at_most_the_last_flush_period(start_process, ros_client, 
     assert not scan.complete and scan.chunks >= 1
     assert scan.types == {'/ctr/value': 'std_msgs/msg/Float64'}
     _, values = bagio.float64_series(scan.messages, '/ctr/value')
-    # What survived is a gap-free prefix; the loss is bounded by ~one flush period of
-    # the last burst (0.2 s = 200 messages at 1 kHz, plus scheduling slack).
+    # What survived is a gap-free prefix; at most the last 0.25 s of the burst is lost
+    # (250 messages at 1 kHz: one flush period and what DDS/rclpy still held).
     np.testing.assert_array_equal(values, np.arange(len(values), dtype=float))
     print(f'SIGKILL: {len(values)} of {first + more} readable, {scan.unread_bytes} B tail unread')
     assert first <= len(values) <= first + more
-    assert first + more - len(values) <= 400, f'lost {first + more - len(values)}'
+    assert first + more - len(values) <= SIGKILL_LOSS_S * 1000.0, \
+        f'lost {first + more - len(values)}'
 
 
 def test_sigkill_without_periodic_flush_loses_the_open_chunk(start_process, ros_client, tmp_path):
@@ -305,3 +324,165 @@ def test_qos_conversion_matches_rosbag2_yaml():
     assert qos.durability.name == 'TRANSIENT_LOCAL'
     assert qos.history.name == 'KEEP_LAST'
     assert (qos.deadline.sec, qos.deadline.nsec) == (1, 5)
+
+
+# --------------------------------------------------------------------------- what was missed
+
+A, B = (1,) * 16, (2,) * 16          # two publishers' endpoint GIDs
+
+
+def feed(tally: TopicTally, sequences, publishers=(A,)) -> int:
+    """Feed publication sequence numbers (one batch each); the messages found lost."""
+    lost = 0
+    for seq in sequences:
+        lost += tally.on_message(seq, lambda: publishers)
+        tally.on_batch(1, 0.0)
+    return lost
+
+
+def test_a_single_publishers_sequence_gaps_are_counted_exactly():
+    tally = TopicTally(depth=1000, publishers=frozenset([A]))
+    assert feed(tally, [5, 6, 7]) == 0                  # numbering starts wherever it matched
+    assert feed(tally, [10, 11, 20]) == 2 + 8
+    assert tally.entry() == {'received': 6, 'lost': 10} and tally.exact
+
+
+def test_a_restarted_publisher_is_a_new_count_not_a_loss():
+    tally = TopicTally(depth=1000, publishers=frozenset([A]))
+    feed(tally, range(1, 501))
+    # the node restarts: its new writer numbers from 1 again (or from whatever it had
+    # sent before the recorder matched it), with another GID
+    assert feed(tally, [3, 4, 5], publishers=(B,)) == 0
+    assert feed(tally, [9], publishers=(B,)) == 3        # a gap of the new publisher
+    # a new publisher whose numbers happen to be higher than the old one's: no loss
+    tally2 = TopicTally(depth=1000, publishers=frozenset([A]))
+    feed(tally2, [1, 2])
+    assert feed(tally2, [40, 41], publishers=(B,)) == 0 and tally2.lost == 0
+    # a number that goes back with the same single publisher is not a gap either
+    tally3 = TopicTally(depth=1000, publishers=frozenset([A]))
+    assert feed(tally3, [7, 8, 2, 3]) == 0 and tally3.lost == 0
+
+
+def test_several_publishers_count_lost_events_or_say_unknown():
+    tally = TopicTally(depth=10, publishers=frozenset([A, B]))
+    assert feed(tally, [1, 1, 2, 2, 5, 3], publishers=(A, B)) == 0   # interleaved: no gaps
+    assert not tally.exact and tally.lost == 0
+    tally.on_lost_event(3)
+    assert tally.lost == 3
+    tally.on_batch(10, 0.2)                 # a take found the history full: overwrites unseen
+    assert tally.lost is None and tally.entry() == {'received': 6, 'lost': None}
+    # a gap counted while the topic had one publisher stays counted
+    early = TopicTally(depth=10, publishers=frozenset([A]))
+    feed(early, [1, 2, 4])
+    feed(early, [1, 5], publishers=(A, B))
+    assert early.lost == 1 and not early.exact
+
+
+def test_a_first_take_that_found_the_history_full_makes_the_loss_unknown():
+    tally = TopicTally(depth=10, publishers=frozenset([A]))
+    for seq in range(20, 30):
+        tally.on_message(seq, lambda: (A,))
+    tally.on_batch(10, 0.1)                 # what came before seq 20 may have been overwritten
+    assert tally.lost is None
+    steady = TopicTally(depth=10, publishers=frozenset([A]))
+    feed(steady, [1])
+    for seq in range(2, 12):
+        steady.on_message(seq, lambda: (A,))
+    steady.on_batch(10, 0.1)                # later: the numbers tell exactly
+    assert steady.lost == 0 and steady.largest_backlog == 10
+
+
+def test_without_sequence_numbers_the_loss_comes_from_events():
+    tally = TopicTally(depth=100)
+    for _ in range(3):
+        tally.on_message(None, lambda: ())
+    tally.on_batch(3, 0.0)
+    assert tally.lost == 0 and not tally.exact
+    tally.on_lost_event(2)
+    assert tally.lost == 2
+
+
+def test_recording_totals_and_the_line_analyze_prints():
+    complete = {'/a': {'received': 10, 'lost': 0}, '/b': {'received': 5, 'lost': 0}}
+    gap = {'/a': {'received': 7, 'lost': 3}, '/b': {'received': 5, 'lost': 0}}
+    unknown = {'/a': {'received': 10, 'lost': None}, '/b': {'received': 5, 'lost': 0}}
+    assert total_lost(complete) == 0 and total_lost(gap) == 3 and total_lost(unknown) is None
+    assert statistics.recording_total(complete) == {
+        'received': 15, 'lost': 0, 'complete': True, 'lost_on': {}}
+    assert statistics.recording_total(gap) == {
+        'received': 12, 'lost': 3, 'complete': False, 'lost_on': {'/a': 3}}
+    assert statistics.recording_total(unknown)['complete'] is None
+    assert report.recording_line(statistics.recording_total(complete)) == \
+        'recording: 15 messages, 0 lost'
+    assert report.recording_line(statistics.recording_total(gap)) == \
+        'recording: INCOMPLETE: 3 messages lost (/a 3); 12 recorded'
+    assert report.recording_line(statistics.recording_total(unknown)).startswith(
+        'recording: 15 messages, lost unknown')
+    tallies = {'/b': TopicTally(depth=5), '/a': TopicTally(depth=5)}
+    assert list(recording_entry(tallies)) == ['/a', '/b']
+
+
+def test_a_bag_another_tool_recorded_says_lost_unknown(tmp_path):
+    bag = write_protocol_bag(tmp_path / 'bag', protocol(90.0))     # rosbags' Writer, as ros2 bag
+    recording = bagio.recording(bag)
+    assert recording and all(e['lost'] is None for e in recording.values())
+    assert recording == {t: {'received': n, 'lost': None}
+                         for t, n in bagio.topic_counts(bag).items()}
+    assert bagio.recorder_accounting(bag) is None
+    assert 'lost unknown' in report.recording_line(statistics.recording_total(recording))
+    assert bagio.recording(tmp_path / 'no_such_bag') is None
+
+
+def test_messages_dropped_on_purpose_are_counted_exactly_per_topic_in_summary_json(
+        start_process, ros_client, tmp_path):
+    """An experiment replayed into a recorder whose history holds only 50 messages, plus a
+    burst on one topic that overruns it: summary.json says exactly what is missing."""
+    source = write_protocol_bag(tmp_path / 'source', protocol(30.0), RigPlant(PlantParameters(
+        hysteresis_width=0.0, friction_noise=0.0, rotation_rate=20.0)))
+    with Reader(source) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        replay = [(c.topic, bytes(raw)) for c, _, raw in reader.messages()]
+    burst_topic = '/ctr/burst'
+    out = tmp_path / 'run' / 'bag'
+    recorder = start_recorder(start_process, out, qos_depth=50)
+    node = ros_client.node
+    pubs = {topic: node.create_publisher(import_message_class(msgtype), topic, QOS)
+            for topic, msgtype in types.items()}
+    pubs[burst_topic] = node.create_publisher(Float64, burst_topic, QOS)
+    for pub in pubs.values():
+        wait_subscribed(ros_client, pub, recorder)
+    published = {topic: 0 for topic in pubs}
+    # the burst topic's first message reaches the file before the burst (its first take
+    # must not find the history full: what came before it could not be counted)
+    pubs[burst_topic].publish(Float64(data=-1.0))
+    published[burst_topic] += 1
+    assert _wait_flushed(out, burst_topic, 1)
+    start = time.monotonic()
+    for i, (topic, raw) in enumerate(replay):        # the experiment, at 500 Hz
+        pubs[topic].publish(raw)
+        published[topic] += 1
+        delay = start + (i + 1) / 500.0 - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    for i in range(5000):                            # as fast as the test can publish
+        pubs[burst_topic].publish(Float64(data=float(i)))
+    published[burst_topic] += 5000
+    assert all(all_acked(pub) for pub in pubs.values())
+    assert recorder.stop(signal.SIGINT) == 0, recorder.stderr
+    assert '[WARN]' in recorder.stderr and f'{burst_topic}: ' in recorder.stderr
+    warnings = [line for line in recorder.stderr.splitlines() if 'the bag is incomplete' in line]
+    assert len({line.split(': ')[1] for line in warnings}) == len(warnings)   # once per topic
+
+    summary = report.analyze(out, out.parent, calibrate=False)
+    written = json.loads((out.parent / 'summary.json').read_text())
+    assert written['recording'] == summary['recording']
+    received = bagio.topic_counts(out)
+    assert set(written['recording']) == set(published)
+    for topic, entry in written['recording'].items():
+        assert entry == {'received': received[topic], 'lost': published[topic] - received[topic]}
+    assert written['recording'][burst_topic]['lost'] > 0
+    total = written['recording_total']
+    assert total['complete'] is False and total['lost'] == sum(published.values()) - sum(
+        received.values())
+    assert report.headline(summary).splitlines()[-1].startswith('recording: INCOMPLETE: ')
+    print(f'dropped on purpose: {total["lost_on"]}')
