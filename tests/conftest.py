@@ -32,6 +32,7 @@ import pytest
 from worktree import CONFIG, ROOT, SOURCES, claim_domain, node_env  # noqa: F401
 
 os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(ROOT / 'tests' / 'fastdds_profile.xml'))
+os.environ.setdefault('PYTHONFAULTHANDLER', '1')   # a process that crashes in C says where
 
 TIMEOUT_SCALE = float(os.environ.get('CTR_TEST_TIMEOUT_SCALE', '3'))
 if not TIMEOUT_SCALE > 0:

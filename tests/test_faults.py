@@ -323,7 +323,8 @@ def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_pa
     wait_for(lambda: not running(), 20.0, interval=0.1)
     assert not running()
     # the recorder closed its bag on the SIGTERM
-    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file(), \
+        (tmp_path / 'run' / 'logs' / 'recorder.log').read_text()[-2000:]
 
 
 def _state(pid: int) -> str:

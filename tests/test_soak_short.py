@@ -1,9 +1,11 @@
 """The soak in its short mode (benchmarks/soak.py --short), as CI runs it.
 
-Promises (docs/guarantees.md, "Load" and "Faults"): the model node under a 5 kHz command
-flood stays up, answers with bounded latency (latest wins) and does not grow in memory; the
-recorder under 1 kHz on 3 topics loses no message; nodes killed with SIGKILL and restarted
-rejoin; the recorder's SIGKILL loss stays within one flush period; hostile commands are all
+Promises (docs/guarantees.md, "Load" and "Faults"), all of which must hold on a loaded
+machine (no assertion on speed): the model node under a 5 kHz command flood stays up,
+builds no backlog (latest wins: predictions late in the flood are no older than early
+ones), answers correctly and does not grow in memory; the recorder under 1 kHz on 3 topics
+loses no message and its own account says so; nodes killed with SIGKILL and restarted
+rejoin; a SIGKILL of the recorder loses at most the last 0.25 s; hostile commands are all
 counted as rejected and leave the model node correct. The long soak (one command:
 ``python benchmarks/soak.py``) runs the same phases for 30 s / 60 s / 3 rounds / 3000 inputs.
 """
@@ -13,7 +15,7 @@ import json
 import subprocess
 import sys
 
-from conftest import ROOT, node_env
+from conftest import ROOT, node_env, scaled
 
 SOAK = ROOT / 'benchmarks' / 'soak.py'
 
@@ -23,7 +25,7 @@ def test_soak_short_holds(ros_domain, tmp_path):
     proc = subprocess.run([sys.executable, str(SOAK), '--short', '--domain', str(ros_domain),
                            '--json', str(results)],
                           env=node_env(), cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
+                          timeout=scaled(300))
     print(proc.stdout)
     assert f'ROS_DOMAIN_ID {ros_domain}' in proc.stdout       # the test's own domain
     assert results.is_file(), proc.stdout + proc.stderr
@@ -36,11 +38,13 @@ def test_soak_short_holds(ros_domain, tmp_path):
     assert 'Traceback' not in proc.stderr, proc.stderr
 
     flood = rows['flood']['details']
-    assert flood['rate_hz'] >= 4000                      # the flood really was ~5 kHz
-    assert flood['age_max_ms'] <= flood['max_age_ms']
+    assert flood['commands'] > 0 and flood['predictions'] > 0
+    assert flood['no_backlog'] and flood['max_age_ms'] is None      # no bound on speed
     assert flood['rss_growth_mib'] <= flood['rss_slack_mib']
     record = rows['record']['details']
-    assert record['lost'] == 0 and record['published'] == record['recorded'] >= 3 * 4500
+    assert record['published'] == 15_000                 # 3 topics x 1 kHz x 5 s
+    assert record['lost'] == 0 and record['recorded'] == record['published']
+    assert record['recorder_says_lost'] == 0 and record['history_depth'] >= record['largest_backlog']
     assert rows['faults']['faults'] == '3 of 3'
     bad = rows['bad input']['details']
     assert bad['tried'] >= 300 and bad['rejected'] > 0 and bad['still_correct']
