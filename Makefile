@@ -13,7 +13,14 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: all install demo test lint bench soak clean
+# The suite runs in two pytest-xdist workers (one per core: most tests wait on other
+# processes, so two workers overlap the waits). `make test-load` runs the same suite with
+# two busy loops competing for the cores, as on a shared workstation; the loops are killed
+# however the suite ends. CTR_TEST_TIMEOUT_SCALE (tests/conftest.py) scales every deadline.
+PYTEST := $(PY) -m pytest -q -n 2 -p no:cacheprovider tests
+BUSY_LOOP := $(PYTHON) -c 'while True: pass'
+
+.PHONY: all install demo test test-load lint bench soak clean
 
 all: test
 
@@ -33,7 +40,13 @@ demo: $(VENV)/.installed
 	$(PY) -m ctr_rig_driver.demo
 
 test: lint $(VENV)/.installed
-	$(PY) -m pytest -q tests
+	$(PYTEST)
+
+test-load: lint $(VENV)/.installed
+	@$(BUSY_LOOP) & one=$$!; $(BUSY_LOOP) & two=$$!; \
+	trap 'kill $$one $$two 2>/dev/null' EXIT; \
+	echo "test-load: two busy loops (pids $$one $$two) compete for the cores"; \
+	$(PYTEST)
 
 lint: $(VENV)/.deps
 	$(VENV)/bin/ruff check .

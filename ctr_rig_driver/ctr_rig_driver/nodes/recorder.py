@@ -344,8 +344,9 @@ class Recorder(Node):
             self._discovery_timer.cancel()
 
     def run(self) -> None:
-        """Record until SIGINT/SIGTERM, then drain what has arrived (the bag is closed by
-        ``destroy_node``, whatever ends the run).
+        """Record until SIGINT/SIGTERM, drain what has arrived, close the bag. Further
+        signals meanwhile only skip the drain: they never cut the closing short (whatever
+        else ends the run, ``destroy_node`` closes the bag).
         """
         with StopRequest() as stop:
             executor = SingleThreadedExecutor()
@@ -360,6 +361,13 @@ class Recorder(Node):
                 self.drain(executor, should_abort=lambda: stop.count > 1)
             finally:
                 executor.shutdown(timeout_sec=0.5)
+                self.finish()
+
+    def finish(self) -> None:
+        """Close the bag (if open) and say what it holds."""
+        if self.writer is not None and self.writer.storage is not None:
+            self.close_bag()
+            print(f'recorder: wrote {self.summary()} to {self.config.output}', flush=True)
 
     def drain(self, executor, should_abort=lambda: False) -> None:
         """Take what has arrived: spin until quiet for drain_quiet s, drain_timeout s at most."""
@@ -376,9 +384,7 @@ class Recorder(Node):
 
     def destroy_node(self) -> None:
         """Close the bag, say what it holds, then destroy the node."""
-        if self.writer is not None and self.writer.storage is not None:
-            self.close_bag()
-            print(f'recorder: wrote {self.summary()} to {self.config.output}', flush=True)
+        self.finish()
         super().destroy_node()
 
     def close_bag(self) -> None:
