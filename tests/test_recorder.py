@@ -384,6 +384,11 @@ def test_a_first_take_that_found_the_history_full_makes_the_loss_unknown():
         tally.on_message(seq, lambda: (A,))
     tally.on_batch(10, 0.1)                 # what came before seq 20 may have been overwritten
     assert tally.lost is None
+    from_one = TopicTally(depth=10, publishers=frozenset([A]))
+    for seq in range(1, 11):                # ... unless it starts at the publisher's first
+        from_one.on_message(seq, lambda: (A,))
+    from_one.on_batch(10, 0.1)
+    assert from_one.lost == 0
     steady = TopicTally(depth=10, publishers=frozenset([A]))
     feed(steady, [1])
     for seq in range(2, 12):

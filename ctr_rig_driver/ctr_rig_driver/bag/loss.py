@@ -55,8 +55,8 @@ class TopicTally:
     """Once the count was no longer exact, a take found the history full: keep-last may
     have overwritten messages no event reports."""
     full_at_start: bool = False
-    """The first take from a publisher found the history full: messages before the first
-    one taken may have been overwritten, uncounted."""
+    """The first take from a publisher found the history full and did not start at its
+    first message: messages before the first one taken may have been overwritten, uncounted."""
     largest_backlog: int = 0
     """Most messages found waiting at one take."""
     longest_wait_s: float = 0.0
@@ -80,7 +80,7 @@ class TopicTally:
             return 0
         last, self._last = self._last, sequence
         if last is None:
-            self._fresh = True
+            self._fresh = sequence > 1     # numbers before the first one taken: unseen
             return 0
         if self.several or sequence == last + 1:
             return 0
@@ -91,7 +91,7 @@ class TopicTally:
             return 0
         if now != self.publishers:
             self.publishers = now           # another publisher (a restart): a new count
-            self._fresh = True
+            self._fresh = sequence > 1
             return 0
         if sequence <= last:
             return 0                        # a writer's numbers only grow: not a gap
