@@ -195,6 +195,9 @@ def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, 
     # matched after the first commands)
     assert len(recorded) >= killed and recorded == protocol_inputs(10, 2)[:len(recorded)]
     assert is_sublist([msg.data for msg in commands], recorded)
+    # experiment.json carries what the recording received and missed, as the bag says
+    assert record['recording'] == bagio.recording(out / 'bag')
+    assert record['recording'][contract.ROTATION_COMMAND] == {'received': len(recorded), 'lost': 0}
     assert len(bag[contract.RIG_JOINT_STATES]) > 10
     assert len(bag[contract.MODEL_DISTAL_TWIST]) >= len(recorded) // 2
     print(f'experiment: rig driver killed after {killed} commands; runner stopped after '
