@@ -16,6 +16,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -46,16 +47,23 @@ def is_multiple(value: float, step: float, tol: float = 1e-9) -> bool:
     return abs(q - round(q)) < tol
 
 
+# The test's subscriptions keep 1000 samples: the test process is not always scheduled (a
+# loaded machine), and a keep-last 10 history at the rig's 100 Hz would drop samples the
+# test looks for. Same reliability and durability as the contract's STATE_QOS.
+TEST_STATE_QOS = QoSProfile(depth=1000, reliability=contract.STATE_QOS.reliability,
+                            durability=contract.STATE_QOS.durability)
+
+
 class Rig:
     """The test's view of a running driver: its topics, diagnostics and services."""
 
     def __init__(self, client, node_name: str = 'ctr_rig_driver'):
         self.client = client
         node = client.node
-        self.joints = client.collect(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
-        self.disk = client.collect(Float64, contract.RIG_DISK_READING, contract.STATE_QOS)
+        self.joints = client.collect(JointState, contract.RIG_JOINT_STATES, TEST_STATE_QOS)
+        self.disk = client.collect(Float64, contract.RIG_DISK_READING, TEST_STATE_QOS)
         self.stamped = client.collect(JointState, contract.RIG_DISK_READING_STAMPED,
-                                      contract.STATE_QOS)
+                                      TEST_STATE_QOS)
         self.diagnostics = client.collect(DiagnosticArray, contract.DIAGNOSTICS,
                                           contract.DIAGNOSTICS_QOS)
         self.rotation_pub = node.create_publisher(Float64, contract.ROTATION_COMMAND,
@@ -129,7 +137,7 @@ class Rig:
         disk = []
         assert self.client.wait_for(lambda: any(
             (m.header.stamp.sec, m.header.stamp.nanosec) == stamp and disk.append(m) is None
-            for m in self.stamped[-50:]), 5.0), 'no stamped disk reading for that stamp'
+            for m in reversed(self.stamped)), 5.0), 'no stamped disk reading for that stamp'
         return msg, disk[0].position[0]
 
     def move(self, rotation: float, timeout: float = 10.0) -> float:
@@ -206,8 +214,14 @@ def test_scales_rates_and_end_stops(start_process, rig):
     assert all(is_multiple(x, DEG) for x in rotations)
     assert max(speeds) <= 2.0 + 1e-9 and max(speeds) == pytest.approx(2.0)
     assert msg.position[0] == pytest.approx(round(1.0 / DEG) * DEG, abs=1e-12)
-    t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in moving if m.velocity[0] > 0]
-    assert 0.4 <= t[-1] - t[0] + 0.01 <= 0.7  # the moving samples span the 0.5 s travel
+    # the travel takes 0.5 s of plant time, which the driver steps by the real time between
+    # samples: it lies between the span of the moving samples and that span widened by the
+    # samples just before and after (however late a loaded machine ran the timer)
+    t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints[first - 1:]]
+    v = [m.velocity[0] for m in rig.joints[first - 1:]]
+    on = [i for i, speed in enumerate(v) if speed > 0]
+    assert t[on[-1]] - t[on[0]] <= 0.5 + 5e-3
+    assert t[min(on[-1] + 1, len(t) - 1)] - t[max(on[0] - 1, 0)] >= 0.5 - 5e-3
     assert all(is_multiple(m.data, DEG) for m in rig.disk)
     assert all(is_multiple(m.position[0], DEG) for m in rig.stamped)
     assert all(m.name == [contract.DISK_READING_JOINT] for m in rig.stamped[-5:])
