@@ -21,6 +21,7 @@ everything the nodes do are unchanged. The benchmarks run with Fast DDS's defaul
 """
 from __future__ import annotations
 
+import copy
 import os
 import signal
 import subprocess
@@ -37,6 +38,9 @@ os.environ.setdefault('PYTHONFAULTHANDLER', '1')   # a process that crashes in C
 TIMEOUT_SCALE = float(os.environ.get('CTR_TEST_TIMEOUT_SCALE', '3'))
 if not TIMEOUT_SCALE > 0:
     raise ValueError(f'CTR_TEST_TIMEOUT_SCALE must be > 0, got {TIMEOUT_SCALE}')
+
+
+TEST_HISTORY = 1000   # samples every test subscription keeps (RosClient.collect)
 
 
 def scaled(seconds: float) -> float:
@@ -135,9 +139,19 @@ class RosClient:
         self.executor.spin_once(timeout_sec=timeout)
 
     def collect(self, msg_type, topic, qos=10, raw=False) -> list:
-        """Subscribe and return the list the messages will be appended to."""
+        """Subscribe and return the list the messages will be appended to.
+
+        The subscription keeps at least TEST_HISTORY samples whatever ``qos`` says (its
+        reliability and durability are kept, so it matches the same publishers): the test
+        process is not always scheduled on a loaded machine, and a keep-last 10 history
+        would drop what the test is waiting for.
+        """
+        from rclpy.qos import QoSProfile
+
+        profile = QoSProfile(depth=qos) if isinstance(qos, int) else copy.copy(qos)
+        profile.depth = max(profile.depth, TEST_HISTORY)
         received = []
-        self.node.create_subscription(msg_type, topic, received.append, qos, raw=raw)
+        self.node.create_subscription(msg_type, topic, received.append, profile, raw=raw)
         return received
 
     def wait_for(self, predicate, timeout=10.0, scale=True) -> bool:

@@ -16,7 +16,6 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -47,23 +46,16 @@ def is_multiple(value: float, step: float, tol: float = 1e-9) -> bool:
     return abs(q - round(q)) < tol
 
 
-# The test's subscriptions keep 1000 samples: the test process is not always scheduled (a
-# loaded machine), and a keep-last 10 history at the rig's 100 Hz would drop samples the
-# test looks for. Same reliability and durability as the contract's STATE_QOS.
-TEST_STATE_QOS = QoSProfile(depth=1000, reliability=contract.STATE_QOS.reliability,
-                            durability=contract.STATE_QOS.durability)
-
-
 class Rig:
     """The test's view of a running driver: its topics, diagnostics and services."""
 
     def __init__(self, client, node_name: str = 'ctr_rig_driver'):
         self.client = client
         node = client.node
-        self.joints = client.collect(JointState, contract.RIG_JOINT_STATES, TEST_STATE_QOS)
-        self.disk = client.collect(Float64, contract.RIG_DISK_READING, TEST_STATE_QOS)
+        self.joints = client.collect(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
+        self.disk = client.collect(Float64, contract.RIG_DISK_READING, contract.STATE_QOS)
         self.stamped = client.collect(JointState, contract.RIG_DISK_READING_STAMPED,
-                                      TEST_STATE_QOS)
+                                      contract.STATE_QOS)
         self.diagnostics = client.collect(DiagnosticArray, contract.DIAGNOSTICS,
                                           contract.DIAGNOSTICS_QOS)
         self.rotation_pub = node.create_publisher(Float64, contract.ROTATION_COMMAND,
