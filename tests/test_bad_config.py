@@ -9,7 +9,6 @@ exactly as it was (parameters and behaviour).
 from __future__ import annotations
 
 import math
-import subprocess
 
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -92,11 +91,9 @@ def _files(tmp_path):
 
 def run_to_exit(start_process, node, args, timeout=20.0):
     """Start the node; its exit status and non-empty stderr lines. A node still running
-    after ``timeout`` (a start takes ~2 s) accepted the configuration: None."""
+    after ``timeout`` (scaled; a start takes ~2 s) accepted the configuration: None."""
     proc = start_process(*NODES[node], '--ros-args', *args)
-    try:
-        proc.proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
+    if proc.wait_exit(timeout) is None:
         proc.stop()
         return None, [], proc
     status = proc.stop()

@@ -428,7 +428,7 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
     ]
     procs = [start_process(*DRIVER, '--ros-args', *args) for args, _ in cases]
     for proc, (_, expected) in zip(procs, cases):
-        proc.proc.wait(timeout=30)
+        proc.wait_exit(30)
         assert proc.stop() == 2
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('ctr_rig_driver: '), proc.stderr

@@ -23,7 +23,7 @@ from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
-from conftest import CONFIG, ROOT, node_env
+from conftest import CONFIG, ROOT, node_env, scaled
 from ctr_model.model_node import startup_check
 from ctr_msgs_py.node import startup_problem
 from ctr_msgs_py.param_file import ParameterFileError, load_parameters
@@ -180,7 +180,7 @@ def test_nodes_refuse_python_tags_exit_2_one_line(module, name, start_process, t
     marker = tmp_path / 'pwned'
     path = _python_tag_file(tmp_path, marker)
     proc = start_process('-m', module, '--ros-args', '--params-file', str(path))
-    proc.proc.wait(timeout=30)
+    proc.wait_exit(30)
     assert proc.stop() == 2, proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(f'{name}: ') and 'not valid YAML' in lines[0]
@@ -221,7 +221,7 @@ def test_recorder_message_type_import_is_restricted():
             '    except Exception:\n        pass\n'
             'print("imported:", sorted(m for m in ("this", "antigravity") if m in sys.modules))\n')
     proc = subprocess.run([sys.executable, '-c', code], env=node_env(BROWSER='true'),
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=scaled(60))
     assert 'imported: []' in proc.stdout, proc.stdout
     from ctr_rig_driver.bag.write import import_message_class
     from std_msgs.msg import Float64
@@ -246,7 +246,7 @@ def test_recorder_never_writes_into_an_existing_place(output, start_process, tmp
     before = sorted(p.name for p in tmp_path.iterdir())
     proc = start_process(*RECORDER, '--ros-args', '-p', f'output:={output.format(tmp=tmp_path)}',
                          cwd=cwd)
-    proc.proc.wait(timeout=30)
+    proc.wait_exit(30)
     assert proc.stop() == 2, proc.stdout + proc.stderr
     [line] = proc.stderr.strip().splitlines()
     assert line.startswith('ctr_recorder: output: ') and 'Traceback' not in proc.stderr, line
@@ -260,7 +260,7 @@ def test_experiment_refuses_an_existing_output_folder(output, tmp_path):
     proc = subprocess.run([sys.executable, '-m', 'ctr_rig_driver.experiment', '--config',
                            str(CONFIG), '--output', output.format(tmp=tmp_path)],
                           env=node_env(), cwd=tmp_path, capture_output=True, text=True,
-                          timeout=60)
+                          timeout=scaled(60))
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert 'already exists' in proc.stderr and 'Traceback' not in proc.stderr
     assert list(tmp_path.iterdir()) == []
