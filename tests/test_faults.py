@@ -199,7 +199,10 @@ def test_experiment_reports_dead_rig_driver_stops_and_closes_bag(start_process, 
     assert record['recording'] == bagio.recording(out / 'bag')
     assert record['recording'][contract.ROTATION_COMMAND] == {'received': len(recorded), 'lost': 0}
     assert len(bag[contract.RIG_JOINT_STATES]) > 10
-    assert len(bag[contract.MODEL_DISTAL_TWIST]) >= len(recorded) // 2
+    # the model's predictions are in the bag too, nothing missing between them (latest
+    # wins: a fast runner's commands may supersede each other, so not one per command)
+    assert len(bag[contract.MODEL_DISTAL_TWIST]) >= 1
+    assert record['recording'][contract.MODEL_DISTAL_TWIST]['lost'] == 0
     print(f'experiment: rig driver killed after {killed} commands; runner stopped after '
           f'{record["steps_done"]} of {total_steps} steps; bag holds {len(recorded)} commands')
 
