@@ -20,9 +20,11 @@ the first loss on a topic is warned about once, and the bag's ``metadata.yaml`` 
 ``custom_data.ctr_recording``, which ``analyze`` reports and the experiment runner copies.
 
 Never stalling its subscriptions: each time the executor hands it a message, it takes
-everything else already waiting in that subscription's history in the same call (a batch),
-so the per-message cost is a take and an append, not a trip through the executor; the
-history (``qos_depth``) only has to cover the longest time the process is not scheduled.
+everything else already waiting, on every recorded topic, in the same call (a batch), then
+lets the next batch gather for ``BATCH_PERIOD``; the per-message cost is a take and an
+append, not a trip through the executor, and the history (``qos_depth``) only has to cover
+the longest time a message waits to be taken. Batching, not a writer thread: a thread
+shares the GIL, and the cost was in the taking, not in the writing.
 
 Stopping: SIGINT and SIGTERM stop discovery, drain what has already arrived (until no
 message came for ``drain_quiet`` s, at most ``drain_timeout`` s), close the bag (MCAP
