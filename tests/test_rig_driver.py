@@ -129,7 +129,7 @@ class Rig:
         disk = []
         assert self.client.wait_for(lambda: any(
             (m.header.stamp.sec, m.header.stamp.nanosec) == stamp and disk.append(m) is None
-            for m in self.stamped[-50:]), 5.0), 'no stamped disk reading for that stamp'
+            for m in reversed(self.stamped)), 5.0), 'no stamped disk reading for that stamp'
         return msg, disk[0].position[0]
 
     def move(self, rotation: float, timeout: float = 10.0) -> float:
@@ -206,8 +206,14 @@ def test_scales_rates_and_end_stops(start_process, rig):
     assert all(is_multiple(x, DEG) for x in rotations)
     assert max(speeds) <= 2.0 + 1e-9 and max(speeds) == pytest.approx(2.0)
     assert msg.position[0] == pytest.approx(round(1.0 / DEG) * DEG, abs=1e-12)
-    t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in moving if m.velocity[0] > 0]
-    assert 0.4 <= t[-1] - t[0] + 0.01 <= 0.7  # the moving samples span the 0.5 s travel
+    # the travel takes 0.5 s of plant time, which the driver steps by the real time between
+    # samples: it lies between the span of the moving samples and that span widened by the
+    # samples just before and after (however late a loaded machine ran the timer)
+    t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in rig.joints[first - 1:]]
+    v = [m.velocity[0] for m in rig.joints[first - 1:]]
+    on = [i for i, speed in enumerate(v) if speed > 0]
+    assert t[on[-1]] - t[on[0]] <= 0.5 + 5e-3
+    assert t[min(on[-1] + 1, len(t) - 1)] - t[max(on[0] - 1, 0)] >= 0.5 - 5e-3
     assert all(is_multiple(m.data, DEG) for m in rig.disk)
     assert all(is_multiple(m.position[0], DEG) for m in rig.stamped)
     assert all(m.name == [contract.DISK_READING_JOINT] for m in rig.stamped[-5:])
@@ -422,7 +428,7 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
     ]
     procs = [start_process(*DRIVER, '--ros-args', *args) for args, _ in cases]
     for proc, (_, expected) in zip(procs, cases):
-        proc.proc.wait(timeout=30)
+        proc.wait_exit(30)
         assert proc.stop() == 2
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('ctr_rig_driver: '), proc.stderr

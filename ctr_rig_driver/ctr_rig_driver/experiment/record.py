@@ -27,6 +27,8 @@ class RunRecord:
     faults: list[dict] = field(default_factory=list)
     resets: list[dict] = field(default_factory=list)
     processes: dict = field(default_factory=dict)
+    recording: dict | None = None
+    """The bag's ``{topic: {received, lost}}`` (bag.read.recording), as summary.json's."""
 
     def write(self, folder: Path) -> Path:
         """Write ``folder/experiment.json``; returns its path."""

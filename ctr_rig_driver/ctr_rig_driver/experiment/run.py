@@ -35,6 +35,9 @@ from typing import Callable
 
 from ctr_msgs_py import contract
 
+from ..analysis import report
+from ..analysis.statistics import recording_total
+from ..bag import read as bag_read
 from .errors import Interrupted, SystemFault
 from .faults import Fault, FaultPolicy
 from .history import InputPath
@@ -356,4 +359,9 @@ class ExperimentRun(HistoryResets):
         t_down = time.monotonic()
         self.record.processes = take_down(self.procs)
         self.record.teardown_s = time.monotonic() - t_down
+        self.record.recording = bag_read.recording(self.out / 'bag')
+        total = recording_total(self.record.recording)
+        if total['complete'] is False:
+            print(f'experiment: warning: {report.recording_line(total)}', file=sys.stderr,
+                  flush=True)
         self.record.write(self.out)
