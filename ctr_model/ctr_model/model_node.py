@@ -482,16 +482,16 @@ class ModelNode(Node):
         self._marker_time += time.perf_counter() - started
         return True
 
-    def spin(self) -> None:
-        """Run until shutdown: wait for a command (or a service request or timer), take
-        every queued command, solve the newest once, publish; draw markers when due;
-        repeat.
+    def spin(self, stop) -> None:
+        """Run until ``stop`` (SIGINT/SIGTERM) or shutdown: wait for a command (or a service
+        request or timer), take every queued command, solve the newest once, publish; draw
+        markers when due; repeat.
         """
         executor = SingleThreadedExecutor()
         executor.add_node(self)
         intake = self._intake
         try:
-            while self.context.ok():
+            while not stop and self.context.ok():
                 other = False
                 if self._pending is None:
                     timeout = IDLE_WAIT_SEC

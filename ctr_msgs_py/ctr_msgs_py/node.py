@@ -8,7 +8,7 @@
 - :func:`run_node` is the whole ``main()`` of a node: the parameter files and ``-p``
   values are checked before rcl sees them, the node is built and spun, and a bad
   configuration ends the process with one line and exit status 2, never a traceback.
-- :class:`StopRequest` counts SIGINT/SIGTERM for processes that stop in their own way.
+- :class:`StopRequest` counts SIGINT/SIGTERM: every node and the runner stop on it.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
@@ -29,8 +29,10 @@ from .param_file import ParameterFileError, array_problem, ros_arguments
 from .parameters import EXIT_BAD_CONFIG, ConfigError, ParameterSpec
 
 __all__ = ['descriptor', 'declare_parameters', 'proposed_values', 'accept_integers_for_doubles',
-           'refuse_bad_changes', 'startup_problem', 'run_node', 'StopRequest',
+           'refuse_bad_changes', 'startup_problem', 'run_node', 'spin_until_stopped', 'StopRequest',
            'EXIT_BAD_CONFIG']
+
+SPIN_PERIOD = 0.1   # s: how soon a spinning node notices a stop request
 
 StartupCheck = Callable[[Mapping[str, Any]], None]
 """Checks a node's start-up parameters (file sections and ``-p``, flattened); raises
@@ -168,47 +170,54 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def spin_until_stopped(node, stop: 'StopRequest') -> None:
+    """Spin ``node`` until a stop is requested (SIGINT/SIGTERM) or ROS shuts down."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+
+
 def run_node(factory: Callable[[], Any], node_name: str, args: Sequence[str] | None = None, *,
              startup_check: StartupCheck | None = None,
-             spin: Callable[[Any], None] = rclpy.spin, ros_signal_handlers: bool = True) -> int:
+             spin: Callable[[Any, 'StopRequest'], None] = spin_until_stopped) -> int:
     """The ``main()`` of a node: check the start-up configuration, start ROS, build the
-    node with ``factory()``, ``spin(node)`` until shutdown, clean up. Returns the exit
-    status: 0, or 2 with one line ``node_name: parameter: reason`` on stderr for a
+    node with ``factory()``, ``spin(node, stop)`` until SIGINT/SIGTERM, clean up. Returns
+    the exit status: 0, or 2 with one line ``node_name: parameter: reason`` on stderr for a
     configuration that cannot be used.
 
-    ``ros_signal_handlers=False`` leaves SIGINT/SIGTERM to the node (see StopRequest),
-    for a node that must still take queued messages after a signal.
+    The signals only set ``stop`` (rclpy's own handlers are off): rclpy's would shut the
+    context down and raise KeyboardInterrupt wherever the node happens to be, mid-publish
+    or mid-wait, and a node stopped there can crash or leave half a prediction out.
     """
     argv = list(sys.argv if args is None else args)
     problem = startup_problem(node_name, argv, startup_check)
     if problem:
         print(f'{node_name}: {problem}', file=sys.stderr, flush=True)
         return EXIT_BAD_CONFIG
-    options = SignalHandlerOptions.ALL if ros_signal_handlers else SignalHandlerOptions.NO
     try:
-        rclpy.init(args=argv, signal_handler_options=options)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl's own parse errors are multi-line RCLErrors
         print(f'{node_name}: cannot start ROS: {_one_line(exc)}', file=sys.stderr, flush=True)
         return EXIT_BAD_CONFIG
     node = None
     status = 0
-    try:
-        node = factory()
-        spin(node)
-    except ConfigError as exc:
-        print(f'{node_name}: {exc}', file=sys.stderr, flush=True)
-        status = EXIT_BAD_CONFIG
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # SIGINT/SIGTERM shut the context down from rclpy's signal handler, possibly in the
-        # middle of a callback, whose publish then fails: that is a normal stop.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with StopRequest() as stop:
+        try:
+            node = factory()
+            spin(node, stop)
+        except ConfigError as exc:
+            print(f'{node_name}: {exc}', file=sys.stderr, flush=True)
+            status = EXIT_BAD_CONFIG
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return status
 
 

@@ -345,25 +345,24 @@ class Recorder(Node):
         if self._discovery_timer is not None:
             self._discovery_timer.cancel()
 
-    def run(self) -> None:
+    def run(self, stop: StopRequest) -> None:
         """Record until SIGINT/SIGTERM, drain what has arrived, close the bag. Further
         signals meanwhile only skip the drain: they never cut the closing short (whatever
         else ends the run, ``destroy_node`` closes the bag).
         """
-        with StopRequest() as stop:
-            executor = SingleThreadedExecutor()
-            executor.add_node(self)
-            try:
-                while not stop:
-                    executor.spin_once(timeout_sec=0.1)
-                    if self._took:      # let the next batch gather (the history holds it)
-                        self._took = False
-                        time.sleep(BATCH_PERIOD)
-                self.stop_discovery()
-                self.drain(executor, should_abort=lambda: stop.count > 1)
-            finally:
-                executor.shutdown(timeout_sec=0.5)
-                self.finish()
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        try:
+            while not stop:
+                executor.spin_once(timeout_sec=0.1)
+                if self._took:      # let the next batch gather (the history holds it)
+                    self._took = False
+                    time.sleep(BATCH_PERIOD)
+            self.stop_discovery()
+            self.drain(executor, should_abort=lambda: stop.count > 1)
+        finally:
+            executor.shutdown(timeout_sec=0.5)
+            self.finish()
 
     def finish(self) -> None:
         """Close the bag (if open) and say what it holds."""
@@ -414,9 +413,7 @@ def _gid(endpoint: TopicEndpointInfo) -> tuple:
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; 0, or 2 for a bad parameter or output folder."""
-    # rclpy's own handlers would shut the context down on a signal, and then the messages
-    # still queued could no longer be taken: the recorder stops in its own way (run).
-    return run_node(Recorder, NODE_NAME, args, spin=Recorder.run, ros_signal_handlers=False)
+    return run_node(Recorder, NODE_NAME, args, spin=Recorder.run)
 
 
 if __name__ == '__main__':
