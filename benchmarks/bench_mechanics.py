@@ -28,7 +28,7 @@ for sub in ('ctr_model', 'tests'):
 
 from ctr_model.mechanics import solve, sweep  # noqa: E402
 from ctr_model.mechanics.centerline import clear_caches  # noqa: E402
-from ctr_model.mechanics.shape import quaternions_from_matrices  # noqa: E402
+from ctr_model.mechanics.se3 import quaternions_from_matrices  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 
 import reference  # noqa: E402

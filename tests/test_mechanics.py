@@ -531,15 +531,15 @@ def test_tip_tolerance_errors():
 
 def test_long_curved_overlaps_take_the_magnus_chain_and_agree():
     """Past SPECTRAL_MAX_NODES nodes the frame is integrated by the Magnus chain instead."""
-    from ctr_model.mechanics import centerline
+    from ctr_model.mechanics import accuracy
     spectral = solve(BISTABLE, 0.7, samples=21)
-    saved = centerline.SPECTRAL_MAX_NODES
-    centerline.SPECTRAL_MAX_NODES = 0
+    saved = accuracy.SPECTRAL_MAX_NODES
+    accuracy.SPECTRAL_MAX_NODES = 0
     try:
         chain = solve(BISTABLE, 0.7, samples=21)
         tips = sweep(BISTABLE, [0.7], with_tips=True).tip_position
     finally:
-        centerline.SPECTRAL_MAX_NODES = saved
+        accuracy.SPECTRAL_MAX_NODES = saved
     assert np.max(np.abs(chain.positions - spectral.positions)) < 1e-9
     assert np.max(np.abs(chain.quaternions - spectral.quaternions)) < 1e-9
     assert np.max(np.abs(tips[0] - spectral.tip_position)) < 1e-9

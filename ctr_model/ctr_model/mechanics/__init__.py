@@ -3,11 +3,12 @@
 docs/model.md holds the equations and conventions (cited as docs/model.md §N); README.md
 (Python API) shows the calls.
 """
-from .centerline import TIP_TOLERANCE
+from .accuracy import TIP_TOLERANCE
 from .jacobian import Jacobian
 from .models import MODELS, Solution, in_plane_curvature, rigid_curvature, solve
 from .reading import (READING_KINDS, SCALINGS, MomentContact, ReadingModel, ReadingState, advance,
-                      elastic_for_reading, reading_slope, readings_along, relaxed_state)
+                      readings_along, relaxed_state)
+from .reading_inverse import elastic_for_reading, reading_slope
 from .reading_fit import (ReadingFit, default_thresholds, fit_moment_friction,
                           fit_prandtl_ishlinskii, fit_with_shear_modulus_scale)
 from .sweep import Sweep, sweep

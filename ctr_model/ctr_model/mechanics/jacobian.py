@@ -28,7 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .centerline import CURVED, STRAIGHT, _cheb_nodes, _colloc, _diff_matrix, _exact_end, layout
+from .chebyshev import cheb_nodes as _cheb_nodes, diff_matrix as _diff_matrix
+from .pieces import CURVED, STRAIGHT, layout
+from .se3 import exact_end as _exact_end
+from .spectral import collocation as _colloc
 
 __all__ = ['Jacobian', 'jacobian']
 

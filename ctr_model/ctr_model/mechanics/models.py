@@ -16,12 +16,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .centerline import TIP_TOLERANCE, centerline, check_tolerance, layout
+from .accuracy import TIP_TOLERANCE, check_tolerance
+from .centerline import centerline
 from .jacobian import Jacobian, jacobian as _jacobian
-from .torsion import Equilibrium, Overlap, branches
+from .pieces import layout
+from .torsion import Equilibrium, branches
 from .tubes import TubeError, TubeSet
 
-__all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature', 'curvature_field']
+__all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature']
 
 MODELS = ('torsion', 'rigid', 'in_plane')
 MAX_ABS_ROTATION = 1.0e9         # rad; the float step there is 1e-7 rad
@@ -55,41 +57,6 @@ def rigid_curvature(tubes: TubeSet, rotation: float) -> tuple[float, float]:
     ux = (k1 * o.precurvature * math.cos(a1) + k2 * i.precurvature * math.cos(a2)) / (k1 + k2)
     uy = (k1 * o.precurvature * math.sin(a1) + k2 * i.precurvature * math.sin(a2)) / (k1 + k2)
     return math.hypot(ux, uy), math.atan2(uy, ux)
-
-
-def curvature_field(ov: Overlap, profile, model: str):
-    """u(s) in the outer frame (continued past the overlap), for a batch of twist profiles.
-
-    profile(s) -> (alpha, alpha'), each of shape (B, len(s)): rad and rad/m.
-    Returns a function s -> (B, len(s), 3) for shape.integrate.
-    """
-    l1 = ov.outer_length
-    l2 = l1 + ov.translation
-    share = ov.torque_share_outer
-
-    def u(s):
-        s = np.asarray(s, dtype=float)
-        outer_on = s <= l1
-        inner_on = s <= l2
-        kap1 = np.where(outer_on & (s >= ov.outer_curved_start), ov.kappa1, 0.0)
-        kap2 = np.where(inner_on & (s >= ov.inner_curved_start), ov.kappa2, 0.0)
-        w1 = np.where(outer_on, ov.k1, 0.0)
-        w2 = np.where(inner_on, ov.k2, 0.0)
-        alpha, rate = profile(s)
-        total = w1 + w2
-        if model == 'in_plane':
-            along = (w1 * kap1 + w2 * kap2 * np.cos(alpha + ov.phase)) / total
-            ux = along * math.cos(ov.phi1)
-            uy = along * math.sin(ov.phi1)
-        else:
-            ux = (w1 * kap1 * math.cos(ov.phi1) + w2 * kap2 * np.cos(alpha + ov.phi2)) / total
-            uy = (w1 * kap1 * math.sin(ov.phi1) + w2 * kap2 * np.sin(alpha + ov.phi2)) / total
-        on_overlap = s <= ov.overlap_length
-        uz = np.where(on_overlap, -share * rate, 0.0)
-        ux, uy, uz = np.broadcast_arrays(ux, uy, uz)
-        return np.stack([ux, uy, uz], axis=-1)
-
-    return u
 
 
 @dataclass(frozen=True, eq=False)

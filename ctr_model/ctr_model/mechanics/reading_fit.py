@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize_scalar, nnls
 
-from .reading import SCALINGS, MomentContact, ReadingModel, _plays_along, relaxed_state
+from .reading import SCALINGS, MomentContact, ReadingModel, plays_along, relaxed_state
 from .tubes import TubeError
 
 __all__ = ['ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
@@ -121,7 +121,7 @@ def _runs(relaxed_at, count: int) -> tuple[int, ...]:
 def _design(model: ReadingModel, x: np.ndarray, runs: tuple) -> np.ndarray:
     """Columns [x, p_1, ..., p_n] along the path, relaxed at the start of each run."""
     plays = np.concatenate([
-        _plays_along(model, np.asarray(relaxed_state(model, x[a]).plays), x[a:b])
+        plays_along(model, np.asarray(relaxed_state(model, x[a]).plays), x[a:b])
         for a, b in zip(runs[:-1], runs[1:])])
     return np.column_stack([x, plays])
 

@@ -10,8 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .centerline import TIP_TOLERANCE, check_tolerance, layout, tip_poses
+from .accuracy import TIP_TOLERANCE, check_tolerance
 from .models import MAX_ABS_ROTATION, MODEL_KINDS, Solution, _check_model
+from .pieces import layout
+from .tips import tip_poses
 from .torsion import branches
 from .tubes import TubeError, TubeSet
 

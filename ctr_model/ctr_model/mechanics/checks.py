@@ -1,0 +1,43 @@
+"""One-line checks of the core's inputs: a finite number, a list of them.
+
+Errors are TubeError naming the parameter and the reason (one line), as everywhere in the
+core.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from .tubes import TubeError
+
+__all__ = ['number', 'sequence', 'numbers']
+
+
+def number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TubeError(name, f'expected a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise TubeError(name, f'must be finite, got {value}')
+    return value
+
+
+def sequence(name: str, values: Any, what: str) -> list:
+    if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, Iterable):
+        raise TubeError(name, f'expected a list of {what}, got {values!r}')
+    return list(values)
+
+
+def numbers(name: str, values: Any) -> tuple[float, ...]:
+    values = sequence(name, values, 'numbers')
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise TubeError(name, f'expected a list of numbers, got {values!r}')
+        v = float(v)
+        if not math.isfinite(v):
+            raise TubeError(name, f'must be finite, got {v}')
+        out.append(v)
+    return tuple(out)

@@ -1,0 +1,165 @@
+"""The curved overlap on Chebyshev nodes: the twist there and the frame collocated on them
+(docs/model.md §8).
+
+On the curved piece (c > 0) the twist is the elliptic closed form of twist.py, evaluated at
+the M Chebyshev-Lobatto nodes of t = (s - s_c) / length (M from accuracy.chebyshev_count).
+The frame's SU(2) matrix S (R = R(S)) obeys S' = S G(u), G = -i (u . sigma) / 2; its first
+row y = (a, b) is collocated at the nodes: one complex linear solve gives the frame at the
+nodes relative to the piece's start, exact up to the spectral error of the nodes; the
+positions follow by Chebyshev integration of R e_z. Single solves (collocate) and batches
+(collocate_batch, for sweeps) run the same collocation.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg.lapack import zgesv
+from scipy.special import ellipj
+
+from .chebyshev import cheb_nodes, diff_matrix, integration_matrix
+from .pieces import Layout
+from .twist import TWO_PI
+
+__all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
+
+# z = [Re a, Im a, Re b, Im b] (the first row (a, b) of the SU(2) matrix) -> q = (x, y, z, w)
+Z2Q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
+# monomials of z for R e_z = (-2 Re(ab), 2 Im(ab), |a|^2 - |b|^2)
+_ZSEL = np.zeros((4, 16))
+for _n, (_i, _j) in enumerate(((0, 2), (1, 3), (0, 3), (1, 2), (0, 0), (1, 1), (2, 2), (3, 3))):
+    _ZSEL[_i, _n] = 1.0
+    _ZSEL[_j, 8 + _n] = 1.0
+_ZTAN = np.zeros((8, 3))
+_ZTAN[0, 0], _ZTAN[1, 0] = -2.0, 2.0          # -2 (ar br - ai bi)
+_ZTAN[2, 1], _ZTAN[3, 1] = 2.0, 2.0           # 2 (ar bi + ai br)
+_ZTAN[4:8, 2] = (1.0, 1.0, -1.0, -1.0)
+for _a in (Z2Q, _ZSEL, _ZTAN):
+    _a.flags.writeable = False
+
+
+def node_twist(lay: Layout, m: int, a_distal: float):
+    """The twist at the curved piece's m nodes for one distal value a_distal (the shifted a_L).
+
+    Returns f = [1, cos b, sin b, alpha'] (m, 4), half = atan2(k cn, k') (m,) and the offset
+    with alpha = 2 half + offset at the nodes (b = a - pi, docs/model.md §6.1):
+    tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn / dn. Written for few numpy calls.
+    """
+    b_distal = a_distal - math.pi
+    turns = math.floor(b_distal / TWO_PI + 0.5)
+    wrapped = b_distal - TWO_PI * turns
+    k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
+    sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
+    np.maximum(dn, abs(kp), out=dn)     # as twist.jacobi_elliptic
+    f = np.empty((m, 4))
+    f[:, 0] = 1.0
+    kcn = cn * k
+    inv = kcn * kcn
+    inv += kp * kp
+    np.reciprocal(inv, out=inv)
+    cos_b, sin_b, rate = f[:, 1], f[:, 2], f[:, 3]
+    np.multiply(kcn, kcn, out=cos_b)
+    np.subtract(kp * kp, cos_b, out=cos_b)
+    cos_b *= inv
+    np.multiply(kcn, inv, out=sin_b)
+    sin_b *= 2.0 * kp
+    np.divide(sn, dn, out=rate)
+    rate *= 2.0 * k * kp * lay.sqrt_c
+    return f, np.arctan2(kcn, kp), TWO_PI * turns + math.pi - lay.phase
+
+
+def node_twist_batch(lay: Layout, m: int, a_distal):
+    """node_twist for a batch of distal values (B,): f (B, m, 4) and alpha (B, m) at the nodes."""
+    a_distal = np.asarray(a_distal, dtype=float)
+    b_distal = a_distal - math.pi
+    turns = np.round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = np.sin(0.5 * wrapped)[:, None]
+    kp = np.cos(0.5 * wrapped)[:, None]
+    sn, cn, dn, _ = ellipj(lay.nodes_x(m)[None, :], np.minimum(k * k, 1.0))
+    dn = np.maximum(dn, np.abs(kp))     # as twist.jacobi_elliptic
+    kcn = k * cn
+    inv = 1.0 / (kp * kp + kcn * kcn)
+    f = np.empty(sn.shape + (4,))
+    f[..., 0] = 1.0
+    f[..., 1] = (kp * kp - kcn * kcn) * inv
+    f[..., 2] = 2.0 * kp * kcn * inv
+    f[..., 3] = lay.sqrt_c * 2.0 * k * kp * sn / dn
+    alpha = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns + math.pi - lay.phase)[:, None]
+    return f, alpha
+
+
+class Collocation:
+    """The collocation of the SU(2) frame equation on one layout's curved piece, m nodes.
+
+    Unknowns interleaved (a_0, b_0, a_1, b_1, ...); rows 2j, 2j+1: the equations for a, b
+    at node j (j = 0: the initial values a = 1, b = 0). A = kron(D, I2) - length G(u_j) on
+    the 2 x 2 diagonal blocks; the per-solve part is the 4 (m - 1) block entries.
+    """
+
+    def __init__(self, lay: Layout, m: int):
+        cp = lay.curved_piece
+        length = cp.length
+        d = diff_matrix(*cheb_nodes(m))
+        n2 = 2 * m
+        a0 = np.kron(d, np.eye(2)).astype(complex)
+        a0[0:2, :] = 0.0
+        a0[0, 0] = a0[1, 1] = 1.0
+        j = np.arange(1, m)
+        rows = np.stack([2 * j, 2 * j, 2 * j + 1, 2 * j + 1], 1).ravel()
+        cols = np.stack([2 * j, 2 * j + 1, 2 * j, 2 * j + 1], 1).ravel()
+        self.m = m
+        self.idx = rows * n2 + cols             # into A (C order), matching (u[1:] @ gmap).ravel()
+        self.idx_t = cols * n2 + rows           # into A^T (C order) = A in Fortran order
+        self.base = a0.ravel()[self.idx]
+        self.a0 = a0
+        self.a0t = np.ascontiguousarray(a0.T)
+        # columns G11, G21, G12, G22 of G = -i (u . sigma)/2, times -length, as maps of u
+        self.gmap = -length * np.array([[0.0, -0.5j, -0.5j, 0.0], [0.0, 0.5, -0.5, 0.0],
+                                        [-0.5j, 0.0, 0.0, 0.5j]])
+        self.rhs = np.zeros(n2, dtype=complex)
+        self.rhs[0] = 1.0
+        self.integ = length * integration_matrix(m)   # p(t_j) = integ @ (R e_z at the nodes)
+        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in (0, 1, 2)}   # u = f @ w_u
+        for arr in (self.idx, self.idx_t, self.base, self.a0, self.a0t, self.gmap, self.rhs, self.integ,
+                    *self.w_u.values()):
+            arr.flags.writeable = False
+
+
+@lru_cache(maxsize=128)
+def collocation(lay: Layout, m: int) -> Collocation:
+    return Collocation(lay, m)
+
+
+def collocate(co: Collocation, u):
+    """The frames at the m nodes, relative to the piece's start, for u (m, 3) at the nodes.
+
+    Returns frames (m, 8): rows [q, p, 1]; and the solve's y (2m,) complex with its LU
+    factors (lu, piv) and z (m, 4) = [Re a, Im a, Re b, Im b] per node.
+    """
+    m = co.m
+    at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
+    at.ravel()[co.idx_t] = co.base + (u[1:] @ co.gmap).ravel()
+    lu, piv, y, _ = zgesv(at.T, co.rhs, overwrite_a=1)
+    z = y.view(float).reshape(m, 4)
+    zz = z @ _ZSEL
+    frames = np.empty((m, 8))
+    np.matmul(z, Z2Q, out=frames[:, :4])
+    np.matmul(co.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:7])
+    frames[:, 7] = 1.0
+    return frames, y, lu, piv, z
+
+
+def collocate_batch(lay: Layout, m: int, u):
+    """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3):
+    q (B, m, 4) and p (B, m, 3), one collocation solve each."""
+    co = collocation(lay, m)
+    b = u.shape[0]
+    n2 = 2 * m
+    a = np.broadcast_to(co.a0, (b, n2, n2)).copy()
+    a.reshape(b, -1)[:, co.idx] = co.base + (u[:, 1:] @ co.gmap).reshape(b, -1)
+    y = np.linalg.solve(a, np.broadcast_to(co.rhs, (b, n2))[..., None])[..., 0]
+    z = y.view(float).reshape(b, m, 4)        # Re a, Im a, Re b, Im b per node
+    zz = z @ _ZSEL
+    return z @ Z2Q, co.integ @ ((zz[..., :8] * zz[..., 8:]) @ _ZTAN)
