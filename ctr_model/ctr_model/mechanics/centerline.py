@@ -26,14 +26,10 @@ from .accuracy import uses_chain
 from .chebyshev import cheb_nodes, interp_matrix
 from .magnus import centerline_chain, plan
 from .pieces import CURVED, DISTAL, STRAIGHT, Layout, layout
-from .se3 import ONES4, _adjoint_t, _tip_map, exact_local, pose_map
+from .se3 import ONES4, exact_local, pose_map
 from .spectral import collocate, collocation, node_twist
 
 __all__ = ['SamplePlan', 'sample_plan', 'centerline', 'clear_caches']
-
-_IDENTITY_ADT = np.eye(6)
-_IDENTITY_ADT.flags.writeable = False
-
 
 def _template(deltas, length):
     """(k + 1, 6) rows [., ., ., ., delta, 1] for the sample distances and the piece's end."""
@@ -124,7 +120,9 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
     constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
-    the Jacobian reuses (the collocation's factors, the pieces' end poses).
+    the Jacobian reuses: the twist at the start and end, the cumulative poses at the
+    pieces' starts and the tip (starts, rows [q, p, 1]) and, on a curved overlap, the
+    twist, curvature, frames and rotations at its nodes.
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     rate0 = 0.0
@@ -137,7 +135,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sp = sample_plan(lay, samples, model_kind, m)
         f, half, offset = node_twist(lay, m, a_distal)
         u_nodes = f @ sp.w_u
-        frames, y, lu, piv, z = collocate(sp.colloc, u_nodes)
+        frames, rot, *_ = collocate(sp.colloc, u_nodes, keep is not None)
         prof_in = np.empty(m + 2)
         prof_in[:m] = half
         prof_in[m] = offset
@@ -145,34 +143,26 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         alpha0, alpha_end = 2.0 * float(half[0]) + offset, a_distal - lay.phase
         s_c = lay.curved_start
         profile = sp.profile @ prof_in
+        if keep is not None:
+            keep.update(m=m, f=f, u=u_nodes, frames=frames, rot=rot)
     else:
         sp = sample_plan(lay, samples, model_kind, 0)
         profile = np.full(samples, alpha)
     theta0 = -lay.outer_transmission * lay.share * rate0
+    if keep is not None:
+        keep.update(rate0=rate0, alpha0=alpha0, alpha_end=alpha_end)
+        starts = keep['starts'] = np.empty((len(sp.pieces) + 1, 8))
+        starts[0] = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0), 0.0, 0.0, 0.0, 1.0)
     if magnus and sp.single and theta0 == 0.0:   # the curved piece is the whole robot
         out = sp.pieces[0][2] @ frames
         if keep is not None:
-            keep.update(magnus=True, rate0=rate0, alpha0=alpha0, alpha_end=alpha_end, theta0=0.0,
-                        ends=[frames[-1]], exact_u=[None], m=m, f=f, y=y, frames=frames, z=z, u=u_nodes)
-            end = frames[-1, :7].tolist()
-            adt = np.zeros((2, 6, 6))
-            adt[0] = _IDENTITY_ADT
-            _adjoint_t(end[:4], end[4:], adt[1])
-            keep.update(adt=adt, tip_map=_tip_map(end[4:]))
+            starts[1] = frames[-1]
         out = out[:-1]
         quat = out[:, :4]
         norm = np.sqrt((quat * quat) @ ONES4)
         norm = np.copysign(norm, quat[:, 3])   # w >= 0
         quat /= norm[:, None]
         return sp.s, profile, out[:, 4:7], quat
-    if keep is not None:
-        base_q = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0))
-        adt = np.zeros((len(sp.pieces) + 1, 6, 6))
-        _adjoint_t(base_q, (0.0, 0.0, 0.0), adt[0])
-        keep.update(magnus=magnus, rate0=rate0, alpha0=alpha0, alpha_end=alpha_end, theta0=theta0, ends=[],
-                    exact_u=[], adt=adt)
-        if magnus:
-            keep.update(m=m, f=f, y=y, frames=frames, z=z, u=u_nodes)
     out = np.empty((samples, 8))
     pose = None if theta0 == 0.0 else pose_map((0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0)),
                                                 (0.0, 0.0, 0.0))
@@ -180,8 +170,6 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     for n_piece, (kind, sel, extra, info) in enumerate(sp.pieces):
         if kind == CURVED:
             both = extra @ frames    # the samples and, last, the piece's end
-            if keep is not None:
-                keep['exact_u'].append(None)
         else:
             s0, w, turning = info
             if kind == STRAIGHT:
@@ -193,20 +181,15 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             if turning:
                 uu[2] += rate0
             both = exact_local(uu, rate0 if turning else 0.0, extra)
-            if keep is not None:
-                keep['exact_u'].append(uu)
-        if keep is not None:
-            keep['ends'].append(both[-1].copy())
         if pose is not None:
             both = both @ pose
         if len(sel):
             out[sel] = both[:-1]
-        if n_piece < last or keep is not None:
+        if keep is not None:
+            starts[n_piece + 1] = both[-1]
+        if n_piece < last:
             end = both[-1].tolist()
             pose = pose_map(end[:4], end[4:7])
-            if keep is not None:
-                _adjoint_t(end[:4], end[4:7], keep['adt'][n_piece + 1])
-                keep['tip_map'] = _tip_map(end[4:7])
     quat = out[:, :4]
     norm = np.sqrt((quat * quat) @ ONES4)
     norm = np.copysign(norm, quat[:, 3])   # w >= 0

@@ -1,5 +1,4 @@
-"""Derivatives of the distal twist and the tip pose with respect to the inputs (see
-docs/model_jacobian_and_steps.md).
+"""Derivatives of the distal twist and the tip pose with respect to the inputs (docs/model.md §13).
 
 Columns: rotation psi (per rad) and translation d (per m). Tip rows: x, y, z of the tip
 position in the base frame (m per input unit), then wx, wy, wz, the tip frame's spatial
@@ -12,13 +11,26 @@ respect to d is one-sided: *extending* is the derivative for increasing d (from 
 *retracting* the one for decreasing d (from d - 0), both per m of d. Away from such
 points they are equal.
 
-How: the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
-w(s_c) - tau_eff w'(s_c) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's
-Chebyshev nodes; the curved piece's end-frame tangent is the variational integral
-int Ad_T(s) du ds along the frame (plus the terms of its moving ends), by the same nodes'
-quadrature; each exact piece's from its closed form (evaluated at a complex perturbation
-of 1e-30, which is its exact derivative); and the pieces add up as spatial twists
-(the tangent of a product of poses).
+How: three directions (rotation, extending, retracting). The tip's tangent is a sum of
+rows, each a body twist (w, v) in the frame at the start of one of the solve's pieces
+times a coefficient per direction:
+
+* the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
+  w(s_c) - tau_eff w'(s_c) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's
+  Chebyshev nodes;
+* the curved piece's end-frame tangent is the variational integral int Ad_T(s) du ds
+  along the frame (plus the terms of its moving ends), by the same nodes' quadrature, on
+  the frames the solve collocated: two rows, per d a_L and per d length;
+* each exact piece's from its closed form at a complex perturbation of 1e-30 (its exact
+  derivative), all pieces and directions in one batch: a row per direction;
+* a piece of zero length at a meeting point grows along its body twist (u, e_z);
+* the base turns by theta0 = -Lt1 g2/(g1 + g2) alpha'(0) about z;
+
+and each row goes to the tip's rows through the pose at its piece's start (from the
+solve's cumulative poses). The solve-independent parts (which rows, in which frame, and
+the constant matrices that do the node sums and the frame changes in one product each)
+are built once per layout and cached with it: the work per call is a few dozen numpy
+operations, whose fixed cost, not the arithmetic, is what a Jacobian costs.
 """
 from __future__ import annotations
 
@@ -28,10 +40,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .chebyshev import cheb_nodes as _cheb_nodes, diff_matrix as _diff_matrix
-from .pieces import CURVED, STRAIGHT, layout
-from .se3 import exact_end as _exact_end
-from .spectral import collocation as _colloc
+from .chebyshev import cheb_nodes, diff_matrix
+from .pieces import CURVED, DISTAL, STRAIGHT, Layout, layout
+from .se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS_T, SKEW
+from .spectral import collocation
 
 __all__ = ['Jacobian', 'jacobian']
 
@@ -82,188 +94,267 @@ class Jacobian:
         }
 
 
-_SKEWP = np.zeros((3, 9))   # skew(p).ravel() = p @ _SKEWP
-for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0),
-                          (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
-    _SKEWP[_k, 3 * _i + _j] = _sign
+# --- constant maps -------------------------------------------------------------------------
 
+_LEVI = [(0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0, 1, 1.0), (2, 1, 0, -1.0)]
+
+
+def _bilinear(terms, n: int, k: int, out: int) -> np.ndarray:
+    """(n k, out): (a[:, :, None] * b[:, None, :]).reshape(N, n k) @ it is the bilinear form
+    sum coef a_i b_j into output o, for terms (o, i, j, coef)."""
+    mat = np.zeros((n * k, out))
+    for o, i, j, coef in terms:
+        mat[i * k + j, o] += coef
+    mat.flags.writeable = False
+    return mat
+
+
+# omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v), from dq_i q_j
+_OMEGA = _bilinear([(o, o, 3, 2.0) for o in range(3)] + [(o, 3, o, -2.0) for o in range(3)]
+                   + [(o, i, j, -2.0 * s) for o, i, j, s in _LEVI], 4, 4, 3)
+_CROSS = _bilinear(_LEVI, 3, 3, 3)     # a x b from a_i b_j
+
+
+def _frame_map() -> np.ndarray:
+    """(6 * 40, 6): a body twist row (w, v) at a frame (q, p) goes to the tip's rows
+    (tip velocity, spatial angular velocity) = (w, v) [[R^T [d]x, R^T], [R^T, 0]],
+    d = p_tip - p, as (row (x) phi) @ this, phi = monomials(q) (x) [d, 1] (10 x 4)."""
+    rt = ROTATION_OF_MONOMIALS_T.reshape(10, 3, 3)
+    skew = SKEW.reshape(3, 3, 3)                      # skew[c] = [e_c]x
+    big = np.zeros((6, 10, 4, 6))
+    for l in range(10):
+        big[3:, l, 3, :3] += rt[l]                    # v -> tip velocity: R^T
+        big[:3, l, 3, 3:] += rt[l]                    # w -> angular velocity: R^T
+        for c in range(3):
+            big[:3, l, c, :3] += rt[l] @ skew[c]      # w -> tip velocity: R^T [d]x
+    big = big.reshape(240, 6)
+    big.flags.writeable = False
+    return big
+
+
+_FRAME_MAP = _frame_map()
+_E3 = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+# --- per layout: what the directions do to the pieces -------------------------------------
 
 class _Plan:
-    """Per translation: the contributions to the tip's tangent on both sides.
+    """Per layout (solve side) and model: the rows of the tip's tangent and their coefficients.
 
     Directions: 0 rotation, 1 translation extending (side d + 0), 2 translation
-    retracting (side d - 0). Each contribution is a piece (or the base) at the start of
-    the solve's piece k0: 'curved', 'exact' (positive length, shared by both sides, its
-    end moving at the side's rates) or 'zero' (zero length, one side only).
+    retracting (side d - 0). Pieces of positive length are the solve's, shared by both
+    sides (their ends moving at the side's rates); pieces of zero length belong to one side
+    and sit at the start of the solve's piece k0. Rows, in order: the curved piece's two
+    (per d a_L, per d length), the base's turn, the zero-length pieces' one each, the exact
+    pieces' three each (one per direction).
     """
 
-    def __init__(self, lay0, plus, minus):
-        self.contrib = []
-        self.lenq = np.zeros(3)
-        self.scq = np.zeros(3)
-        self.taueff_d = np.zeros(3)
+    def __init__(self, lay0: Layout, plus: Layout, minus: Layout, model_kind: int):
+        self.magnus = model_kind == 0 and lay0.curved is not None and lay0.c > 0.0
+        self.model_kind = model_kind
+        wi = 1 if model_kind == 2 else 0
+        lenq, scq, taueff_d = np.zeros(3), np.zeros(3), np.zeros(3)
         self.curved_in = [None, None, None]
         for side, lay_s in ((1, plus), (2, minus)):
             cps = lay_s.curved_piece
             if cps is not None:
-                self.lenq[side] = cps.slope1 - cps.slope0
-                self.scq[side] = cps.slope0
-                self.taueff_d[side] = lay_s.tau_slope + cps.slope0
+                lenq[side] = cps.slope1 - cps.slope0
+                scq[side] = cps.slope0
+                taueff_d[side] = lay_s.tau_slope + cps.slope0
                 self.curved_in[side] = (lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
-        shared = {}
+        zero, shared = [], {}
         for side, lay_s in ((1, plus), (2, minus)):
             k0 = 0
             for piece in lay_s.pieces:
                 if piece.s1 == piece.s0:
                     d_len = np.zeros(3)
                     d_len[side] = piece.slope1 - piece.slope0
-                    self.contrib.append(('zero', k0, piece, d_len, None))
+                    zero.append((k0, piece, d_len))
                 else:
                     entry = shared.setdefault(k0, [piece, np.zeros(3), np.zeros(3)])
                     entry[1][side] = piece.slope1 - piece.slope0
                     entry[2][side] = piece.slope0
                     k0 += 1
-        for k0 in sorted(shared):
-            piece, d_len, d_s0 = shared[k0]
-            kind = 'curved' if piece.kind == CURVED else 'exact'
-            self.contrib.append((kind, k0, piece, d_len, d_s0))
-        self.lenq_list, self.scq_list = self.lenq.tolist(), self.scq.tolist()
-        self.moves_length = bool(np.any(self.lenq != 0.0))
-        self.lenq_over_len = self.lenq / lay0.curved_piece.length if lay0.curved_piece is not None else self.lenq
-        self.tau_eff = lay0.tau + (lay0.curved_piece.s0 if lay0.curved_piece is not None else 0.0)
-        # zero-length contributions last, so that their rows are one slice
-        self.contrib.sort(key=lambda c: c[0] == 'zero')
-        self.rows = list(range(len(self.contrib)))
-        n_zero = sum(1 for c in self.contrib if c[0] == 'zero')
-        self.zero_rows = slice(len(self.contrib) - n_zero, len(self.contrib))
-        self.w_rows = [(tuple(tuple(float(v) for v in row) for row in c[2].w[0]),
-                        tuple(tuple(float(v) for v in row) for row in c[2].w[1])) for c in self.contrib]
-        self.d_len_lists = [c[3].tolist() for c in self.contrib]
-        self.row_curved = next((n for n, c in enumerate(self.contrib) if c[0] == 'curved'), None)
-        self.order = np.array([c[1] for c in self.contrib], dtype=int)
-        self.taueff_d = self.taueff_d.tolist()
-        self.curved_k0 = next((k0 for kind, k0, *_ in self.contrib if kind == 'curved'), None)
-        self.nodes = {}
         self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
             (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
-
+        self.lenq = lenq.tolist()
+        self.taueff_d = taueff_d.tolist()
+        cp = lay0.curved_piece
+        self.s_c = cp.s0 if self.magnus else 0.0
+        self.tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
+        self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
+        frames, coef = [], []
+        if self.magnus:   # the curved piece: per d a_L (coefficient per solve) and per d length
+            kc = next(k0 for k0, (piece, _, _) in shared.items() if piece.kind == CURVED)
+            frames += [kc, kc]
+            coef += [np.zeros(3), lenq]
+        self.base_row = len(frames) if (self.magnus and self.base_turn) else None
+        if self.base_row is not None:   # coefficient d theta0, per solve
+            frames.append(0)
+            coef.append(np.zeros(3))
+        # zero-length pieces: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the piece
+        self.zero_rows = slice(len(frames), len(frames) + len(zero))
+        self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in zero]
+        self.zero_map = np.zeros((len(zero), 6, 4))
+        for z, (k0, piece, d_len) in enumerate(zero):
+            self.zero_map[z, :3] = piece.w[wi]
+            self.zero_map[z, 5, 0] = 1.0
+            frames.append(k0)
+            coef.append(d_len)
+        self.zero_at_nodes = None
+        if self.magnus and zero:
+            # At the curved piece's ends (all of them in practice) the twist there is the
+            # node's: [1, cos a, sin a, alpha'] = rot(pi - phase) [1, cos b, sin b, alpha'].
+            nodes = []
+            for straight, s0 in self.zero:
+                nodes.append(0 if (straight and abs(s0 - self.s_c) <= 1e-12) else (-1 if not straight else None))
+            if None not in nodes:
+                self.zero_at_nodes = np.array(nodes)
+                psi = math.pi - lay0.phase
+                rot = np.eye(4)
+                rot[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
+                block = np.zeros((4 * len(zero), 6 * len(zero)))
+                for z in range(len(zero)):
+                    block[4 * z:4 * z + 4, 6 * z:6 * z + 6] = (self.zero_map[z] @ rot).T
+                self.zero_block = block
+        # exact pieces: three rows each (one per direction), from the complex step
+        exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
+                 if not (piece.kind == CURVED and self.magnus)]
+        self.exact_rows = slice(len(frames), len(frames) + 3 * len(exact))
+        self.exact = len(exact) > 0
+        if exact:
+            st = np.array([float(piece.kind == STRAIGHT) for _, piece, _, _ in exact])
+            off = np.array([piece.s0 - self.s_c for _, piece, _, _ in exact])
+            d_s0 = np.array([e[3] for e in exact])
+            # a = P @ [alpha0, rate0, alpha_end] and its tangent, per piece
+            self.ex_p = np.stack([st, st * off, 1.0 - st], 1)
+            self.ex_dsm = st[:, None] * (d_s0 - scq)      # times rate0: the start moving along alpha
+            self.ex_st = st[:, None]
+            self.ex_wt = np.array([piece.w[wi].T for _, piece, _, _ in exact])       # (E, 4, 3)
+            turning = [bool(piece.turns and piece.kind == STRAIGHT) for _, piece, _, _ in exact]
+            self.ex_turning = np.array(turning)[:, None] if any(turning) else None
+            length = np.array([piece.length for _, piece, _, _ in exact])[:, None] + 1j * _EPS * np.array(
+                [e[2] for e in exact])
+            self.ex_length = length.ravel()
+            self.ex_half_length = 0.5 * self.ex_length
+            for k0, *_ in exact:
+                frames += [k0] * 3
+                coef += list(np.eye(3))
+        self.frames = np.array(frames, dtype=int)
+        self.coef = np.array(coef).reshape(-1, 3)
+        self.nodes = {}
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
 
 
 class _Nodes:
-    """Per layout and node count: the Jacobi field's collocation and the maps that turn
-    the tangents of u at the nodes into the curved piece's end-frame tangent."""
+    """Per layout, node count and model: the Jacobi field's collocation and the constant map
+    of the curved piece's variational integral.
 
-    def __init__(self, lay, m: int, model_kind: int):
-        t, wts = _cheb_nodes(m)
-        d = _diff_matrix(t, wts)
+    The integral is the sum over the nodes of qw_j Ad_T_j (xi_j, 0) with xi per d a_L
+    (w du/d alpha + w' w3) and per d length (-alpha' (1 - t) du/d alpha + c sin b (1 - t) w3
+    + u / length), plus the moving end's int R e_z / length. Each xi_j is a constant map of
+    the products a_j (x) f_j, a = [w, w', (1 - t) alpha', 1 - t, 1], f = [1, cos b, sin b,
+    alpha'], so the whole integral is (sum_j (qw [p, 1] (x) R)_j (x) (a (x) f)_j) @ rows_map.
+    """
+
+    def __init__(self, lay: Layout, m: int, model_kind: int):
+        t, wts = cheb_nodes(m)
+        d = diff_matrix(t, wts)
+        # w_tt = -lambda^2 cos(b) w at the inner nodes, w_t(1) = 0 (row 0) and w(1) = 1 (row m-1)
         tmpl = d @ d
         tmpl[m - 1] = 0.0
         tmpl[m - 1, m - 1] = 1.0
         tmpl[0] = d[m - 1]
-        lam = lay.stability_number
-        mask = np.full(m, lam * lam)
-        mask[0] = mask[m - 1] = 0.0
-        self.tmpl, self.lam2, self.d = tmpl, mask, d
+        self.tmpl_t = np.ascontiguousarray(tmpl.T)      # solved as tmpl_t.T (Fortran order)
+        self.diag = np.arange(1, m - 1) * (m + 1)         # the inner rows' diagonal, flat
+        self.lam2 = lay.stability_number ** 2
         self.unit = np.zeros(m)
         self.unit[m - 1] = 1.0
+        co = collocation(lay, m)
+        length = lay.curved_piece.length
+        self.d_len = d / length                           # w' = d_len @ w (per m)
         self.one_t = 1.0 - t
-        co = _colloc(lay, m)
-        w_u = co.w_u[model_kind]
-        self.w_cs = np.stack([w_u[2], -w_u[1]])            # [cos b, sin b] -> d u / d alpha
-        self.w3 = w_u[3]
-        qw = co.integ[-1]                                   # quadrature weights times length
-        self.qw = qw
-        self.one_t_qw = self.one_t * qw
-        self.c_one_t_qw = lay.c * self.one_t_qw
-        self.dqw = qw[:, None] * d
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.qw, self.one_t_qw,
-                    self.c_one_t_qw, self.dqw):
+        self.a_tmpl = np.zeros((m, 5))
+        self.a_tmpl[:, 3] = 1.0 - t
+        self.a_tmpl[:, 4] = 1.0
+        self.qw = co.integ[-1][:, None]                  # quadrature weights (times the length)
+        w_u = co.w_u[model_kind]                          # u = f @ w_u
+        du = np.zeros((5, 4, 3, 2))                       # xi = (a (x) f) @ du, per row
+        du[0, 1, :, 0], du[0, 2, :, 0] = w_u[2], -w_u[1]  # w d u/d alpha, d u/d alpha = cos b w_u2 - sin b w_u1
+        du[1, 0, :, 0] = w_u[3]                           # w' w3
+        du[2, 1, :, 1], du[2, 2, :, 1] = -w_u[2], w_u[1]  # -(1 - t) alpha' d u/d alpha
+        du[3, 2, :, 1] = lay.c * w_u[3]                   # c (1 - t) sin b w3
+        du[4, :, :, 1] = w_u / length                     # u / length
+        # rows_map: (qw [p, 1] (x) R) index (a, b, c) (4 x 3 x 3) and a (x) f index (k, k') (5 x 4)
+        # to the rows [w (3), v (3)] per d a_L, per d length.
+        big = np.zeros((4, 3, 3, 5, 4, 2, 6))
+        for b in range(3):
+            big[3, b, :, :, :, :, b] += du.transpose(2, 0, 1, 3)          # w = sum qw R xi
+            for o, a, bb, s in _LEVI:                                      # v = sum qw p x R xi
+                if bb == b:
+                    big[a, b, :, :, :, :, 3 + o] += s * du.transpose(2, 0, 1, 3)
+            big[3, b, 2, 4, 0, 1, 3 + b] += 1.0 / length                    # d length int R e_z
+        self.rows_map = big.reshape(720, 12)
+        for arr in (self.tmpl_t, self.diag, self.unit, self.d_len, self.one_t, self.a_tmpl, self.qw,
+                    self.rows_map):
             arr.flags.writeable = False
 
 
-# quaternion monomials q_i q_j (i <= j) -> R (row major)
-_QI = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
-_QJ = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
-_QSEL = np.zeros((4, 20))
-_QSEL[_QI, np.arange(10)] = 1.0
-_QSEL[_QJ, 10 + np.arange(10)] = 1.0
-_Q2R = np.zeros((10, 9))
-for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
-    _pair = (int(_i), int(_j))
-    _terms = {(0, 0): [(0, 1), (4, -1), (8, -1)], (1, 1): [(0, -1), (4, 1), (8, -1)], (2, 2): [(0, -1), (4, -1), (8, 1)],
-              (3, 3): [(0, 1), (4, 1), (8, 1)], (0, 1): [(1, 2), (3, 2)], (0, 2): [(2, 2), (6, 2)],
-              (1, 2): [(5, 2), (7, 2)], (2, 3): [(1, -2), (3, 2)], (1, 3): [(2, 2), (6, -2)],
-              (0, 3): [(5, -2), (7, 2)]}[_pair]
-    for _e, _c in _terms:
-        _Q2R[_n, _e] = _c
-_Q2RT = _Q2R.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
-
-
-def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) -> Jacobian:
-    """The Jacobian at a solved input; keep: what centerline() kept of the solve (on the
-    layout lay0 of these tubes at this translation)."""
-    d = float(translation)
-    if lay0 is None:
-        lay0 = layout(tubes, d)
-    pl = lay0.jacobian_plan
+def _plan(lay0: Layout, tubes, d: float, model_kind: int) -> _Plan:
+    plans = lay0.jacobian_plan
+    if plans is None:
+        plans = lay0.jacobian_plan = {}
+    pl = plans.get(model_kind)
     if pl is None:
-        pl = lay0.jacobian_plan = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1))
+        pl = plans[model_kind] = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1), model_kind)
+    return pl
+
+
+def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
+    """The Jacobian at a solved input; keep: what centerline() kept of the solve on the
+    layout lay0 of these tubes at this translation."""
+    pl = _plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
-    lenq = pl.lenq_list
-    gam = np.zeros((len(pl.rows), 3, 6))     # body tangents (w, v) of each contribution
-    if keep['magnus']:
-        m = keep['m']
-        f = keep['f']
-        nd = pl.nodes.get((m, model_kind))
+    lenq = pl.lenq
+    rows = np.empty((len(pl.frames), 6))
+    coef = pl.coef.copy()
+    if pl.magnus:
+        m, f = keep['m'], keep['f']
+        nd = pl.nodes.get(m)
         if nd is None:
-            nd = pl.nodes[(m, model_kind)] = _Nodes(lay0, m, model_kind)
-        length = lay0.curved_piece.length
+            nd = pl.nodes[m] = _Nodes(lay0, m, model_kind)
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
-        a = nd.tmpl.copy()
-        a.flat[::m + 1] += nd.lam2 * f[:, 1]
-        jw = dgesv(a, nd.unit)[2]
-        # rows w, alpha' (1 - t), w_t, c sin b (1 - t), each times the quadrature weight and
-        # the length (what the variational integral below needs)
-        scal = np.empty((4, m))
-        np.multiply(jw, nd.qw, out=scal[0])
-        np.multiply(f[:, 3], nd.one_t_qw, out=scal[1])
-        np.matmul(nd.dqw, jw, out=scal[2])
-        np.multiply(f[:, 2], nd.c_one_t_qw, out=scal[3])
-        jw0, jt0 = float(jw[0]), float(nd.d[0] @ jw)
-        tau_eff = pl.tau_eff
-        d_input = jw0 - tau_eff * jt0 / length     # d input / d a_L = w(s_c) - tau_eff w'(s_c)
-        # input = a(s_c) - tau_eff a'(s_c), a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda):
-        # at fixed a_L it moves with lambda and tau_eff.
-        k_in = lay0.c * float(f[0, 2]) * tau_eff
-        dal = [1.0 / d_input] + [(rate0 * (lenq[n] + pl.taueff_d[n]) + k_in * lenq[n]) / d_input for n in (1, 2)]
-        # Tangents of u at the nodes (at fixed t, as the nodes ride with s_c and L):
-        # d alpha = w d a_L - alpha' (1 - t) d length, d alpha' = w' d a_L / length + c sin b (1 - t) d length,
-        # d u = d alpha d u/d alpha + d alpha' w3 + (d length / length) u (A holds length G(u)).
-        coef = np.array([dal[0], 0.0, dal[0] / length, 0.0, dal[1], -lenq[1], dal[1] / length, lenq[1],
-                         dal[2], -lenq[2], dal[2] / length, lenq[2]]).reshape(3, 4)
-        dalpha = coef[:, :2] @ scal[:2]
-        drate = coef[:, 2:] @ scal[2:]
-        du = dalpha[..., None] * (f[:, 1:3] @ nd.w_cs)
-        du += drate[..., None] * nd.w3
-        if pl.moves_length:
-            du += pl.lenq_over_len[:, None, None] * (keep['u'] * nd.qw[:, None])
-        # The end frame's tangent, right-trivialised in the piece's start frame, is the
-        # variational integral  int_0^1 Ad_T(t) (length du + d length u, d length e_z) dt
-        # (T(t) the frame relative to the start), by the quadrature of the same nodes.
+        at = nd.tmpl_t.copy()
+        at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
+        a = nd.a_tmpl.copy()
+        a[:, 0] = dgesv(at.T, nd.unit, overwrite_a=1)[2]
+        np.matmul(nd.d_len, a[:, 0], out=a[:, 1])
+        np.multiply(f[:, 3], nd.one_t, out=a[:, 2])
+        jw0, jt0, sin_b0 = a[0, :2].tolist() + [float(f[0, 2])]
+        # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
+        # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
+        # lambda and tau_eff.
+        d_input = jw0 - pl.tau_eff * jt0
+        k_in = lay0.c * pl.tau_eff * sin_b0
+        dal = [1.0 / d_input, (rate0 * (lenq[1] + pl.taueff_d[1]) + k_in * lenq[1]) / d_input,
+               (rate0 * (lenq[2] + pl.taueff_d[2]) + k_in * lenq[2]) / d_input]
+        c_sin = lay0.c * sin_b0
+        dalpha0 = [dal[0] * jw0, dal[1] * jw0 - lenq[1] * rate0, dal[2] * jw0 - lenq[2] * rate0]
+        drate0 = [dal[0] * jt0, dal[1] * jt0 + lenq[1] * c_sin, dal[2] * jt0 + lenq[2] * c_sin]
+        # The curved piece's two rows (see _Nodes)
         frames = keep['frames']
-        mono = frames[:, :4] @ _QSEL
-        rot_t = ((mono[:, :10] * mono[:, 10:]) @ _Q2RT).reshape(m, 3, 3)          # R^T at the nodes
-        kern = np.empty((m, 3, 6))                                                 # (R | skew(p) R)^T
-        kern[:, :, :3] = rot_t
-        np.matmul(rot_t, np.swapaxes((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), 1, 2), out=kern[:, :, 3:])
-        np.matmul(du.reshape(3, 3 * m), kern.reshape(3 * m, 6), out=gam[pl.row_curved])
-        if pl.moves_length:
-            gam[pl.row_curved, :, 3:] += pl.lenq_over_len[:, None] * frames[-1, 4:7]
-        sin_b0 = float(f[0, 2])
-        dalpha0 = [dal[q] * jw0 - lenq[q] * rate0 for q in range(3)]
-        drate0 = [dal[q] * jt0 / length + lenq[q] * lay0.c * sin_b0 for q in range(3)]
-        s_c = lay0.curved_piece.s0
-        curved_done = True
+        pr = ((frames[:, 4:8] * nd.qw)[:, :, None] * keep['rot'][:, None, :]).reshape(m, 36)
+        sums = pr.T @ (a[:, :, None] * f[:, None, :]).reshape(m, 20)
+        rows[0:2] = (sums.reshape(720) @ nd.rows_map).reshape(2, 6)
+        coef[0] = dal
+        if pl.base_row is not None:
+            coef[pl.base_row] = drate0
+            coef[pl.base_row] *= pl.base_turn
+            rows[pl.base_row] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+        if pl.zero_at_nodes is not None:
+            rows[pl.zero_rows] = (f[pl.zero_at_nodes].reshape(-1) @ pl.zero_block).reshape(-1, 6)
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == 0:
@@ -274,72 +365,69 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) 
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
                     dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
-        s_c = 0.0
-        curved_done = False
-    zero = []
-    for row, (kind, k0, piece, d_len, d_s0) in zip(pl.rows, pl.contrib):
-        if kind == 'zero':
-            # Zero length here: the identity, growing at d_len along its body twist (u, e_z).
-            if piece.kind == STRAIGHT:
-                a, r = alpha0 + rate0 * (piece.s0 - s_c), rate0
-            else:
-                a, r = alpha_end, 0.0    # beyond the overlap, or a curved piece of zero length at its end
-            ca, sa = math.cos(a), math.sin(a)
-            u = [w0 + w1 * ca + w2 * sa + w3 * r for w0, w1, w2, w3 in pl.w_rows[row][model_kind == 2]]
-            zero.extend([dl * u[0], dl * u[1], dl * u[2], 0.0, 0.0, dl] for dl in pl.d_len_lists[row])
-        elif not (kind == 'curved' and curved_done):
-            end = keep['ends'][k0]
-            end = end[:7].tolist()
-            np.matmul(_exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, np.array(dal),
-                                     np.array(dalpha0), np.array(drate0), pl.scq, d_len, d_s0),
-                      _trivialise(end[:4], end[4:]), out=gam[row])
-    if zero:
-        gam[pl.zero_rows] = np.array(zero).reshape(-1, 3, 6)
-    # Spatial twists: (w, v) at the pose of the piece's start is (w, v) @ Ad^T, the solve
-    # having kept Ad^T of every piece's start pose; then the tip's velocity v + w x p_tip.
-    spatial = (gam @ keep['adt'][pl.order]).sum(axis=0)      # (3, 6)
-    if lay0.outer_transmission:
-        spatial[:, 2] += (-lay0.outer_transmission * lay0.share) * np.array(drate0)   # the base's Rz(theta0)
-    tip = (spatial @ keep['tip_map']).T                   # rows x y z wx wy wz
-    tip.flags.writeable = False
+    if pl.zero and (not pl.magnus or pl.zero_at_nodes is None):
+        feats = []
+        for straight, s0 in pl.zero:
+            # beyond the overlap, or a curved piece of zero length at its end: alpha_end
+            a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
+            feats.append((1.0, math.cos(a_z), math.sin(a_z), r))
+        rows[pl.zero_rows] = (pl.zero_map @ np.array(feats)[:, :, None])[:, :, 0]
+    if pl.exact:
+        rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
+    # Each row to the tip's rows through the pose at its frame (_frame_map)
+    starts = keep['starts']
+    n = starts.shape[0]
+    mono = starts[:, :4] @ QUAT_MONOMIALS
+    phi = ((mono[:, :10] * mono[:, 10:])[:, :, None] * ((starts[-1, 4:8] + _E3) - starts[:, 4:8])[:, None, :])
+    tip = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240) @ _FRAME_MAP).T @ coef
+    tip.flags.writeable = False                           # rows x y z wx wy wz, columns per direction
     dal = np.array(dal)
     dal.flags.writeable = False
     return Jacobian(tip[:, :2], tip[:, ::2], dal[:2], dal[::2], pl.one_sided)
 
 
-def _trivialise(q, p):
-    """(7, 6) T: [dq, dp] @ T = (w, v) = (d T) T^-1 at the pose (q, p):
-    w = 2 vec(dq (x) conj q), v = dp - w x p."""
-    x, y, z, w = q
-    px, py, pz = p
-    m = (2 * w, 2 * z, -2 * y, -2 * z, 2 * w, 2 * x, 2 * y, -2 * x, 2 * w, -2 * x, -2 * y, -2 * z)
-    out = _TRIV.copy()
-    # rows of w @ skew(p)^T = p x w: (py w2 - pz w1, pz w0 - px w2, px w1 - py w0)
-    out.flat[_TRIV_IDX] = m + tuple(v for i in range(4) for v in (
-        py * m[3 * i + 2] - pz * m[3 * i + 1], pz * m[3 * i] - px * m[3 * i + 2], px * m[3 * i + 1] - py * m[3 * i]))
+def _exact_rows(pl: _Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:
+    """(3 E, 6): the body twists (w, v) of every exact piece's end-pose tangent along the three
+    directions, right-trivialised in the piece's start frame, from its closed form at a complex
+    perturbation of the inputs (twist a, rate r, length)."""
+    both = pl.ex_p @ np.array([[alpha0, *dalpha0], [rate0, *drate0], [alpha_end, *dal]])   # (E, 4)
+    a = both[:, :1] + 1j * _EPS * (both[:, 1:] + rate0 * pl.ex_dsm)                      # (E, 3)
+    r = pl.ex_st * (rate0 + 1j * _EPS * np.array(drate0))
+    feats = np.empty(a.shape + (4,), dtype=complex)
+    feats[:, :, 0] = 1.0
+    np.cos(a, out=feats[:, :, 1])
+    np.sin(a, out=feats[:, :, 2])
+    feats[:, :, 3] = r
+    u = feats @ pl.ex_wt                                                                   # (E, 3, 3)
+    if pl.ex_turning is not None:
+        u[:, :, 2] += r * pl.ex_turning
+    u = u.reshape(-1, 3)
+    # The closed form of a piece of constant u (turned frame): q = (sin(th/2) n, cos(th/2)),
+    # p = c2 n x e_z + c3 n x (n x e_z) + length e_z, c2 = (1 - cos th)/|u|,
+    # c3 = length - sin(th)/|u|, th = length |u| (u = 0 through |u| = 1e-150).
+    norm = np.sqrt((u * u).sum(axis=1) + 1e-300)
+    half = pl.ex_half_length * norm
+    sh, ch = np.sin(half), np.cos(half)
+    sn = sh / norm
+    n = u / norm[:, None]
+    q = np.empty((u.shape[0], 4), dtype=complex)
+    np.multiply(u, sn[:, None], out=q[:, :3])
+    q[:, 3] = ch
+    c2 = 2.0 * sh * sn
+    c3 = pl.ex_length - 2.0 * sn * ch
+    p = n * (c3 * n[:, 2])[:, None]
+    p[:, 0] += c2 * n[:, 1]
+    p[:, 1] -= c2 * n[:, 0]
+    p[:, 2] += pl.ex_length - c3
+    if pl.ex_turning is not None:     # followed by Rz(-r length): q (x) (0, 0, sin g, cos g)
+        g = -0.5 * r.reshape(-1) * pl.ex_length
+        q = q * np.cos(g)[:, None] + q[:, [1, 0, 3, 2]] * (np.sin(g)[:, None] * np.array([1.0, -1.0, 1.0, -1.0]))
+    q0, p0 = q.real, p.real
+    out = np.empty((u.shape[0], 6))
+    omega = out[:, :3]
+    np.matmul((q.imag[:, :, None] * q0[:, None, :]).reshape(-1, 16), _OMEGA, out=omega)
+    omega *= 1.0 / _EPS
+    # v = dp - w x p = dp + p x w
+    np.matmul((p0[:, :, None] * omega[:, None, :]).reshape(-1, 9), _CROSS, out=out[:, 3:])
+    out[:, 3:] += p.imag * (1.0 / _EPS)
     return out
-
-
-_TRIV = np.zeros((7, 6))
-_TRIV[4:, 3:] = np.eye(3)
-_TRIV_IDX = np.array([6 * r + c for r in range(4) for c in range(3)] + [6 * r + 3 + c for r in range(4) for c in range(3)])
-
-
-def _exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, dal, da0, dr0, dsc, d_len, d_s0):
-    """[dq, dp] (3, 7) of an exact piece's end pose along the three directions, from its
-    closed form at a complex perturbation of the inputs."""
-    w = piece.w[0 if model_kind != 2 else 1]
-    turning = piece.turns and piece.kind == STRAIGHT
-    if piece.kind == STRAIGHT:
-        a = alpha0 + rate0 * (piece.s0 - s_c) + 1j * _EPS * (da0 + dr0 * (piece.s0 - s_c) + rate0 * (d_s0 - dsc))
-        r = rate0 + 1j * _EPS * dr0
-    else:
-        a = alpha_end + 1j * _EPS * dal
-        r = np.zeros(3, dtype=complex)
-    f = np.stack([np.ones(3, dtype=complex), np.cos(a), np.sin(a), r], -1)
-    u = f @ w.T
-    if turning:
-        u[:, 2] += r
-    length = piece.length + 1j * _EPS * d_len
-    q, p = _exact_end(u, r if turning else np.zeros(3), length)
-    return np.concatenate([q.imag, p.imag], 1) / _EPS

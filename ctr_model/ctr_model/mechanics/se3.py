@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-__all__ = ['SKEW', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices', 'prefix_products_inplace',
+__all__ = ['SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
+           'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices', 'prefix_products_inplace',
            'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
 
 # [w]x as a linear map of w: skew(w) = (w @ SKEW).reshape(3, 3)
@@ -23,6 +24,25 @@ for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0
     SKEW[_k, 3 * _i + _j] = _sign
 SKEW.flags.writeable = False
 ONES4 = np.ones(4)
+
+# Rotation matrices from quaternions (x, y, z, w) by monomials: with mono = q @ QUAT_MONOMIALS,
+# (mono[:, :10] * mono[:, 10:]) @ ROTATION_OF_MONOMIALS is R row-major (|q|^2 R for q not unit):
+# R = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x.
+_QI = (0, 0, 0, 0, 1, 1, 1, 2, 2, 3)
+_QJ = (0, 1, 2, 3, 1, 2, 3, 2, 3, 3)
+QUAT_MONOMIALS = np.zeros((4, 20))
+QUAT_MONOMIALS[_QI, np.arange(10)] = 1.0
+QUAT_MONOMIALS[_QJ, 10 + np.arange(10)] = 1.0
+ROTATION_OF_MONOMIALS = np.zeros((10, 9))
+for _n, _terms in enumerate(([(0, 1), (4, -1), (8, -1)], [(1, 2), (3, 2)], [(2, 2), (6, 2)], [(5, -2), (7, 2)],
+                             [(0, -1), (4, 1), (8, -1)], [(5, 2), (7, 2)], [(2, 2), (6, -2)],
+                             [(0, -1), (4, -1), (8, 1)], [(1, -2), (3, 2)], [(0, 1), (4, 1), (8, 1)])):
+    for _e, _c in _terms:   # monomial q_i q_j (i <= j) -> entry e of R
+        ROTATION_OF_MONOMIALS[_n, _e] = _c
+ROTATION_OF_MONOMIALS_T = ROTATION_OF_MONOMIALS.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
+TANGENT_OF_MONOMIALS = ROTATION_OF_MONOMIALS[:, 2::3].copy()   # R e_z
+for _a in (QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, ROTATION_OF_MONOMIALS_T, TANGENT_OF_MONOMIALS):
+    _a.flags.writeable = False
 
 
 # --- 4 x 4 matrices (the Magnus chain) ---------------------------------------------------

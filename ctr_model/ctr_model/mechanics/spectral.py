@@ -20,23 +20,14 @@ from scipy.special import ellipj
 
 from .chebyshev import cheb_nodes, diff_matrix, integration_matrix
 from .pieces import Layout
+from .se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
 from .twist import TWO_PI
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
 
 # z = [Re a, Im a, Re b, Im b] (the first row (a, b) of the SU(2) matrix) -> q = (x, y, z, w)
 Z2Q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
-# monomials of z for R e_z = (-2 Re(ab), 2 Im(ab), |a|^2 - |b|^2)
-_ZSEL = np.zeros((4, 16))
-for _n, (_i, _j) in enumerate(((0, 2), (1, 3), (0, 3), (1, 2), (0, 0), (1, 1), (2, 2), (3, 3))):
-    _ZSEL[_i, _n] = 1.0
-    _ZSEL[_j, 8 + _n] = 1.0
-_ZTAN = np.zeros((8, 3))
-_ZTAN[0, 0], _ZTAN[1, 0] = -2.0, 2.0          # -2 (ar br - ai bi)
-_ZTAN[2, 1], _ZTAN[3, 1] = 2.0, 2.0           # 2 (ar bi + ai br)
-_ZTAN[4:8, 2] = (1.0, 1.0, -1.0, -1.0)
-for _a in (Z2Q, _ZSEL, _ZTAN):
-    _a.flags.writeable = False
+Z2Q.flags.writeable = False
 
 
 def node_twist(lay: Layout, m: int, a_distal: float):
@@ -132,23 +123,28 @@ def collocation(lay: Layout, m: int) -> Collocation:
     return Collocation(lay, m)
 
 
-def collocate(co: Collocation, u):
+def collocate(co: Collocation, u, rotations: bool = False):
     """The frames at the m nodes, relative to the piece's start, for u (m, 3) at the nodes.
 
-    Returns frames (m, 8): rows [q, p, 1]; and the solve's y (2m,) complex with its LU
-    factors (lu, piv) and z (m, 4) = [Re a, Im a, Re b, Im b] per node.
+    Returns frames (m, 8): rows [q, p, 1]; the rotation matrices there (m, 9) row-major if
+    ``rotations`` (else None); and the solve's y (2m,) complex with its LU factors (lu, piv).
     """
     m = co.m
     at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
     at.ravel()[co.idx_t] = co.base + (u[1:] @ co.gmap).ravel()
     lu, piv, y, _ = zgesv(at.T, co.rhs, overwrite_a=1)
-    z = y.view(float).reshape(m, 4)
-    zz = z @ _ZSEL
     frames = np.empty((m, 8))
-    np.matmul(z, Z2Q, out=frames[:, :4])
-    np.matmul(co.integ, (zz[:, :8] * zz[:, 8:]) @ _ZTAN, out=frames[:, 4:7])
+    np.matmul(y.view(float).reshape(m, 4), Z2Q, out=frames[:, :4])
+    mono = frames[:, :4] @ QUAT_MONOMIALS
+    mono = mono[:, :10] * mono[:, 10:]
+    if rotations:
+        rot = mono @ ROTATION_OF_MONOMIALS
+        tangent = rot[:, 2::3]
+    else:
+        rot, tangent = None, mono @ TANGENT_OF_MONOMIALS
+    np.matmul(co.integ, tangent, out=frames[:, 4:7])
     frames[:, 7] = 1.0
-    return frames, y, lu, piv, z
+    return frames, rot, y, lu, piv
 
 
 def collocate_batch(lay: Layout, m: int, u):
@@ -160,6 +156,6 @@ def collocate_batch(lay: Layout, m: int, u):
     a = np.broadcast_to(co.a0, (b, n2, n2)).copy()
     a.reshape(b, -1)[:, co.idx] = co.base + (u[:, 1:] @ co.gmap).reshape(b, -1)
     y = np.linalg.solve(a, np.broadcast_to(co.rhs, (b, n2))[..., None])[..., 0]
-    z = y.view(float).reshape(b, m, 4)        # Re a, Im a, Re b, Im b per node
-    zz = z @ _ZSEL
-    return z @ Z2Q, co.integ @ ((zz[..., :8] * zz[..., 8:]) @ _ZTAN)
+    q = y.view(float).reshape(b, m, 4) @ Z2Q   # from Re a, Im a, Re b, Im b per node
+    mono = q @ QUAT_MONOMIALS
+    return q, co.integ @ ((mono[..., :10] * mono[..., 10:]) @ TANGENT_OF_MONOMIALS)
