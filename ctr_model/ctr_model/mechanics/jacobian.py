@@ -41,7 +41,7 @@ import numpy as np
 from scipy.linalg.lapack import dgesv
 
 from .chebyshev import cheb_nodes, diff_matrix
-from .pieces import CURVED, DISTAL, STRAIGHT, Layout, layout
+from .pieces import CURVED, STRAIGHT, Layout, layout
 from .se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS_T, SKEW
 from .spectral import collocation
 
@@ -122,11 +122,11 @@ def _frame_map() -> np.ndarray:
     rt = ROTATION_OF_MONOMIALS_T.reshape(10, 3, 3)
     skew = SKEW.reshape(3, 3, 3)                      # skew[c] = [e_c]x
     big = np.zeros((6, 10, 4, 6))
-    for l in range(10):
-        big[3:, l, 3, :3] += rt[l]                    # v -> tip velocity: R^T
-        big[:3, l, 3, 3:] += rt[l]                    # w -> angular velocity: R^T
+    for n in range(10):
+        big[3:, n, 3, :3] += rt[n]                    # v -> tip velocity: R^T
+        big[:3, n, 3, 3:] += rt[n]                    # w -> angular velocity: R^T
         for c in range(3):
-            big[:3, l, c, :3] += rt[l] @ skew[c]      # w -> tip velocity: R^T [d]x
+            big[:3, n, c, :3] += rt[n] @ skew[c]      # w -> tip velocity: R^T [d]x
     big = big.reshape(240, 6)
     big.flags.writeable = False
     return big
@@ -144,9 +144,10 @@ class _Plan:
     Directions: 0 rotation, 1 translation extending (side d + 0), 2 translation
     retracting (side d - 0). Pieces of positive length are the solve's, shared by both
     sides (their ends moving at the side's rates); pieces of zero length belong to one side
-    and sit at the start of the solve's piece k0. Rows, in order: the curved piece's two
-    (per d a_L, per d length), the base's turn, the zero-length pieces' one each, the exact
-    pieces' three each (one per direction).
+    and sit at the start of the solve's piece k0. On a curved overlap its two rows (per
+    d a_L, per d length) and those of the zero-length pieces at its ends are sums over its
+    nodes in its start frame (_Nodes); the other rows (zero-length pieces elsewhere, the
+    exact pieces' three each, one per direction) go through their frame one by one.
     """
 
     def __init__(self, lay0: Layout, plus: Layout, minus: Layout, model_kind: int):
@@ -183,40 +184,30 @@ class _Plan:
         self.s_c = cp.s0 if self.magnus else 0.0
         self.tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
         self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
+        self.node_zero = []                 # (node 0 or 1 (= m - 1), piece, d_len)
+        rest = zero
+        if self.magnus:
+            self.kc = next(k0 for k0, (piece, _, _) in shared.items() if piece.kind == CURVED)
+            self.curved_last = self.kc == len(lay0.pieces) - 1
+            self.kc_identity = self.kc == 0 and lay0.outer_transmission == 0.0
+            rest = []
+            for k0, piece, d_len in zero:
+                if piece.kind == STRAIGHT and k0 == self.kc and abs(piece.s0 - cp.s0) <= 1e-12:
+                    self.node_zero.append((0, piece.w[wi], d_len))
+                elif piece.kind != STRAIGHT and k0 == self.kc + 1 and abs(piece.s0 - cp.s1) <= 1e-12:
+                    self.node_zero.append((1, piece.w[wi], d_len))
+                else:
+                    rest.append((k0, piece, d_len))
         frames, coef = [], []
-        if self.magnus:   # the curved piece: per d a_L (coefficient per solve) and per d length
-            kc = next(k0 for k0, (piece, _, _) in shared.items() if piece.kind == CURVED)
-            frames += [kc, kc]
-            coef += [np.zeros(3), lenq]
-        self.base_row = len(frames) if (self.magnus and self.base_turn) else None
-        if self.base_row is not None:   # coefficient d theta0, per solve
-            frames.append(0)
-            coef.append(np.zeros(3))
-        # zero-length pieces: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the piece
-        self.zero_rows = slice(len(frames), len(frames) + len(zero))
-        self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in zero]
-        self.zero_map = np.zeros((len(zero), 6, 4))
-        for z, (k0, piece, d_len) in enumerate(zero):
+        # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the piece
+        self.zero_rows = slice(0, len(rest))
+        self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
+        self.zero_map = np.zeros((len(rest), 6, 4))
+        for z, (k0, piece, d_len) in enumerate(rest):
             self.zero_map[z, :3] = piece.w[wi]
             self.zero_map[z, 5, 0] = 1.0
             frames.append(k0)
             coef.append(d_len)
-        self.zero_at_nodes = None
-        if self.magnus and zero:
-            # At the curved piece's ends (all of them in practice) the twist there is the
-            # node's: [1, cos a, sin a, alpha'] = rot(pi - phase) [1, cos b, sin b, alpha'].
-            nodes = []
-            for straight, s0 in self.zero:
-                nodes.append(0 if (straight and abs(s0 - self.s_c) <= 1e-12) else (-1 if not straight else None))
-            if None not in nodes:
-                self.zero_at_nodes = np.array(nodes)
-                psi = math.pi - lay0.phase
-                rot = np.eye(4)
-                rot[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
-                block = np.zeros((4 * len(zero), 6 * len(zero)))
-                for z in range(len(zero)):
-                    block[4 * z:4 * z + 4, 6 * z:6 * z + 6] = (self.zero_map[z] @ rot).T
-                self.zero_block = block
         # exact pieces: three rows each (one per direction), from the complex step
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
@@ -240,8 +231,11 @@ class _Plan:
             for k0, *_ in exact:
                 frames += [k0] * 3
                 coef += list(np.eye(3))
+        self.general = len(frames) > 0
         self.frames = np.array(frames, dtype=int)
         self.coef = np.array(coef).reshape(-1, 3)
+        self.phase = lay0.phase
+        self.c = lay0.c
         self.nodes = {}
         for value in vars(self).values():
             if isinstance(value, np.ndarray):
@@ -249,17 +243,20 @@ class _Plan:
 
 
 class _Nodes:
-    """Per layout, node count and model: the Jacobi field's collocation and the constant map
-    of the curved piece's variational integral.
+    """Per plan and node count: the Jacobi field's collocation and the constant maps of the
+    sums over the curved piece's nodes, in its start frame and relative to the tip.
 
-    The integral is the sum over the nodes of qw_j Ad_T_j (xi_j, 0) with xi per d a_L
-    (w du/d alpha + w' w3) and per d length (-alpha' (1 - t) du/d alpha + c sin b (1 - t) w3
-    + u / length), plus the moving end's int R e_z / length. Each xi_j is a constant map of
-    the products a_j (x) f_j, a = [w, w', (1 - t) alpha', 1 - t, 1], f = [1, cos b, sin b,
-    alpha'], so the whole integral is (sum_j (qw [p, 1] (x) R)_j (x) (a (x) f)_j) @ rows_map.
+    The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, 0)
+    with xi per d a_L (w du/d alpha + w' w3) and per d length (-alpha' (1 - t) du/d alpha +
+    c sin b (1 - t) w3 + u / length), plus the moving end's int R e_z / length. Each xi_j is
+    a constant map of the products a_j (x) f_j, a = [w, w', (1 - t) alpha', 1 - t, 1],
+    f = [1, cos b, sin b, alpha'], so with P_j = [p_j - rho, 1] (rho: the tip in the piece's
+    start frame) the tip's rows (velocity, angular velocity) in that frame are
+    (sum_j (P (x) R)_j (x) qw_j (a (x) f)_j) @ rows_map. A zero-length piece at an end of the
+    piece (node 0 or m - 1) is the point value there: ((P (x) R)_j (x) f_j) @ zero_map.
     """
 
-    def __init__(self, lay: Layout, m: int, model_kind: int):
+    def __init__(self, lay: Layout, m: int, pl: _Plan):
         t, wts = cheb_nodes(m)
         d = diff_matrix(t, wts)
         # w_tt = -lambda^2 cos(b) w at the inner nodes, w_t(1) = 0 (row 0) and w(1) = 1 (row m-1)
@@ -279,27 +276,46 @@ class _Nodes:
         self.a_tmpl = np.zeros((m, 5))
         self.a_tmpl[:, 3] = 1.0 - t
         self.a_tmpl[:, 4] = 1.0
-        self.qw = co.integ[-1][:, None]                  # quadrature weights (times the length)
-        w_u = co.w_u[model_kind]                          # u = f @ w_u
+        qw = co.integ[-1]                                 # quadrature weights (times the length)
+        self.qw = qw[:, None]
+        w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
         du = np.zeros((5, 4, 3, 2))                       # xi = (a (x) f) @ du, per row
         du[0, 1, :, 0], du[0, 2, :, 0] = w_u[2], -w_u[1]  # w d u/d alpha, d u/d alpha = cos b w_u2 - sin b w_u1
         du[1, 0, :, 0] = w_u[3]                           # w' w3
         du[2, 1, :, 1], du[2, 2, :, 1] = -w_u[2], w_u[1]  # -(1 - t) alpha' d u/d alpha
         du[3, 2, :, 1] = lay.c * w_u[3]                   # c (1 - t) sin b w3
         du[4, :, :, 1] = w_u / length                     # u / length
-        # rows_map: (qw [p, 1] (x) R) index (a, b, c) (4 x 3 x 3) and a (x) f index (k, k') (5 x 4)
-        # to the rows [w (3), v (3)] per d a_L, per d length.
+        xi = du.transpose(2, 0, 1, 3)                     # (c, k, k', row)
+        # (P (x) R) index (a, b, c) (4 x 3 x 3) and a (x) f index (k, k') (5 x 4) to the rows
+        # [velocity (3), w (3)] per d a_L, per d length
         big = np.zeros((4, 3, 3, 5, 4, 2, 6))
         for b in range(3):
-            big[3, b, :, :, :, :, b] += du.transpose(2, 0, 1, 3)          # w = sum qw R xi
-            for o, a, bb, s in _LEVI:                                      # v = sum qw p x R xi
+            big[3, b, :, :, :, :, 3 + b] += xi                              # w = sum qw R xi
+            for o, a, bb, sgn in _LEVI:                                     # v = sum qw (p - rho) x R xi
                 if bb == b:
-                    big[a, b, :, :, :, :, 3 + o] += s * du.transpose(2, 0, 1, 3)
-            big[3, b, 2, 4, 0, 1, 3 + b] += 1.0 / length                    # d length int R e_z
+                    big[a, b, :, :, :, :, o] += sgn * xi
+            big[3, b, 2, 4, 0, 1, b] += 1.0 / length                        # d length int R e_z
         self.rows_map = big.reshape(720, 12)
-        for arr in (self.tmpl_t, self.diag, self.unit, self.d_len, self.one_t, self.a_tmpl, self.qw,
-                    self.rows_map):
-            arr.flags.writeable = False
+        # zero-length pieces at the ends: twist (u, e_z) d_len, u = W rot(pi - phase) f_j there
+        self.zero_map = None
+        if pl.node_zero:
+            psi = math.pi - pl.phase
+            turn = np.eye(4)
+            turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
+            zmap = np.zeros((2, 4, 3, 3, 4, 6, 3))
+            for node, w, d_len in pl.node_zero:
+                wf = (w @ turn)[:, :, None] * d_len                      # (c, k, direction)
+                for b in range(3):
+                    zmap[node, 3, b, :, :, 3 + b, :] += wf                          # w = R u
+                    zmap[node, 3, b, 2, 0, b, :] += d_len                           # v: R e_z (f_0 = 1)
+                    for o, a, bb, sgn in _LEVI:                                     # v: (p - rho) x R u
+                        if bb == b:
+                            zmap[node, a, b, :, :, o, :] += sgn * wf
+            self.zero_map = zmap.reshape(288, 18)
+            self.ends = np.array([0, m - 1])
+        for arr in vars(self).values():
+            if isinstance(arr, np.ndarray):
+                arr.flags.writeable = False
 
 
 def _plan(lay0: Layout, tubes, d: float, model_kind: int) -> _Plan:
@@ -312,19 +328,25 @@ def _plan(lay0: Layout, tubes, d: float, model_kind: int) -> _Plan:
     return pl
 
 
+def _rotation(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
     """The Jacobian at a solved input; keep: what centerline() kept of the solve on the
     layout lay0 of these tubes at this translation."""
     pl = _plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
     lenq = pl.lenq
-    rows = np.empty((len(pl.frames), 6))
-    coef = pl.coef.copy()
+    starts = keep['starts']
     if pl.magnus:
-        m, f = keep['m'], keep['f']
+        m, f, frames = keep['m'], keep['f'], keep['frames']
         nd = pl.nodes.get(m)
         if nd is None:
-            nd = pl.nodes[m] = _Nodes(lay0, m, model_kind)
+            nd = pl.nodes[m] = _Nodes(lay0, m, pl)
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
         at = nd.tmpl_t.copy()
         at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
@@ -337,24 +359,29 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
         # lambda and tau_eff.
         d_input = jw0 - pl.tau_eff * jt0
-        k_in = lay0.c * pl.tau_eff * sin_b0
+        k_in = pl.c * pl.tau_eff * sin_b0
         dal = [1.0 / d_input, (rate0 * (lenq[1] + pl.taueff_d[1]) + k_in * lenq[1]) / d_input,
                (rate0 * (lenq[2] + pl.taueff_d[2]) + k_in * lenq[2]) / d_input]
-        c_sin = lay0.c * sin_b0
+        c_sin = pl.c * sin_b0
         dalpha0 = [dal[0] * jw0, dal[1] * jw0 - lenq[1] * rate0, dal[2] * jw0 - lenq[2] * rate0]
         drate0 = [dal[0] * jt0, dal[1] * jt0 + lenq[1] * c_sin, dal[2] * jt0 + lenq[2] * c_sin]
-        # The curved piece's two rows (see _Nodes)
-        frames = keep['frames']
-        pr = ((frames[:, 4:8] * nd.qw)[:, :, None] * keep['rot'][:, None, :]).reshape(m, 36)
-        sums = pr.T @ (a[:, :, None] * f[:, None, :]).reshape(m, 20)
-        rows[0:2] = (sums.reshape(720) @ nd.rows_map).reshape(2, 6)
-        coef[0] = dal
-        if pl.base_row is not None:
-            coef[pl.base_row] = drate0
-            coef[pl.base_row] *= pl.base_turn
-            rows[pl.base_row] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
-        if pl.zero_at_nodes is not None:
-            rows[pl.zero_rows] = (f[pl.zero_at_nodes].reshape(-1) @ pl.zero_block).reshape(-1, 6)
+        # The sums over the curved piece's nodes, in its start frame relative to the tip (rho)
+        if pl.kc_identity:
+            rot = None
+            rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - _E3
+        else:
+            rot = _rotation(starts[pl.kc, :4].tolist())
+            rho = np.append((starts[-1, 4:7] - starts[pl.kc, 4:7]) @ rot, 0.0)
+        pr = ((frames[:, 4:8] - rho)[:, :, None] * keep['rot'][:, None, :]).reshape(m, 36)   # [p - rho, 1] (x) R
+        rows = (pr.T @ ((a * nd.qw)[:, :, None] * f[:, None, :]).reshape(m, 20)).reshape(720) @ nd.rows_map
+        tip = rows.reshape(2, 6).T @ np.array([dal, lenq])
+        if nd.zero_map is not None:
+            tip += ((pr[nd.ends][:, :, None] * f[nd.ends][:, None, :]).reshape(288) @ nd.zero_map).reshape(6, 3)
+        if rot is not None:
+            tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
+        if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
+            px, py = starts[-1, 4:6].tolist()
+            tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == 0:
@@ -365,21 +392,25 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
                     dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
-    if pl.zero and (not pl.magnus or pl.zero_at_nodes is None):
-        feats = []
-        for straight, s0 in pl.zero:
-            # beyond the overlap, or a curved piece of zero length at its end: alpha_end
-            a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
-            feats.append((1.0, math.cos(a_z), math.sin(a_z), r))
-        rows[pl.zero_rows] = (pl.zero_map @ np.array(feats)[:, :, None])[:, :, 0]
-    if pl.exact:
-        rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
-    # Each row to the tip's rows through the pose at its frame (_frame_map)
-    starts = keep['starts']
-    n = starts.shape[0]
-    mono = starts[:, :4] @ QUAT_MONOMIALS
-    phi = ((mono[:, :10] * mono[:, 10:])[:, :, None] * ((starts[-1, 4:8] + _E3) - starts[:, 4:8])[:, None, :])
-    tip = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240) @ _FRAME_MAP).T @ coef
+        tip = None
+    if pl.general:
+        rows = np.empty((len(pl.frames), 6))
+        if pl.zero:
+            feats = []
+            for straight, s0 in pl.zero:
+                # beyond the overlap, or a curved piece of zero length at its end: alpha_end
+                a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
+                feats.append((1.0, math.cos(a_z), math.sin(a_z), r))
+            rows[pl.zero_rows] = (pl.zero_map @ np.array(feats)[:, :, None])[:, :, 0]
+        if pl.exact:
+            rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
+        # each row to the tip's rows through the pose at its frame (_FRAME_MAP)
+        n = starts.shape[0]
+        mono = starts[:, :4] @ QUAT_MONOMIALS
+        phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * ((starts[-1, 4:8] + _E3) - starts[:, 4:8])[:, None, :]
+        general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
+                   @ _FRAME_MAP).T @ pl.coef
+        tip = general if tip is None else tip + general
     tip.flags.writeable = False                           # rows x y z wx wy wz, columns per direction
     dal = np.array(dal)
     dal.flags.writeable = False
