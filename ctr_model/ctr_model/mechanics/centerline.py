@@ -121,8 +121,8 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
-    pieces' starts and the tip (starts, rows [q, p, 1]) and, on a curved overlap, the
-    twist, curvature, frames and rotations at its nodes.
+    pieces' starts and the tip (starts, rows [q, p, 1]; None when the curved piece is the
+    whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes.
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     rate0 = 0.0
@@ -144,25 +144,26 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         s_c = lay.curved_start
         profile = sp.profile @ prof_in
         if keep is not None:
-            keep.update(m=m, f=f, u=u_nodes, frames=frames, rot=rot)
+            keep['m'], keep['f'], keep['frames'], keep['rot'] = m, f, frames, rot
     else:
         sp = sample_plan(lay, samples, model_kind, 0)
         profile = np.full(samples, alpha)
     theta0 = -lay.outer_transmission * lay.share * rate0
     if keep is not None:
-        keep.update(rate0=rate0, alpha0=alpha0, alpha_end=alpha_end)
-        starts = keep['starts'] = np.empty((len(sp.pieces) + 1, 8))
-        starts[0] = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0), 0.0, 0.0, 0.0, 1.0)
+        keep['rate0'], keep['alpha0'], keep['alpha_end'] = rate0, alpha0, alpha_end
     if magnus and sp.single and theta0 == 0.0:   # the curved piece is the whole robot
         out = sp.pieces[0][2] @ frames
         if keep is not None:
-            starts[1] = frames[-1]
+            keep['starts'] = None     # the base (identity) and the tip, frames[-1]
         out = out[:-1]
         quat = out[:, :4]
         norm = np.sqrt((quat * quat) @ ONES4)
         norm = np.copysign(norm, quat[:, 3])   # w >= 0
         quat /= norm[:, None]
         return sp.s, profile, out[:, 4:7], quat
+    if keep is not None:
+        starts = keep['starts'] = np.empty((len(sp.pieces) + 1, 8))
+        starts[0] = (0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0), 0.0, 0.0, 0.0, 1.0)
     out = np.empty((samples, 8))
     pose = None if theta0 == 0.0 else pose_map((0.0, 0.0, math.sin(0.5 * theta0), math.cos(0.5 * theta0)),
                                                 (0.0, 0.0, 0.0))

@@ -134,6 +134,7 @@ def _frame_map() -> np.ndarray:
 
 _FRAME_MAP = _frame_map()
 _E3 = np.array([0.0, 0.0, 0.0, 1.0])
+_BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
 
 
 # --- per layout: what the directions do to the pieces -------------------------------------
@@ -243,17 +244,19 @@ class _Plan:
 
 
 class _Nodes:
-    """Per plan and node count: the Jacobi field's collocation and the constant maps of the
+    """Per plan and node count: the Jacobi field's collocation and the constant map of the
     sums over the curved piece's nodes, in its start frame and relative to the tip.
 
     The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, 0)
     with xi per d a_L (w du/d alpha + w' w3) and per d length (-alpha' (1 - t) du/d alpha +
     c sin b (1 - t) w3 + u / length), plus the moving end's int R e_z / length. Each xi_j is
     a constant map of the products a_j (x) f_j, a = [w, w', (1 - t) alpha', 1 - t, 1],
-    f = [1, cos b, sin b, alpha'], so with P_j = [p_j - rho, 1] (rho: the tip in the piece's
-    start frame) the tip's rows (velocity, angular velocity) in that frame are
-    (sum_j (P (x) R)_j (x) qw_j (a (x) f)_j) @ rows_map. A zero-length piece at an end of the
-    piece (node 0 or m - 1) is the point value there: ((P (x) R)_j (x) f_j) @ zero_map.
+    f = [1, cos b, sin b, alpha']. A zero-length piece at an end of the curved piece (node 0
+    or m - 1) adds its twist (u, e_z) there, u a constant map of f at that node. So with
+    P_j = [p_j - rho, 1] (rho: the tip in the piece's start frame) and the rows
+    g = [qw (a (x) f), f at node 0 (node 0 only), f at node m - 1 (node m - 1 only)] (28 x m),
+    (g @ (P (x) R)).ravel() @ sums_map gives the tip's rows (velocity, angular velocity) in
+    that frame: per d a_L (6), and the rest, coefficients included (6 x 3).
     """
 
     def __init__(self, lay: Layout, m: int, pl: _Plan):
@@ -273,11 +276,11 @@ class _Nodes:
         length = lay.curved_piece.length
         self.d_len = d / length                           # w' = d_len @ w (per m)
         self.one_t = 1.0 - t
-        self.a_tmpl = np.zeros((m, 5))
-        self.a_tmpl[:, 3] = 1.0 - t
-        self.a_tmpl[:, 4] = 1.0
-        qw = co.integ[-1]                                 # quadrature weights (times the length)
-        self.qw = qw[:, None]
+        self.a_tmpl = np.zeros((5, m))
+        self.a_tmpl[3] = 1.0 - t
+        self.a_tmpl[4] = 1.0
+        self.qw = co.integ[-1]                            # quadrature weights (times the length)
+        self.g_tmpl = np.zeros((28 if pl.node_zero else 20, m))
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
         du = np.zeros((5, 4, 3, 2))                       # xi = (a (x) f) @ du, per row
         du[0, 1, :, 0], du[0, 2, :, 0] = w_u[2], -w_u[1]  # w d u/d alpha, d u/d alpha = cos b w_u2 - sin b w_u1
@@ -285,34 +288,37 @@ class _Nodes:
         du[2, 1, :, 1], du[2, 2, :, 1] = -w_u[2], w_u[1]  # -(1 - t) alpha' d u/d alpha
         du[3, 2, :, 1] = lay.c * w_u[3]                   # c (1 - t) sin b w3
         du[4, :, :, 1] = w_u / length                     # u / length
-        xi = du.transpose(2, 0, 1, 3)                     # (c, k, k', row)
-        # (P (x) R) index (a, b, c) (4 x 3 x 3) and a (x) f index (k, k') (5 x 4) to the rows
-        # [velocity (3), w (3)] per d a_L, per d length
-        big = np.zeros((4, 3, 3, 5, 4, 2, 6))
+        # rows (g index) x (P (x) R index (a, b, c)) -> [velocity, w] per d a_L, per d length
+        big = np.zeros((28, 4, 3, 3, 2, 6))
+        for k in range(5):
+            for kk in range(4):
+                xi = du[k, kk]                                               # (c, row)
+                for b in range(3):
+                    big[4 * k + kk, 3, b, :, :, 3 + b] += xi                 # w = sum qw R xi
+                    for o, a, bb, sgn in _LEVI:                              # v = sum qw (p - rho) x R xi
+                        if bb == b:
+                            big[4 * k + kk, a, b, :, :, o] += sgn * xi
         for b in range(3):
-            big[3, b, :, :, :, :, 3 + b] += xi                              # w = sum qw R xi
-            for o, a, bb, sgn in _LEVI:                                     # v = sum qw (p - rho) x R xi
-                if bb == b:
-                    big[a, b, :, :, :, :, o] += sgn * xi
-            big[3, b, 2, 4, 0, 1, b] += 1.0 / length                        # d length int R e_z
-        self.rows_map = big.reshape(720, 12)
-        # zero-length pieces at the ends: twist (u, e_z) d_len, u = W rot(pi - phase) f_j there
-        self.zero_map = None
+            big[16, 3, b, 2, 1, b] += 1.0 / length                           # d length int R e_z
+        # the rest with its coefficients: d length (lenq per direction) and the end pieces' d_len
+        rest = np.einsum('rabcs,q->rabcsq', big[:, :, :, :, 1], np.asarray(pl.lenq))
         if pl.node_zero:
+            # zero-length pieces at the ends: twist (u, e_z) d_len, u = W rot(pi - phase) f_j there
             psi = math.pi - pl.phase
             turn = np.eye(4)
             turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
-            zmap = np.zeros((2, 4, 3, 3, 4, 6, 3))
             for node, w, d_len in pl.node_zero:
-                wf = (w @ turn)[:, :, None] * d_len                      # (c, k, direction)
+                wf = (w @ turn)[:, :, None] * d_len                          # (c, k', direction)
+                r0 = 20 + 4 * node
                 for b in range(3):
-                    zmap[node, 3, b, :, :, 3 + b, :] += wf                          # w = R u
-                    zmap[node, 3, b, 2, 0, b, :] += d_len                           # v: R e_z (f_0 = 1)
-                    for o, a, bb, sgn in _LEVI:                                     # v: (p - rho) x R u
+                    rest[r0:r0 + 4, 3, b, :, 3 + b, :] += wf.transpose(1, 0, 2)             # w = R u
+                    rest[r0, 3, b, 2, b, :] += d_len                                         # v: R e_z
+                    for o, a, bb, sgn in _LEVI:                                              # v: (p - rho) x R u
                         if bb == b:
-                            zmap[node, a, b, :, :, o, :] += sgn * wf
-            self.zero_map = zmap.reshape(288, 18)
-            self.ends = np.array([0, m - 1])
+                            rest[r0:r0 + 4, a, b, :, o, :] += sgn * wf.transpose(1, 0, 2)
+        n_g = self.g_tmpl.shape[0]
+        self.sums_map = np.concatenate([big[:n_g, :, :, :, 0].reshape(n_g * 36, 6),
+                                        rest[:n_g].reshape(n_g * 36, 18)], 1)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
@@ -338,10 +344,15 @@ def _rotation(q) -> np.ndarray:
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
     """The Jacobian at a solved input; keep: what centerline() kept of the solve on the
     layout lay0 of these tubes at this translation."""
-    pl = _plan(lay0, tubes, float(translation), model_kind)
+    plans = lay0.jacobian_plan
+    pl = plans.get(model_kind) if plans is not None else None
+    if pl is None:
+        pl = _plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
     lenq = pl.lenq
     starts = keep['starts']
+    if starts is None:   # the curved piece is the whole robot: the base and its end
+        starts = np.stack([_BASE, keep['frames'][-1]]) if (pl.general or pl.base_turn) else None
     if pl.magnus:
         m, f, frames = keep['m'], keep['f'], keep['frames']
         nd = pl.nodes.get(m)
@@ -351,10 +362,11 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         at = nd.tmpl_t.copy()
         at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
         a = nd.a_tmpl.copy()
-        a[:, 0] = dgesv(at.T, nd.unit, overwrite_a=1)[2]
-        np.matmul(nd.d_len, a[:, 0], out=a[:, 1])
-        np.multiply(f[:, 3], nd.one_t, out=a[:, 2])
-        jw0, jt0, sin_b0 = a[0, :2].tolist() + [float(f[0, 2])]
+        a[0] = dgesv(at.T, nd.unit, overwrite_a=1)[2]
+        np.matmul(nd.d_len, a[0], out=a[1])
+        np.multiply(f[:, 3], nd.one_t, out=a[2])
+        jw0, jt0 = a[:2, 0].tolist()
+        sin_b0 = float(f[0, 2])
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
         # lambda and tau_eff.
@@ -373,10 +385,14 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             rot = _rotation(starts[pl.kc, :4].tolist())
             rho = np.append((starts[-1, 4:7] - starts[pl.kc, 4:7]) @ rot, 0.0)
         pr = ((frames[:, 4:8] - rho)[:, :, None] * keep['rot'][:, None, :]).reshape(m, 36)   # [p - rho, 1] (x) R
-        rows = (pr.T @ ((a * nd.qw)[:, :, None] * f[:, None, :]).reshape(m, 20)).reshape(720) @ nd.rows_map
-        tip = rows.reshape(2, 6).T @ np.array([dal, lenq])
-        if nd.zero_map is not None:
-            tip += ((pr[nd.ends][:, :, None] * f[nd.ends][:, None, :]).reshape(288) @ nd.zero_map).reshape(6, 3)
+        g = nd.g_tmpl.copy()
+        np.multiply((a * nd.qw)[:, None, :], f.T[None, :, :], out=g[:20].reshape(5, 4, m))
+        if g.shape[0] > 20:
+            g[20:24, 0] = f[0]
+            g[24:28, -1] = f[-1]
+        sums = (g @ pr).reshape(-1) @ nd.sums_map
+        dal_arr = np.array(dal)
+        tip = sums[:6, None] * dal_arr + sums[6:].reshape(6, 3)
         if rot is not None:
             tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
@@ -412,7 +428,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
                    @ _FRAME_MAP).T @ pl.coef
         tip = general if tip is None else tip + general
     tip.flags.writeable = False                           # rows x y z wx wy wz, columns per direction
-    dal = np.array(dal)
+    dal = dal_arr if pl.magnus else np.array(dal)
     dal.flags.writeable = False
     return Jacobian(tip[:, :2], tip[:, ::2], dal[:2], dal[::2], pl.one_sided)
 
