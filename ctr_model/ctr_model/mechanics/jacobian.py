@@ -244,19 +244,20 @@ class _Plan:
 
 
 class _Nodes:
-    """Per plan and node count: the Jacobi field's collocation and the constant map of the
+    """Per plan and node count: the Jacobi field's collocation and the constant maps of the
     sums over the curved piece's nodes, in its start frame and relative to the tip.
 
-    The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, 0)
-    with xi per d a_L (w du/d alpha + w' w3) and per d length (-alpha' (1 - t) du/d alpha +
-    c sin b (1 - t) w3 + u / length), plus the moving end's int R e_z / length. Each xi_j is
-    a constant map of the products a_j (x) f_j, a = [w, w', (1 - t) alpha', 1 - t, 1],
-    f = [1, cos b, sin b, alpha']. A zero-length piece at an end of the curved piece (node 0
-    or m - 1) adds its twist (u, e_z) there, u a constant map of f at that node. So with
-    P_j = [p_j - rho, 1] (rho: the tip in the piece's start frame) and the rows
-    g = [qw (a (x) f), f at node 0 (node 0 only), f at node m - 1 (node m - 1 only)] (28 x m),
-    (g @ (P (x) R)).ravel() @ sums_map gives the tip's rows (velocity, angular velocity) in
-    that frame: per d a_L (6), and the rest, coefficients included (6 x 3).
+    The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, tau_j)
+    with (xi, tau) per d a_L (w du/d alpha + w' w3, 0) and per d length (-alpha' (1 - t)
+    du/d alpha + c sin b (1 - t) w3 + u / length, e_z / length: the moving end). A zero-length
+    piece at an end of the curved piece (node 0 or m - 1) adds its twist (u, e_z) d_len
+    there. Every xi_j and tau_j is a constant map (xi_map, with the coefficients per
+    direction: d a_L, d length, d_len) of the products g_j = a_j (x) f_j,
+    a = [qw w, qw w', qw (1 - t) alpha', qw (1 - t), qw, delta_0, delta_m-1] (7, the deltas
+    pick the end nodes), f = [1, cos b, sin b, alpha'] (4). With P_j = [p_j - rho, 1] (rho:
+    the tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame
+    as sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned
+    into (velocity, angular velocity) by the constant rows_map.
     """
 
     def __init__(self, lay: Layout, m: int, pl: _Plan):
@@ -276,49 +277,45 @@ class _Nodes:
         length = lay.curved_piece.length
         self.d_len = d / length                           # w' = d_len @ w (per m)
         self.one_t = 1.0 - t
-        self.a_tmpl = np.zeros((5, m))
-        self.a_tmpl[3] = 1.0 - t
-        self.a_tmpl[4] = 1.0
-        self.qw = co.integ[-1]                            # quadrature weights (times the length)
-        self.g_tmpl = np.zeros((28 if pl.node_zero else 20, m))
+        qw = co.integ[-1]                                 # quadrature weights (times the length)
+        self.qw = qw
+        self.a_tmpl = np.zeros((7, m))
+        self.a_tmpl[3] = qw * (1.0 - t)
+        self.a_tmpl[4] = qw
+        self.a_tmpl[5, 0] = self.a_tmpl[6, m - 1] = 1.0
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
-        du = np.zeros((5, 4, 3, 2))                       # xi = (a (x) f) @ du, per row
-        du[0, 1, :, 0], du[0, 2, :, 0] = w_u[2], -w_u[1]  # w d u/d alpha, d u/d alpha = cos b w_u2 - sin b w_u1
-        du[1, 0, :, 0] = w_u[3]                           # w' w3
-        du[2, 1, :, 1], du[2, 2, :, 1] = -w_u[2], w_u[1]  # -(1 - t) alpha' d u/d alpha
-        du[3, 2, :, 1] = lay.c * w_u[3]                   # c (1 - t) sin b w3
-        du[4, :, :, 1] = w_u / length                     # u / length
-        # rows (g index) x (P (x) R index (a, b, c)) -> [velocity, w] per d a_L, per d length
-        big = np.zeros((28, 4, 3, 3, 2, 6))
-        for k in range(5):
-            for kk in range(4):
-                xi = du[k, kk]                                               # (c, row)
-                for b in range(3):
-                    big[4 * k + kk, 3, b, :, :, 3 + b] += xi                 # w = sum qw R xi
-                    for o, a, bb, sgn in _LEVI:                              # v = sum qw (p - rho) x R xi
-                        if bb == b:
-                            big[4 * k + kk, a, b, :, :, o] += sgn * xi
-        for b in range(3):
-            big[16, 3, b, 2, 1, b] += 1.0 / length                           # d length int R e_z
-        # the rest with its coefficients: d length (lenq per direction) and the end pieces' d_len
-        rest = np.einsum('rabcs,q->rabcsq', big[:, :, :, :, 1], np.asarray(pl.lenq))
+        # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c,
+        # kind (0 rotation, 1 translation), direction q: per d a_L (times d a_L, per solve)
+        # and the rest with its constant coefficients.
+        per_dal = np.zeros((7, 4, 3, 2))
+        per_dal[0, 1, :, 0], per_dal[0, 2, :, 0] = w_u[2], -w_u[1]   # w d u/d alpha (cos b w_u2 - sin b w_u1)
+        per_dal[1, 0, :, 0] = w_u[3]                                  # w' w3
+        y = np.zeros((7, 4, 3, 2))                                    # per d length
+        y[2, 1, :, 0], y[2, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
+        y[3, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
+        y[4, :, :, 0] = w_u / length                                  # u / length
+        y[4, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
+        rest = y[..., None] * np.asarray(pl.lenq)
         if pl.node_zero:
-            # zero-length pieces at the ends: twist (u, e_z) d_len, u = W rot(pi - phase) f_j there
-            psi = math.pi - pl.phase
+            psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
             turn = np.eye(4)
             turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
             for node, w, d_len in pl.node_zero:
-                wf = (w @ turn)[:, :, None] * d_len                          # (c, k', direction)
-                r0 = 20 + 4 * node
-                for b in range(3):
-                    rest[r0:r0 + 4, 3, b, :, 3 + b, :] += wf.transpose(1, 0, 2)             # w = R u
-                    rest[r0, 3, b, 2, b, :] += d_len                                         # v: R e_z
-                    for o, a, bb, sgn in _LEVI:                                              # v: (p - rho) x R u
-                        if bb == b:
-                            rest[r0:r0 + 4, a, b, :, o, :] += sgn * wf.transpose(1, 0, 2)
-        n_g = self.g_tmpl.shape[0]
-        self.sums_map = np.concatenate([big[:n_g, :, :, :, 0].reshape(n_g * 36, 6),
-                                        rest[:n_g].reshape(n_g * 36, 18)], 1)
+                rest[5 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
+                rest[5 + node, 0, 2, 1] += d_len                                     # e_z
+        self.xi_dal = per_dal.reshape(28, 6, 1)
+        self.xi_rest = rest.reshape(28, 6, 3)
+        # (a, b) of sum_j P_ja (R_j x)_b, for rotations then translations, to the tip's rows
+        # [velocity, angular velocity]: w_b = (3, b), v_o = eps_oab (a, b) (a < 3); translations
+        # v_b = (3, b)
+        rows = np.zeros((6, 2, 4, 3))
+        for b in range(3):
+            rows[3 + b, 0, 3, b] = 1.0
+            rows[b, 1, 3, b] = 1.0
+            for o, a, bb, sgn in _LEVI:
+                if bb == b:
+                    rows[o, 0, a, b] = sgn
+        self.rows_map = rows.reshape(6, 24)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
@@ -366,6 +363,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         np.matmul(nd.d_len, a[0], out=a[1])
         np.multiply(f[:, 3], nd.one_t, out=a[2])
         jw0, jt0 = a[:2, 0].tolist()
+        a[:3] *= nd.qw
         sin_b0 = float(f[0, 2])
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
@@ -377,22 +375,20 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         c_sin = pl.c * sin_b0
         dalpha0 = [dal[0] * jw0, dal[1] * jw0 - lenq[1] * rate0, dal[2] * jw0 - lenq[2] * rate0]
         drate0 = [dal[0] * jt0, dal[1] * jt0 + lenq[1] * c_sin, dal[2] * jt0 + lenq[2] * c_sin]
-        # The sums over the curved piece's nodes, in its start frame relative to the tip (rho)
+        dal_arr = np.array(dal)
+        # The sums over the curved piece's nodes (see _Nodes), in its start frame relative to the tip
         if pl.kc_identity:
             rot = None
             rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - _E3
         else:
             rot = _rotation(starts[pl.kc, :4].tolist())
             rho = np.append((starts[-1, 4:7] - starts[pl.kc, 4:7]) @ rot, 0.0)
-        pr = ((frames[:, 4:8] - rho)[:, :, None] * keep['rot'][:, None, :]).reshape(m, 36)   # [p - rho, 1] (x) R
-        g = nd.g_tmpl.copy()
-        np.multiply((a * nd.qw)[:, None, :], f.T[None, :, :], out=g[:20].reshape(5, 4, m))
-        if g.shape[0] > 20:
-            g[20:24, 0] = f[0]
-            g[24:28, -1] = f[-1]
-        sums = (g @ pr).reshape(-1) @ nd.sums_map
-        dal_arr = np.array(dal)
-        tip = sums[:6, None] * dal_arr + sums[6:].reshape(6, 3)
+        g = (a[:, None, :] * f.T[None, :, :]).reshape(28, m)                 # a (x) f per node
+        coef = nd.xi_dal * dal_arr + nd.xi_rest                               # (28, c + kind, direction)
+        per_node = (g.T @ coef.reshape(28, 18)).reshape(m, 3, 6)             # xi, tau at node j
+        pr = (frames[:, 4:8] - rho).T[:, None, :, None] * keep['rot'].reshape(m, 3, 3).transpose(1, 0, 2)
+        sums = pr.reshape(12, 3 * m) @ per_node.reshape(3 * m, 6)            # sum_j P_ja (R_j x)_b
+        tip = nd.rows_map @ sums.reshape(12, 2, 3).transpose(1, 0, 2).reshape(24, 3)
         if rot is not None:
             tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
