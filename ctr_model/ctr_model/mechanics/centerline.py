@@ -122,7 +122,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
     pieces' starts and the tip (starts, rows [q, p, 1]; None when the curved piece is the
-    whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes.
+    whole robot) and, on a curved overlap, the twist, frames and rotations (rot_t: (3, 3, m), R_j[b, c] at [b, c, j]) at its nodes.
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     rate0 = 0.0
@@ -144,7 +144,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         s_c = lay.curved_start
         profile = sp.profile @ prof_in
         if keep is not None:
-            keep['m'], keep['f'], keep['frames'], keep['rot'] = m, f, frames, rot
+            keep['m'], keep['f'], keep['frames'], keep['rot_t'] = m, f, frames, rot.T.reshape(3, 3, m)
     else:
         sp = sample_plan(lay, samples, model_kind, 0)
         profile = np.full(samples, alpha)

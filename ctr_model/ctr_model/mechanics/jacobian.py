@@ -295,7 +295,7 @@ class _Nodes:
         y[3, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
         y[4, :, :, 0] = w_u / length                                  # u / length
         y[4, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
-        rest = y[..., None] * np.asarray(pl.lenq)
+        rest = y[..., None] * np.asarray(pl.lenq)                   # (7, 4, 3, 2, 3)
         if pl.node_zero:
             psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
             turn = np.eye(4)
@@ -303,19 +303,20 @@ class _Nodes:
             for node, w, d_len in pl.node_zero:
                 rest[5 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
                 rest[5 + node, 0, 2, 1] += d_len                                     # e_z
-        self.xi_dal = per_dal.reshape(28, 6, 1)
-        self.xi_rest = rest.reshape(28, 6, 3)
-        # (a, b) of sum_j P_ja (R_j x)_b, for rotations then translations, to the tip's rows
-        # [velocity, angular velocity]: w_b = (3, b), v_o = eps_oab (a, b) (a < 3); translations
-        # v_b = (3, b)
-        rows = np.zeros((6, 2, 4, 3))
+        # columns: per d a_L (rotation), the rest's rotations (3 directions), translations (3)
+        cols = np.concatenate([per_dal[..., 0:1], rest[:, :, :, 0, :], rest[:, :, :, 1, :]], 3)   # (7, 4, 3, 7)
+        self.xi_t = np.ascontiguousarray(cols.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
+        # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
+        # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
+        # v_b = (3, b) (rows 6-11)
+        rows = np.zeros((2, 6, 4, 3))
         for b in range(3):
-            rows[3 + b, 0, 3, b] = 1.0
-            rows[b, 1, 3, b] = 1.0
+            rows[0, 3 + b, 3, b] = 1.0
+            rows[1, b, 3, b] = 1.0
             for o, a, bb, sgn in _LEVI:
                 if bb == b:
-                    rows[o, 0, a, b] = sgn
-        self.rows_map = rows.reshape(6, 24)
+                    rows[0, o, a, b] = sgn
+        self.rows_map = rows.reshape(12, 12)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
@@ -384,11 +385,12 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             rot = _rotation(starts[pl.kc, :4].tolist())
             rho = np.append((starts[-1, 4:7] - starts[pl.kc, 4:7]) @ rot, 0.0)
         g = (a[:, None, :] * f.T[None, :, :]).reshape(28, m)                 # a (x) f per node
-        coef = nd.xi_dal * dal_arr + nd.xi_rest                               # (28, c + kind, direction)
-        per_node = (g.T @ coef.reshape(28, 18)).reshape(m, 3, 6)             # xi, tau at node j
-        pr = (frames[:, 4:8] - rho).T[:, None, :, None] * keep['rot'].reshape(m, 3, 3).transpose(1, 0, 2)
-        sums = pr.reshape(12, 3 * m) @ per_node.reshape(3 * m, 6)            # sum_j P_ja (R_j x)_b
-        tip = nd.rows_map @ sums.reshape(12, 2, 3).transpose(1, 0, 2).reshape(24, 3)
+        per_node = (nd.xi_t @ g).reshape(7, 3 * m)                            # xi, tau at node j, (c, j)
+        pr = ((frames[:, 4:8] - rho).T[:, None, None, :] * keep['rot_t'][None]).reshape(12, 3 * m)
+        sums = nd.rows_map @ (pr @ per_node.T)                                # sum_j P_ja (R_j x)_b -> rows
+        tip = sums[:6, :1] * dal_arr
+        tip += sums[:6, 1:4]
+        tip += sums[6:, 4:7]
         if rot is not None:
             tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
