@@ -1,4 +1,4 @@
-"""The mechanics core against MODEL.md's facts, an independent slow solver and its own properties."""
+"""The mechanics core against the facts of docs/model.md §10, an independent slow solver and its own properties."""
 from __future__ import annotations
 
 import math
@@ -64,7 +64,7 @@ def test_config_holds_the_papers_rig():
     assert tubes.translation_limits == (-0.1, 0.1)
 
 
-# --- MODEL.md section 4: the facts ------------------------------------------------------
+# --- the facts (docs/model.md §10) -----------------------------------------------------
 
 def test_facts_table():
     assert overlap(PAPER, 0.0).stability_number == pytest.approx(0.9366, abs=5e-5)
@@ -170,7 +170,7 @@ def test_twist_profile_meets_the_boundary_conditions():
     assert sol.distal_twist == pytest.approx(alpha[-1], abs=1e-15)
 
 
-# --- the erratum (MODEL.md section 2) ---------------------------------------------------
+# --- the erratum (docs/model.md §4) ----------------------------------------------------
 
 def test_printed_equation_29_contradicts_coplanarity():
     """The paper prints alpha'' = A sin(alpha) + B cos(alpha) with the dot product in B.
@@ -280,7 +280,7 @@ def test_extension_beyond_the_outer_tube_straight_where_inner_is_straight():
     assert sol.equilibria[0].stable
 
 
-# --- equilibria and stability (MODEL.md section 3) --------------------------------------
+# --- equilibria and stability (docs/model.md §7) ---------------------------------------
 
 def test_bistable_set_has_three_equilibria_near_180():
     ov = overlap(BISTABLE, 0.0)

@@ -1,4 +1,4 @@
-"""How accurate a centerline is asked to be, and what that costs (docs/model.md §8).
+"""How accurate a centerline is asked to be, and what that costs (docs/model.md §8.2, §8.4).
 
 One tolerance, the bound on every centerline point's integration error (m, 1e-9 by
 default), decides the discretisation of the only piece that needs one, the curved
@@ -46,7 +46,7 @@ def uses_chain(m: int) -> bool:
 
 def curved_steps(lay, rate_max: float, sin_max: float, tolerance: float) -> int:
     """Magnus steps on the curved overlap so that the tip's truncation error stays within
-    MAGNUS_SHARE * tolerance (m), from bounds on u's derivatives (docs/model.md §8).
+    MAGNUS_SHARE * tolerance (m), from bounds on u's derivatives (docs/model.md §8.4).
 
     rate_max: max |alpha'| (rad/m) and sin_max: max |sin(a)| on the curved overlap; the
     pendulum a'' = c sin(a) bounds every higher derivative of alpha by them.

@@ -269,10 +269,8 @@ class _Nodes:
         tmpl[m - 1, m - 1] = 1.0
         tmpl[0] = d[m - 1]
         self.tmpl_t = np.ascontiguousarray(tmpl.T)      # solved as tmpl_t.T (Fortran order)
-        self.diag = np.arange(1, m - 1) * (m + 1)         # the inner rows' diagonal, flat
+        self.diag = slice(m + 1, (m + 1) * (m - 2) + 1, m + 1)   # the inner rows' diagonal, flat
         self.lam2 = lay.stability_number ** 2
-        self.unit = np.zeros(m)
-        self.unit[m - 1] = 1.0
         co = collocation(lay, m)
         length = lay.curved_piece.length
         self.d_len = d / length                           # w' = d_len @ w (per m)
@@ -282,6 +280,7 @@ class _Nodes:
         self.a_tmpl = np.zeros((7, m))
         self.a_tmpl[3] = qw * (1.0 - t)
         self.a_tmpl[4] = qw
+        self.a_tmpl[0, m - 1] = 1.0                       # w(1) = 1: the Jacobi system's right-hand side
         self.a_tmpl[5, 0] = self.a_tmpl[6, m - 1] = 1.0
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
         # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c,
@@ -359,8 +358,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
         at = nd.tmpl_t.copy()
         at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
-        a = nd.a_tmpl.copy()
-        a[0] = dgesv(at.T, nd.unit, overwrite_a=1)[2]
+        a = nd.a_tmpl.copy()                           # a[0] = the right-hand side, solved in place
+        dgesv(at.T, a[0], overwrite_a=1, overwrite_b=1)
         np.matmul(nd.d_len, a[0], out=a[1])
         np.multiply(f[:, 3], nd.one_t, out=a[2])
         jw0, jt0 = a[:2, 0].tolist()

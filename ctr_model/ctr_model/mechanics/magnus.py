@@ -1,4 +1,4 @@
-"""The Magnus chain: the frame along a long curved overlap, step by step (docs/model.md §8).
+"""The Magnus chain: the frame along a long curved overlap, step by step (docs/model.md §8.4).
 
 When the spectral frame would need more than accuracy.SPECTRAL_MAX_NODES Chebyshev nodes
 (a curved overlap of several pi in lambda, where one dense solve gets expensive), the

@@ -1,11 +1,11 @@
-"""The three models and the one solve call (MODEL.md section 2).
+"""The three models and the one solve call (docs/model.md §3).
 
 * ``in_plane``: the curvature planes held together: the inner tube's precurvature is
   projected into the outer tube's plane (kappa2 cos(psi)), exact at psi = 0 (aligned) and
   pi (opposed), where it is the paper's in-plane formula; the distal twist is psi.
 * ``rigid``: torsionally rigid, each tube keeps its base rotation along its length; the
   curvature is the stiffness-weighted mean of the rotated precurvature vectors.
-* ``torsion``: the boundary-value model with the corrected equation (see torsion.py),
+* ``torsion``: the boundary-value model with the corrected equation (twist.py, torsion.py),
   every equilibrium with its stability, and the branch a continuous input follows.
 """
 from __future__ import annotations

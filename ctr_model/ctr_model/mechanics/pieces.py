@@ -1,4 +1,4 @@
-"""The robot in pieces: where a tube ends or its curved section starts (docs/model.md §8).
+"""The robot in pieces: where a tube ends or its curved section starts (docs/model.md §8.1).
 
 Arc length s runs from the base plate; the points 0, S1 (the outer tube's curved start),
 L1 (its end), L1 + d - l2 (the inner tube's curved start) and L1 + d (its end) cut the

@@ -1,6 +1,6 @@
 """Rigid motions for the centerline: SE(3) exponentials, quaternions and pose rows.
 
-Conventions (docs/model.md §2, §8): quaternions are (x, y, z, w) with w >= 0 for output; a
+Conventions (docs/model.md §2, §8.5): quaternions are (x, y, z, w) with w >= 0 for output; a
 pose is (q, p), the frame's rotation and its origin in the base frame; a body twist is
 (omega, v), here (u, e_z) along the robot. Single solves carry poses as rows
 [q, p, 1] (8 values) multiplied by 8 x 8 maps (pose_map), few numpy calls for few pieces;

@@ -1,5 +1,5 @@
 """The curved overlap on Chebyshev nodes: the twist there and the frame collocated on them
-(docs/model.md §8).
+(docs/model.md §8.2, §8.3).
 
 On the curved piece (c > 0) the twist is the elliptic closed form of twist.py, evaluated at
 the M Chebyshev-Lobatto nodes of t = (s - s_c) / length (M from accuracy.chebyshev_count).

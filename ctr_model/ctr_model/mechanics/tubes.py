@@ -1,4 +1,4 @@
-"""Tubes and tube sets: geometry, stiffness and validation (MODEL.md section 1).
+"""Tubes and tube sets: geometry, stiffness and validation (docs/model.md §1, §2).
 
 All quantities are SI: lengths in m, moduli in Pa, curvatures in 1/m, angles in rad.
 Tube 1 is the outer tube (fixed to the frame), tube 2 the inner tube (rotated and
