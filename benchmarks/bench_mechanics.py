@@ -72,18 +72,21 @@ def main() -> int:
     x, y, z, w = sol.quaternions.T
     matrices = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
                          np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-                         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+                         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)],
+                        -2)
     from scipy.spatial.transform import Rotation
 
     # (name, function, inputs per call, calls per round, baseline)
     cases = [
         ('solve, 101-sample centerline', lambda: solve(tubes, nxt(), samples=101), 1, args.calls, 'full'),
-        ('solve, 2-sample centerline (base, tip)', lambda: solve(tubes, nxt(), samples=2), 1, args.calls, 'full'),
+        ('solve, 2-sample centerline (base, tip)', lambda: solve(tubes, nxt(), samples=2), 1, args.calls,
+         'full'),
         ('solve, twist only', lambda: solve(tubes, nxt(), samples=0), 1, args.calls, 'twist'),
         ('solve, cold tube set (caches cleared), 101', cold, 1, 3, 'full'),
         ('sweep of 3600 inputs, twist only', lambda: sweep(tubes, grid), 3600, 1, 'twist'),
         ('sweep of 3600 inputs, with tips', lambda: sweep(tubes, grid, with_tips=True), 3600, 1, 'full'),
-        ('solve with jacobian, 101-sample centerline', lambda: solve(tubes, nxt(), samples=101, jacobian=True),
+        ('solve with jacobian, 101-sample centerline',
+         lambda: solve(tubes, nxt(), samples=101, jacobian=True),
          1, args.calls, 'full'),
         ('slow solver: twist (shooting, DOP853 + brentq)', slow_twist, 1, 1, None),
         ('slow solver: twist + tip pose (12 ODEs)', slow_full, 1, 1, None),
@@ -113,8 +116,10 @@ def main() -> int:
     with_jac = median['solve with jacobian, 101-sample centerline']
     print(f'solve with jacobian / solve (101 samples): {with_jac / solve_101:6.2f}'
           f'   (the jacobian alone / solve: {(with_jac - solve_101) / solve_101:.2f})')
-    print(f'solve 2 samples / solve 101 samples:   {median["solve, 2-sample centerline (base, tip)"] / solve_101:6.2f}')
-    print(f'scipy / core quaternions of 101 frames: {median["quaternions of 101 frames: scipy Rotation"] / median["quaternions of 101 frames: core"]:5.2f}'
+    two = median['solve, 2-sample centerline (base, tip)']
+    quats = median['quaternions of 101 frames: scipy Rotation'] / median['quaternions of 101 frames: core']
+    print(f'solve 2 samples / solve 101 samples:   {two / solve_101:6.2f}')
+    print(f'scipy / core quaternions of 101 frames: {quats:5.2f}'
           ' (the solve itself builds none: its frames come as quaternions)')
     print(f'baseline for "twist" rows: slow twist; for the others: slow twist + tip pose. '
           f'Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}; '
@@ -131,7 +136,8 @@ def _base_slope(ref, psi, twist):
     for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
         if fa * fb <= 0.0:
             p = brentq(lambda p: ref.residual(psi, p), a, b, xtol=1e-13)
-            if best is None or abs(ref._shoot(psi, p)[0][0] - twist) < abs(ref._shoot(psi, best)[0][0] - twist):
+            if best is None or (abs(ref._shoot(psi, p)[0][0] - twist)
+                                < abs(ref._shoot(psi, best)[0][0] - twist)):
                 best = p
     return best
 

@@ -99,7 +99,8 @@ class Reference:
         alpha_l = alpha_at(self.length)[0]
         share = self.g2 / (self.g1 + self.g2)
         theta0 = -self.lt1 * share * p0
-        rot = np.array([[math.cos(theta0), -math.sin(theta0), 0], [math.sin(theta0), math.cos(theta0), 0], [0, 0, 1]])
+        rot = np.array([[math.cos(theta0), -math.sin(theta0), 0], [math.sin(theta0), math.cos(theta0), 0],
+                        [0, 0, 1]])
         y = np.concatenate([rot.ravel(), np.zeros(3)])
 
         def rhs(s, z):

@@ -42,7 +42,8 @@ def test_sweep_prints_one_line_per_input():
     assert [ln['rotation'] for ln in lines] == pytest.approx([k * math.pi / 4 for k in range(9)])
     tubes = load_tube_set(CONFIG)
     for line in lines:
-        assert line['distal_twist'] == pytest.approx(solve(tubes, line['rotation'], 0.01).distal_twist, abs=1e-12)
+        expected = solve(tubes, line['rotation'], 0.01).distal_twist
+        assert line['distal_twist'] == pytest.approx(expected, abs=1e-12)
         assert line['equilibria'] == 1 and len(line['tip_position']) == 3
 
 
@@ -61,7 +62,8 @@ def test_reverse_sweep_runs_downwards():
     (['sweep', '--params-file', str(CONFIG), '--start', '0', '--stop', '1', '--step', '0'],
      'ctr_model: step: must be positive, got 0.0'),
     (['solve', '--params-file', str(CONFIG), '--rotation', '1', '--model', 'x'],
-     "python -m ctr_model solve: argument --model: invalid choice: 'x' (choose from 'torsion', 'rigid', 'in_plane')"),
+     "python -m ctr_model solve: argument --model: invalid choice: 'x' "
+     "(choose from 'torsion', 'rigid', 'in_plane')"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message):
     out = run(*args)
@@ -72,9 +74,11 @@ def test_bad_input_exits_2_with_one_line(args, message):
 
 
 @pytest.mark.parametrize('yaml_text, message', [
-    ('/**:\n  ros__parameters:\n    tubes:\n      outer: {outer_diameter: -1}\n', 'tubes.outer.outer_diameter: must be positive, got -1.0'),
+    ('/**:\n  ros__parameters:\n    tubes:\n      outer: {outer_diameter: -1}\n',
+     'tubes.outer.outer_diameter: must be positive, got -1.0'),
     ('/**:\n  ros__parameters:\n    tubes: {}\n', 'tubes.outer.outer_diameter: missing'),
-    ('other_node:\n  ros__parameters: {}\n', "no section applies to any node (no /** section) (sections: 'other_node')"),
+    ('other_node:\n  ros__parameters: {}\n',
+     "no section applies to any node (no /** section) (sections: 'other_node')"),
     ('/**: [unclosed\n', 'not valid YAML at line'),
 ])
 def test_bad_tube_files(tmp_path, yaml_text, message):
@@ -96,12 +100,14 @@ def test_wall_thicker_than_radius(tmp_path):
     path.write_text(CONFIG.read_text().replace('wall_thickness: 0.200e-3', 'wall_thickness: 0.9e-3'))
     out = run('solve', '--params-file', str(path), '--rotation', '1')
     assert out.returncode == 2
-    assert out.stderr.strip() == 'ctr_model: tubes.inner.wall_thickness: 0.0009 m is thicker than the radius 0.0008 m'
+    assert out.stderr.strip() == ('ctr_model: tubes.inner.wall_thickness: 0.0009 m is thicker than the '
+                                  'radius 0.0008 m')
 
 
 def test_mixed_integer_float_array_is_refused_like_rcl_does(tmp_path):
     path = tmp_path / 'mixed.yaml'
-    path.write_text(CONFIG.read_text().replace('translation_limits: [-0.1, 0.1]', 'translation_limits: [-0.1, 0]'))
+    path.write_text(CONFIG.read_text().replace('translation_limits: [-0.1, 0.1]',
+                                               'translation_limits: [-0.1, 0]'))
     out = run('solve', '--params-file', str(path), '--rotation', '1')
     assert out.returncode == 2
     assert out.stderr.strip() == (f'ctr_model: params-file {path}: translation_limits: [-0.1, 0] mixes '
@@ -121,5 +127,6 @@ def test_solve_prints_the_jacobian():
     assert jac['distal_twist'] == pytest.approx(expected.distal_twist.tolist(), abs=1e-15)
     assert jac['one_sided'] is True        # translation 0: the tube ends meet
     assert 'extending' in jac['translation_column']
-    plain = json.loads(run('solve', '--params-file', str(CONFIG), '--rotation', '1.0', '--samples', '2').stdout)
+    plain = json.loads(run('solve', '--params-file', str(CONFIG), '--rotation', '1.0',
+                           '--samples', '2').stdout)
     assert 'jacobian' not in plain

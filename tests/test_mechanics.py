@@ -1,4 +1,6 @@
-"""The mechanics core against the facts of docs/model.md §10, an independent slow solver and its own properties."""
+"""The mechanics core against the facts of docs/model.md §10, an independent slow solver and its own
+properties.
+"""
 from __future__ import annotations
 
 import math
@@ -7,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.linalg import eigh_tridiagonal
 from scipy.optimize import brentq
 
 from conftest import CONFIG
@@ -122,7 +125,8 @@ def test_rigid_model_shape_is_a_helix_free_arc():
     curvature, plane = rigid_curvature(PAPER, 100 * DEG)
     chord = np.linalg.norm(sol.tip_position)
     assert chord == pytest.approx(2 * math.sin(curvature * 0.1) / curvature, rel=1e-12)
-    assert solve(PAPER, 0.0, model='rigid').tip_position == pytest.approx(solve(PAPER, 0.0).tip_position, abs=1e-13)
+    assert solve(PAPER, 0.0, model='rigid').tip_position == pytest.approx(solve(PAPER, 0.0).tip_position,
+                                                                          abs=1e-13)
 
 
 def test_in_plane_model_is_planar():
@@ -344,10 +348,28 @@ def test_stability_agrees_with_the_second_variation():
         weights = np.ones(n)
         weights[-1] = 0.5
         off = -np.ones(n - 1) / h ** 2
-        matrix = np.diag(main * weights) + np.diag(off, 1) + np.diag(off, -1)
-        matrix[-1, -1] = main[-1]
-        smallest = np.linalg.eigvalsh(0.5 * (matrix + matrix.T)).min()
+        diagonal = main * weights
+        diagonal[-1] = main[-1]
+        # symmetric tridiagonal: its smallest eigenvalue without a dense 400 x 400 solve
+        smallest = eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i', select_range=(0, 0))[0]
         assert (smallest > 0) == eq.stable
+
+
+def test_a_long_stiff_curved_overlap_stays_finite_and_bounded():
+    """lambda = 49: near the separatrix m rounds to 1 beyond x = K(m), where dn must stay >= k'
+    (docs/model.md §6.1), or input_for runs away and the root search's window with it."""
+    def tube(diameter, wall):
+        return Tube(outer_diameter=diameter, wall_thickness=wall, youngs_modulus=2.6e11, shear_modulus=1e9,
+                    precurvature=18.0, curved_length=0.25)
+    tubes = TubeSet(tube(3.2e-3, 0.64e-3), tube(0.5e-3, 0.05e-3), (-0.05, 0.05))
+    ov = overlap(tubes, 0.009)
+    assert ov.stability_number > 45
+    from ctr_model.mechanics.torsion import branches
+    assert branches(tubes, 0.009).amplitude <= 2 * math.pi + 2 * ov.sqrt_c * ov.tau_effective
+    sol = solve(tubes, 0.0, 0.009, samples=21)
+    assert np.all(np.isfinite(sol.positions)) and len(sol.equilibria) > 10
+    sw = sweep(tubes, np.linspace(0.0, 2 * math.pi, 13), 0.009)
+    assert np.all(np.isfinite(sw.distal_twist)) and np.all(sw.n_equilibria >= 1)
 
 
 # --- bad input --------------------------------------------------------------------------
@@ -432,7 +454,8 @@ def _differences(tubes, rotation, translation, side, model='torsion', step=1e-5)
     else:
         # f'(0) = (4 (f(h) - f(0)) - (f(2h) - f(0))) / (2h), along the side's direction
         h = side * step
-        near, far = _spatial_rates(at(0.0, 0.0), at(0.0, h), h), _spatial_rates(at(0.0, 0.0), at(0.0, 2 * h), 2 * h)
+        near = _spatial_rates(at(0.0, 0.0), at(0.0, h), h)
+        far = _spatial_rates(at(0.0, 0.0), at(0.0, 2 * h), 2 * h)
         trans = 2.0 * near - far
     return np.stack([rot, trans], 1)
 

@@ -40,7 +40,8 @@ def check_tolerance(tolerance) -> float:
 
 def uses_chain(m: int) -> bool:
     """Whether a curved overlap of m nodes is integrated by the Magnus chain rather than
-    one dense collocation solve (a solve with a Jacobian always collocates: it reuses it)."""
+    one dense collocation solve (a solve with a Jacobian always collocates: it reuses it).
+    """
     return m > SPECTRAL_MAX_NODES
 
 

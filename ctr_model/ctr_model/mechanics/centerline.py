@@ -67,7 +67,8 @@ class SamplePlan:
             sel = np.flatnonzero(piece_of == k)
             if k == curved:
                 t, w = cheb_nodes(m)
-                t_s = np.clip((s_out[sel] - p.s0) / p.length, 0.0, 1.0) if p.length > 0.0 else np.zeros(len(sel))
+                t_s = (np.clip((s_out[sel] - p.s0) / p.length, 0.0, 1.0) if p.length > 0.0
+                       else np.zeros(len(sel)))
                 dense = interp_matrix(t, w, np.append(t_s, 1.0))
                 dense.flags.writeable = False
                 pieces.append((CURVED, sel, dense, None))
@@ -122,7 +123,8 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
     pieces' starts and the tip (starts, rows [q, p, 1]; None when the curved piece is the
-    whole robot) and, on a curved overlap, the twist, frames and rotations (rot_t: (3, 3, m), R_j[b, c] at [b, c, j]) at its nodes.
+    whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes
+    (rot_t: (3, 3, m), R_j[b, c] at [b, c, j]).
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     rate0 = 0.0

@@ -50,7 +50,8 @@ def diff_matrix(nodes, weights):
 
 def integration_matrix(m: int) -> np.ndarray:
     """(m, m): integral from 0 to the node t_j of a function = matrix @ its values at the nodes
-    (t in [0, 1]; the inverse of differentiation with the value 0 at t = 0)."""
+    (t in [0, 1]; the inverse of differentiation with the value 0 at t = 0).
+    """
     d = diff_matrix(*cheb_nodes(m))
     d[0] = 0.0
     d[0, 0] = 1.0

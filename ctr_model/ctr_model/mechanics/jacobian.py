@@ -101,7 +101,8 @@ _LEVI = [(0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0
 
 def _bilinear(terms, n: int, k: int, out: int) -> np.ndarray:
     """(n k, out): (a[:, :, None] * b[:, None, :]).reshape(N, n k) @ it is the bilinear form
-    sum coef a_i b_j into output o, for terms (o, i, j, coef)."""
+    sum coef a_i b_j into output o, for terms (o, i, j, coef).
+    """
     mat = np.zeros((n * k, out))
     for o, i, j, coef in terms:
         mat[i * k + j, o] += coef
@@ -118,7 +119,8 @@ _CROSS = _bilinear(_LEVI, 3, 3, 3)     # a x b from a_i b_j
 def _frame_map() -> np.ndarray:
     """(6 * 40, 6): a body twist row (w, v) at a frame (q, p) goes to the tip's rows
     (tip velocity, spatial angular velocity) = (w, v) [[R^T [d]x, R^T], [R^T, 0]],
-    d = p_tip - p, as (row (x) phi) @ this, phi = monomials(q) (x) [d, 1] (10 x 4)."""
+    d = p_tip - p, as (row (x) phi) @ this, phi = monomials(q) (x) [d, 1] (10 x 4).
+    """
     rt = ROTATION_OF_MONOMIALS_T.reshape(10, 3, 3)
     skew = SKEW.reshape(3, 3, 3)                      # skew[c] = [e_c]x
     big = np.zeros((6, 10, 4, 6))
@@ -134,6 +136,7 @@ def _frame_map() -> np.ndarray:
 
 _FRAME_MAP = _frame_map()
 _E3 = np.array([0.0, 0.0, 0.0, 1.0])
+_TURN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])   # q (x) (0, 0, s, c) = c q + s (y, -x, w, -z)
 _BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
 
 
@@ -178,7 +181,8 @@ class _Plan:
                     entry[2][side] = piece.slope0
                     k0 += 1
         self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
-            (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
+            (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind)
+            for a, b in zip(plus.pieces, minus.pieces)))
         self.lenq = lenq.tolist()
         self.taueff_d = taueff_d.tolist()
         cp = lay0.curved_piece
@@ -303,7 +307,7 @@ class _Nodes:
                 rest[5 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
                 rest[5 + node, 0, 2, 1] += d_len                                     # e_z
         # columns: per d a_L (rotation), the rest's rotations (3 directions), translations (3)
-        cols = np.concatenate([per_dal[..., 0:1], rest[:, :, :, 0, :], rest[:, :, :, 1, :]], 3)   # (7, 4, 3, 7)
+        cols = np.concatenate([per_dal[..., 0:1], rest[:, :, :, 0, :], rest[:, :, :, 1, :]], 3)   # 7, 4, 3, 7
         self.xi_t = np.ascontiguousarray(cols.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
         # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
         # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
@@ -340,7 +344,8 @@ def _rotation(q) -> np.ndarray:
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
     """The Jacobian at a solved input; keep: what centerline() kept of the solve on the
-    layout lay0 of these tubes at this translation."""
+    layout lay0 of these tubes at this translation.
+    """
     plans = lay0.jacobian_plan
     pl = plans.get(model_kind) if plans is not None else None
     if pl is None:
@@ -420,7 +425,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         # each row to the tip's rows through the pose at its frame (_FRAME_MAP)
         n = starts.shape[0]
         mono = starts[:, :4] @ QUAT_MONOMIALS
-        phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * ((starts[-1, 4:8] + _E3) - starts[:, 4:8])[:, None, :]
+        delta = (starts[-1, 4:8] + _E3) - starts[:, 4:8]                     # [p_tip - p, 1]
+        phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
         general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
                    @ _FRAME_MAP).T @ pl.coef
         tip = general if tip is None else tip + general
@@ -433,7 +439,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
 def _exact_rows(pl: _Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:
     """(3 E, 6): the body twists (w, v) of every exact piece's end-pose tangent along the three
     directions, right-trivialised in the piece's start frame, from its closed form at a complex
-    perturbation of the inputs (twist a, rate r, length)."""
+    perturbation of the inputs (twist a, rate r, length).
+    """
     both = pl.ex_p @ np.array([[alpha0, *dalpha0], [rate0, *drate0], [alpha_end, *dal]])   # (E, 4)
     a = both[:, :1] + 1j * _EPS * (both[:, 1:] + rate0 * pl.ex_dsm)                      # (E, 3)
     r = pl.ex_st * (rate0 + 1j * _EPS * np.array(drate0))
@@ -465,7 +472,7 @@ def _exact_rows(pl: _Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np
     p[:, 2] += pl.ex_length - c3
     if pl.ex_turning is not None:     # followed by Rz(-r length): q (x) (0, 0, sin g, cos g)
         g = -0.5 * r.reshape(-1) * pl.ex_length
-        q = q * np.cos(g)[:, None] + q[:, [1, 0, 3, 2]] * (np.sin(g)[:, None] * np.array([1.0, -1.0, 1.0, -1.0]))
+        q = q * np.cos(g)[:, None] + q[:, [1, 0, 3, 2]] * (np.sin(g)[:, None] * _TURN_SIGNS)
     q0, p0 = q.real, p.real
     out = np.empty((u.shape[0], 6))
     omega = out[:, :3]

@@ -142,7 +142,8 @@ class Layout:
 
     def curved_map(self, model_kind: int) -> np.ndarray:
         """(4, 12): [1, cos b, sin b, alpha'] (b = a - pi, the elliptic variable) to
-        [u, u permuted (1, 2, 0), u permuted (2, 0, 1), (-u_y, u_x, 0)] on the curved piece."""
+        [u, u permuted (1, 2, 0), u permuted (2, 0, 1), (-u_y, u_x, 0)] on the curved piece.
+        """
         w = self.curved_piece.w[0 if model_kind != 2 else 1]
         cp, sp = math.cos(self.phase), math.sin(self.phase)
         # alpha = b + pi - phase: cos alpha = -(cos b cp + sin b sp), sin alpha = cos b sp - sin b cp

@@ -151,7 +151,8 @@ class ReadingModel:
     def saturated_lag(self) -> float:
         """rad: sum(w_i r_i), how far the reading trails gain * elastic twist after a long
         monotone move (moment friction: where every scaling is 1). The saturated loop's
-        forward/reverse difference is twice this."""
+        forward/reverse difference is twice this.
+        """
         return 0.0 if self.kind == 'none' else float(np.dot(self.weights, self.thresholds))
 
     def threshold_scale(self, elastic_twist) -> np.ndarray:
@@ -167,7 +168,8 @@ class ReadingModel:
     # -- parameters ---------------------------------------------------------------------
     def as_parameters(self) -> dict:
         """ROS parameter values under ``reading.*`` (floats, float and string lists). 'none'
-        gives only ``reading.model`` (rcl cannot type an empty array in a parameter file)."""
+        gives only ``reading.model`` (rcl cannot type an empty array in a parameter file).
+        """
         out: dict[str, Any] = {'reading.model': self.kind}
         if self.kind == 'none':
             return out
@@ -186,7 +188,8 @@ class ReadingModel:
         """From ROS parameter values named ``reading.*`` (other names are ignored, so a node
         may pass all its parameters). Missing ``reading.model`` means 'none'. Moment
         friction takes each ``reading.contact.*`` value not given (or given as an empty
-        list) from ``tubes`` (a TubeSet) at ``translation`` (m)."""
+        list) from ``tubes`` (a TubeSet) at ``translation`` (m).
+        """
         ours = {k[len(PREFIX):]: v for k, v in values.items()
                 if isinstance(k, str) and k.startswith(PREFIX)}
         ours = {k: v for k, v in ours.items() if not _is_empty(v)}
@@ -223,7 +226,8 @@ class ReadingModel:
 @dataclass(frozen=True)
 class ReadingState:
     """Where the history stands: the elastic twist (rad) it was last moved to, the predicted
-    reading there (rad) and each play's output (rad, in the model's threshold order)."""
+    reading there (rad) and each play's output (rad, in the model's threshold order).
+    """
 
     elastic_twist: float
     reading: float
@@ -251,7 +255,8 @@ def check_state(model: ReadingModel, state: ReadingState) -> None:
 
 def reading_of(model: ReadingModel, plays: np.ndarray, x: float) -> float:
     """y = w0 x + sum w_i p_i, written as gain x + sum w_i (p_i - x) so that centred plays
-    give gain * x bit for bit."""
+    give gain * x bit for bit.
+    """
     if model.kind == 'none':
         return float(x)
     return float(model.gain * x + np.dot(np.asarray(model.weights), plays - x))
@@ -272,7 +277,8 @@ def _elastic(value, name: str = 'elastic_twist') -> float:
 
 def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
     """Every play centred on the elastic twist x (rad), as a reset rig starts: the reading is
-    gain * x (x itself when the weights sum to 1, as a plant-like operator's do)."""
+    gain * x (x itself when the weights sum to 1, as a plant-like operator's do).
+    """
     if not isinstance(model, ReadingModel):
         raise TubeError('model', f'expected a ReadingModel, got {type(model).__name__}')
     x = _elastic(elastic_twist)
@@ -282,7 +288,8 @@ def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
 
 def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> ReadingState:
     """The state after the elastic twist moves monotonically from ``state.elastic_twist`` to
-    ``elastic_twist`` (rad). Once per step at any step size gives the same result."""
+    ``elastic_twist`` (rad). Once per step at any step size gives the same result.
+    """
     check_state(model, state)
     x = _elastic(elastic_twist)
     if model.kind == 'none':
@@ -295,7 +302,8 @@ def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> R
 def readings_along(model: ReadingModel, state: ReadingState, elastic_path) -> tuple[np.ndarray, ReadingState]:
     """Advance through ``elastic_path`` (rad, in order; each step a monotone move) and return
     (the reading at every sample, rad; the final state). The same numbers as calling
-    ``advance`` once per sample."""
+    ``advance`` once per sample.
+    """
     check_state(model, state)
     path = np.asarray(elastic_path, dtype=float).ravel()
     if not np.all(np.isfinite(path)):

@@ -70,7 +70,8 @@ class MomentContact:
     @classmethod
     def from_tubes(cls, tubes, translation: float = 0.0) -> 'MomentContact':
         """The contact at the distal end of the overlap of ``tubes`` (a TubeSet) at
-        ``translation`` (m), from the elastic model."""
+        ``translation`` (m), from the elastic model.
+        """
         from .twist import overlap
 
         ov = overlap(tubes, translation)
@@ -82,7 +83,8 @@ class MomentContact:
 
     def check_compliance(self) -> None:
         """Raise unless the compliance is bounded: one equilibrium for every input (with
-        several, it grows without bound at the folds near pi)."""
+        several, it grows without bound at the folds near pi).
+        """
         lam, tau = self.stability_number, self.transmission_number
         if lam >= math.pi or math.cos(lam) - tau * math.sin(lam) <= 0.0:
             raise TubeError('reading.contact.stability_number', f'{lam:g} (transmission number '
@@ -105,7 +107,8 @@ class MomentContact:
 
     def compliance(self, elastic_twist) -> np.ndarray:
         """C(x) / max C: the torsional compliance seen at the distal end, d x / d torque there,
-        from the Jacobi field of the elastic equilibrium at x (1 where lambda is 0)."""
+        from the Jacobi field of the elastic equilibrium at x (1 where lambda is 0).
+        """
         grid, table, _ = self._table()
         a = _wrap(np.asarray(elastic_twist, dtype=float) + self.phase)
         return np.interp(a, grid, table[1])
@@ -162,7 +165,8 @@ def _moment(a, k1: float, k2: float):
 
 def _jacobi_compliance(lam: float, tau: float, a_distal: np.ndarray) -> np.ndarray:
     """w / w' at the distal end for w'' = cos(a(xi)) w on xi = sqrt(c) (s - s_c) in [0, lambda],
-    w(0) = tau, w'(0) = 1: sqrt(c) g_e times the compliance d a_L / d torque."""
+    w(0) = tau, w'(0) = 1: sqrt(c) g_e times the compliance d a_L / d torque.
+    """
     if lam == 0.0:
         return np.ones(a_distal.shape)
     w, dw, _ = jacobi_transfer(lam, tau, a_distal, _JACOBI_STEPS)

@@ -95,7 +95,8 @@ def _arrays(elastic_path, readings) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def default_thresholds(elastic_path, readings, elements: int = DEFAULT_ELEMENTS) -> tuple:
     """``elements`` thresholds (rad) evenly spaced over (0, r_max], r_max = THRESHOLD_REACH
-    times the largest |reading - elastic twist| (no threshold 0: that play is the linear term)."""
+    times the largest |reading - elastic twist| (no threshold 0: that play is the linear term).
+    """
     x, y, keep = _arrays(elastic_path, readings)
     if isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < 1:
         raise TubeError('elements', f'expected an integer >= 1, got {elements!r}')
@@ -186,7 +187,8 @@ def _result(template: ReadingModel, x, y, keep, coef, a, extra_column=None,
 
 def _template(kind: str, thresholds, scalings=(), contact=None) -> ReadingModel:
     """Unit weights, only to build the basis; the thresholds and the contact are checked here.
-    Moment friction repeats the thresholds once per scaling."""
+    Moment friction repeats the thresholds once per scaling.
+    """
     thresholds = tuple(thresholds)
     if kind == 'moment_friction':
         scalings = tuple(scalings)
@@ -234,7 +236,8 @@ def fit_moment_friction(elastic_path, readings, contact: MomentContact, scalings
     """Fit a moment-friction reading model by NNLS; as ``fit_prandtl_ishlinskii``, at the
     distal ``contact`` (``MomentContact.from_tubes``). Every threshold (rad, where its
     scaling is 1) is tried with every scaling in ``scalings``; NNLS keeps what the readings
-    need (the default offers the Jacobi-compliance, lumped-compliance and constant forms)."""
+    need (the default offers the Jacobi-compliance, lumped-compliance and constant forms).
+    """
     if thresholds is None:
         thresholds = default_thresholds(elastic_path, readings, elements)
     return _fit(_template('moment_friction', thresholds, scalings, contact), elastic_path,

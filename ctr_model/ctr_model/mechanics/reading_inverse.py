@@ -25,7 +25,8 @@ def reading_slope(model: ReadingModel, state: ReadingState, direction: float) ->
     """d reading / d elastic twist for a small move from ``state`` in ``direction`` (> 0:
     increasing twist, < 0: decreasing): the linear weight plus the weights of the plays that
     move with it (moment friction: times 1 -+ r_i ds_i/dx). 0 while every play sticks and
-    the linear weight is 0."""
+    the linear weight is 0.
+    """
     check_state(model, state)
     s = number('direction', direction)
     if s == 0.0:
@@ -50,7 +51,8 @@ def elastic_for_reading(model: ReadingModel, state: ReadingState, target_reading
     ``target_reading`` (rad): the inverse used by control. Exact (piecewise linear) for
     Prandtl-Ishlinskii, a bracketed monotone root for moment friction. Where the reading
     sticks (every play inside its bounds and no linear weight) it is the nearest twist: the
-    current one for the current reading, otherwise the first one that reaches the target."""
+    current one for the current reading, otherwise the first one that reaches the target.
+    """
     check_state(model, state)
     target = number('target_reading', target_reading)
     if model.kind == 'none':
@@ -70,7 +72,8 @@ def _pi_upward(model: ReadingModel, plays: np.ndarray, x0: float, y0: float, tar
     """Upward move from (plays, x0, y0) to reading ``target`` > y0 for a PI model.
 
     Play i starts moving at b_i = p_i + r_i, so y(x) = y0 + w0 (x - x0) + sum w_i max(0, x - b_i):
-    piecewise linear with slopes that only grow; solve on the segment holding the target."""
+    piecewise linear with slopes that only grow; solve on the segment holding the target.
+    """
     w = np.asarray(model.weights)
     b = np.maximum(plays + np.asarray(model.thresholds), x0)
     order = np.argsort(b, kind='stable')

@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 __all__ = ['SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
-           'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices', 'prefix_products_inplace',
+           'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices',
+           'prefix_products_inplace',
            'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
 
 # [w]x as a linear map of w: skew(w) = (w @ SKEW).reshape(3, 3)
@@ -34,9 +35,10 @@ QUAT_MONOMIALS = np.zeros((4, 20))
 QUAT_MONOMIALS[_QI, np.arange(10)] = 1.0
 QUAT_MONOMIALS[_QJ, 10 + np.arange(10)] = 1.0
 ROTATION_OF_MONOMIALS = np.zeros((10, 9))
-for _n, _terms in enumerate(([(0, 1), (4, -1), (8, -1)], [(1, 2), (3, 2)], [(2, 2), (6, 2)], [(5, -2), (7, 2)],
-                             [(0, -1), (4, 1), (8, -1)], [(5, 2), (7, 2)], [(2, 2), (6, -2)],
-                             [(0, -1), (4, -1), (8, 1)], [(1, -2), (3, 2)], [(0, 1), (4, 1), (8, 1)])):
+for _n, _terms in enumerate(([(0, 1), (4, -1), (8, -1)], [(1, 2), (3, 2)], [(2, 2), (6, 2)],
+                             [(5, -2), (7, 2)], [(0, -1), (4, 1), (8, -1)], [(5, 2), (7, 2)],
+                             [(2, 2), (6, -2)], [(0, -1), (4, -1), (8, 1)], [(1, -2), (3, 2)],
+                             [(0, 1), (4, 1), (8, 1)])):
     for _e, _c in _terms:   # monomial q_i q_j (i <= j) -> entry e of R
         ROTATION_OF_MONOMIALS[_n, _e] = _c
 ROTATION_OF_MONOMIALS_T = ROTATION_OF_MONOMIALS.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
@@ -182,7 +184,8 @@ def rz_matrix(angle: float) -> np.ndarray:
 
 def pose_map(q, p) -> np.ndarray:
     """(8, 8): a row [quaternion, position, 1] of a local pose times this matrix is the row
-    of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local."""
+    of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local.
+    """
     x, y, z, w = q
     out = _POSE_ZERO.copy()
     out.flat[_POSE_IDX] = (w, z, -y, -x, -z, w, x, -y, y, -x, w, -z, x, y, z, w,
@@ -204,7 +207,8 @@ _LOCAL_IDX = np.array([0, 1, 2, 20, 21, 28, 29, 30])
 
 def _adjoint_t(q, p, out):
     """Fill out (6, 6) with Ad^T of the pose (q, p): a twist row (w, v) @ Ad^T is
-    (R w, R v + p x R w): blocks R^T, (skew(p) R)^T above, R^T below right."""
+    (R w, R v + p x R w): blocks R^T, (skew(p) R)^T above, R^T below right.
+    """
     x, y, z, w = q
     px, py, pz = p
     r = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
@@ -225,7 +229,8 @@ _ADT_IDX = np.array([6 * i + j for i in range(3) for j in range(3)] + [6 * (3 + 
 
 def _tip_map(p) -> np.ndarray:
     """(6, 6): a spatial twist row (w, v) @ map = (v + w x p, w), the velocity of the
-    point p and the angular velocity (the Jacobian's rows)."""
+    point p and the angular velocity (the Jacobian's rows).
+    """
     px, py, pz = p
     out = np.zeros((6, 6))
     out[3:, :3] = np.eye(3)

@@ -149,7 +149,8 @@ def collocate(co: Collocation, u, rotations: bool = False):
 
 def collocate_batch(lay: Layout, m: int, u):
     """The curved piece's relative frames at its m nodes for a batch of u (B, m, 3):
-    q (B, m, 4) and p (B, m, 3), one collocation solve each."""
+    q (B, m, 4) and p (B, m, 3), one collocation solve each.
+    """
     co = collocation(lay, m)
     b = u.shape[0]
     n2 = 2 * m

@@ -21,7 +21,8 @@ __all__ = ['tip_poses']
 
 def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
     """Tip frames (q (B, 4), p (B, 3)) for a batch: alpha (B,) the constant relative twist
-    (rigid, in_plane, or torsion with c = 0), a_distal (B,) the torsion model's a_L."""
+    (rigid, in_plane, or torsion with c = 0), a_distal (B,) the torsion model's a_L.
+    """
     alpha = np.asarray(alpha, dtype=float)
     b = alpha.shape[0]
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0

@@ -185,7 +185,8 @@ class TubeSet:
 
     def with_shear_modulus_scale(self, scale: float) -> 'TubeSet':
         """A copy with both tubes' shear modulus multiplied by ``scale`` (the "true" tubes of
-        a rig that differs from the model, and the parameter calibration fits)."""
+        a rig that differs from the model, and the parameter calibration fits).
+        """
         if scale == 1.0:
             return self
         return self.with_changes(outer={'shear_modulus': self.outer.shear_modulus * scale},

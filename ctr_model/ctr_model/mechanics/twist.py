@@ -35,8 +35,8 @@ from scipy.special import ellipj
 
 from .tubes import Tube, TubeSet
 
-__all__ = ['TWO_PI', 'Overlap', 'overlap', 'effective_precurvature', 'elliptic', 'jacobi_elliptic', 'twist_state',
-           'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
+__all__ = ['TWO_PI', 'Overlap', 'overlap', 'effective_precurvature', 'elliptic', 'jacobi_elliptic',
+           'twist_state', 'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
 
 TWO_PI = 2.0 * math.pi
 
