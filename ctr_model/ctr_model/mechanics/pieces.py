@@ -130,7 +130,7 @@ class Layout:
             pieces.append(Piece(kind, a[0], b[0], a[1], b[1], w, kap2 > 0.0))
         self.pieces = tuple(pieces)
         self._nodes, self._nodes_x = {}, {}
-        self.jacobian_plan = None   # mechanics.jacobian fills it on first use
+        self.jacobian_plan = None   # per model kind, filled by jacobian_plan.plan on first use
         curved = [n for n, p in enumerate(pieces) if p.kind == CURVED]
         self.curved = curved[0] if curved else None
         if self.curved is None:

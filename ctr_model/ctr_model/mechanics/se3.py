@@ -205,41 +205,6 @@ _LOCAL_ZERO[1, 3] = _LOCAL_ZERO[4, 6] = _LOCAL_ZERO[5, 7] = 1.0
 _LOCAL_IDX = np.array([0, 1, 2, 20, 21, 28, 29, 30])
 
 
-def _adjoint_t(q, p, out):
-    """Fill out (6, 6) with Ad^T of the pose (q, p): a twist row (w, v) @ Ad^T is
-    (R w, R v + p x R w): blocks R^T, (skew(p) R)^T above, R^T below right.
-    """
-    x, y, z, w = q
-    px, py, pz = p
-    r = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-         2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-         2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
-    rt = (r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8])
-    up = []
-    for i in range(3):   # row i: p x (column i of R)
-        cx, cy, cz = r[i], r[3 + i], r[6 + i]
-        up += (py * cz - pz * cy, pz * cx - px * cz, px * cy - py * cx)
-    out.flat[_ADT_IDX] = rt + rt + tuple(up)
-
-
-_ADT_IDX = np.array([6 * i + j for i in range(3) for j in range(3)] + [6 * (3 + i) + 3 + j for i in range(3)
-                                                                        for j in range(3)]
-                    + [6 * i + 3 + j for i in range(3) for j in range(3)])
-
-
-def _tip_map(p) -> np.ndarray:
-    """(6, 6): a spatial twist row (w, v) @ map = (v + w x p, w), the velocity of the
-    point p and the angular velocity (the Jacobian's rows).
-    """
-    px, py, pz = p
-    out = np.zeros((6, 6))
-    out[3:, :3] = np.eye(3)
-    out[:3, 3:] = np.eye(3)
-    # w x p as a row: w @ skew(p), skew(p) = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
-    out[:3, :3] = [[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]
-    return out
-
-
 def exact_local(u, turn_rate, template):
     """Rows [quaternion, position, 1] of the poses a distance delta (template[:, 4]) along a
     piece of constant u (turned frame), exactly: rotation exp(delta [u]) Rz(-turn_rate

@@ -1,0 +1,263 @@
+"""What the inputs do to the pieces, per layout: the rows of the Jacobian and the constant maps
+that evaluate them (docs/model.md §13).
+
+The Jacobian (jacobian.py) sums rows, body twists in the frame at the start of one of the
+solve's pieces, times a coefficient per direction (rotation, extending, retracting). Which
+rows there are, in which frame, with which coefficients, and the constant matrices that do
+the node sums on the curved piece and the frame changes in one product each depend on the
+layout only: Plan and Nodes build them once and the layout caches them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .chebyshev import cheb_nodes, diff_matrix
+from .pieces import CURVED, STRAIGHT, Layout, layout
+from .se3 import ROTATION_OF_MONOMIALS_T, SKEW
+from .spectral import collocation
+
+__all__ = ['plan']
+
+EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
+
+
+_LEVI = [(0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0, 1, 1.0), (2, 1, 0, -1.0)]
+
+
+def _bilinear(terms, n: int, k: int, out: int) -> np.ndarray:
+    """(n k, out): (a[:, :, None] * b[:, None, :]).reshape(N, n k) @ it is the bilinear form
+    sum coef a_i b_j into output o, for terms (o, i, j, coef).
+    """
+    mat = np.zeros((n * k, out))
+    for o, i, j, coef in terms:
+        mat[i * k + j, o] += coef
+    mat.flags.writeable = False
+    return mat
+
+
+# omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v), from dq_i q_j
+OMEGA = _bilinear([(o, o, 3, 2.0) for o in range(3)] + [(o, 3, o, -2.0) for o in range(3)]
+                   + [(o, i, j, -2.0 * s) for o, i, j, s in _LEVI], 4, 4, 3)
+CROSS = _bilinear(_LEVI, 3, 3, 3)     # a x b from a_i b_j
+
+
+def _frame_map() -> np.ndarray:
+    """(6 * 40, 6): a body twist row (w, v) at a frame (q, p) goes to the tip's rows
+    (tip velocity, spatial angular velocity) = (w, v) [[R^T [d]x, R^T], [R^T, 0]],
+    d = p_tip - p, as (row (x) phi) @ this, phi = monomials(q) (x) [d, 1] (10 x 4).
+    """
+    rt = ROTATION_OF_MONOMIALS_T.reshape(10, 3, 3)
+    skew = SKEW.reshape(3, 3, 3)                      # skew[c] = [e_c]x
+    big = np.zeros((6, 10, 4, 6))
+    for n in range(10):
+        big[3:, n, 3, :3] += rt[n]                    # v -> tip velocity: R^T
+        big[:3, n, 3, 3:] += rt[n]                    # w -> angular velocity: R^T
+        for c in range(3):
+            big[:3, n, c, :3] += rt[n] @ skew[c]      # w -> tip velocity: R^T [d]x
+    big = big.reshape(240, 6)
+    big.flags.writeable = False
+    return big
+
+
+FRAME_MAP = _frame_map()
+E3 = np.array([0.0, 0.0, 0.0, 1.0])
+TURN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])   # q (x) (0, 0, s, c) = c q + s (y, -x, w, -z)
+BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
+
+
+# --- per layout: what the directions do to the pieces -------------------------------------
+
+class Plan:
+    """Per layout (solve side) and model: the rows of the tip's tangent and their coefficients.
+
+    Directions: 0 rotation, 1 translation extending (side d + 0), 2 translation
+    retracting (side d - 0). Pieces of positive length are the solve's, shared by both
+    sides (their ends moving at the side's rates); pieces of zero length belong to one side
+    and sit at the start of the solve's piece k0. On a curved overlap its two rows (per
+    d a_L, per d length) and those of the zero-length pieces at its ends are sums over its
+    nodes in its start frame (Nodes); the other rows (zero-length pieces elsewhere, the
+    exact pieces' three each, one per direction) go through their frame one by one.
+    """
+
+    def __init__(self, lay0: Layout, plus: Layout, minus: Layout, model_kind: int):
+        self.magnus = model_kind == 0 and lay0.curved is not None and lay0.c > 0.0
+        self.model_kind = model_kind
+        wi = 1 if model_kind == 2 else 0
+        lenq, scq, taueff_d = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.curved_in = [None, None, None]
+        for side, lay_s in ((1, plus), (2, minus)):
+            cps = lay_s.curved_piece
+            if cps is not None:
+                lenq[side] = cps.slope1 - cps.slope0
+                scq[side] = cps.slope0
+                taueff_d[side] = lay_s.tau_slope + cps.slope0
+                self.curved_in[side] = (lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
+        zero, shared = [], {}
+        for side, lay_s in ((1, plus), (2, minus)):
+            k0 = 0
+            for piece in lay_s.pieces:
+                if piece.s1 == piece.s0:
+                    d_len = np.zeros(3)
+                    d_len[side] = piece.slope1 - piece.slope0
+                    zero.append((k0, piece, d_len))
+                else:
+                    entry = shared.setdefault(k0, [piece, np.zeros(3), np.zeros(3)])
+                    entry[1][side] = piece.slope1 - piece.slope0
+                    entry[2][side] = piece.slope0
+                    k0 += 1
+        self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
+            (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind)
+            for a, b in zip(plus.pieces, minus.pieces)))
+        self.lenq = lenq.tolist()
+        self.taueff_d = taueff_d.tolist()
+        cp = lay0.curved_piece
+        self.s_c = cp.s0 if self.magnus else 0.0
+        self.tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
+        self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
+        self.node_zero = []                 # (node 0 or 1 (= m - 1), piece, d_len)
+        rest = zero
+        if self.magnus:
+            self.kc = next(k0 for k0, (piece, _, _) in shared.items() if piece.kind == CURVED)
+            self.curved_last = self.kc == len(lay0.pieces) - 1
+            self.kc_identity = self.kc == 0 and lay0.outer_transmission == 0.0
+            rest = []
+            for k0, piece, d_len in zero:
+                if piece.kind == STRAIGHT and k0 == self.kc and abs(piece.s0 - cp.s0) <= 1e-12:
+                    self.node_zero.append((0, piece.w[wi], d_len))
+                elif piece.kind != STRAIGHT and k0 == self.kc + 1 and abs(piece.s0 - cp.s1) <= 1e-12:
+                    self.node_zero.append((1, piece.w[wi], d_len))
+                else:
+                    rest.append((k0, piece, d_len))
+        frames, coef = [], []
+        # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the piece
+        self.zero_rows = slice(0, len(rest))
+        self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
+        self.zero_map = np.zeros((len(rest), 6, 4))
+        for z, (k0, piece, d_len) in enumerate(rest):
+            self.zero_map[z, :3] = piece.w[wi]
+            self.zero_map[z, 5, 0] = 1.0
+            frames.append(k0)
+            coef.append(d_len)
+        # exact pieces: three rows each (one per direction), from the complex step
+        exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
+                 if not (piece.kind == CURVED and self.magnus)]
+        self.exact_rows = slice(len(frames), len(frames) + 3 * len(exact))
+        self.exact = len(exact) > 0
+        if exact:
+            st = np.array([float(piece.kind == STRAIGHT) for _, piece, _, _ in exact])
+            off = np.array([piece.s0 - self.s_c for _, piece, _, _ in exact])
+            d_s0 = np.array([e[3] for e in exact])
+            # a = P @ [alpha0, rate0, alpha_end] and its tangent, per piece
+            self.ex_p = np.stack([st, st * off, 1.0 - st], 1)
+            self.ex_dsm = st[:, None] * (d_s0 - scq)      # times rate0: the start moving along alpha
+            self.ex_st = st[:, None]
+            self.ex_wt = np.array([piece.w[wi].T for _, piece, _, _ in exact])       # (E, 4, 3)
+            turning = [bool(piece.turns and piece.kind == STRAIGHT) for _, piece, _, _ in exact]
+            self.ex_turning = np.array(turning)[:, None] if any(turning) else None
+            length = np.array([piece.length for _, piece, _, _ in exact])[:, None] + 1j * EPS * np.array(
+                [e[2] for e in exact])
+            self.ex_length = length.ravel()
+            self.ex_half_length = 0.5 * self.ex_length
+            for k0, *_ in exact:
+                frames += [k0] * 3
+                coef += list(np.eye(3))
+        self.general = len(frames) > 0
+        self.frames = np.array(frames, dtype=int)
+        self.coef = np.array(coef).reshape(-1, 3)
+        self.phase = lay0.phase
+        self.c = lay0.c
+        self.nodes = {}
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+
+
+class Nodes:
+    """Per plan and node count: the Jacobi field's collocation and the constant maps of the
+    sums over the curved piece's nodes, in its start frame and relative to the tip.
+
+    The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, tau_j)
+    with (xi, tau) per d a_L (w du/d alpha + w' w3, 0) and per d length (-alpha' (1 - t)
+    du/d alpha + c sin b (1 - t) w3 + u / length, e_z / length: the moving end). A zero-length
+    piece at an end of the curved piece (node 0 or m - 1) adds its twist (u, e_z) d_len
+    there. Every xi_j and tau_j is a constant map (xi_map, with the coefficients per
+    direction: d a_L, d length, d_len) of the products g_j = a_j (x) f_j,
+    a = [qw w, qw w', qw (1 - t) alpha', qw (1 - t), qw, delta_0, delta_m-1] (7, the deltas
+    pick the end nodes), f = [1, cos b, sin b, alpha'] (4). With P_j = [p_j - rho, 1] (rho:
+    the tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame
+    as sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned
+    into (velocity, angular velocity) by the constant rows_map.
+    """
+
+    def __init__(self, lay: Layout, m: int, pl: Plan):
+        t, wts = cheb_nodes(m)
+        d = diff_matrix(t, wts)
+        # w_tt = -lambda^2 cos(b) w at the inner nodes, w_t(1) = 0 (row 0) and w(1) = 1 (row m-1)
+        tmpl = d @ d
+        tmpl[m - 1] = 0.0
+        tmpl[m - 1, m - 1] = 1.0
+        tmpl[0] = d[m - 1]
+        self.tmpl_t = np.ascontiguousarray(tmpl.T)      # solved as tmpl_t.T (Fortran order)
+        self.diag = slice(m + 1, (m + 1) * (m - 2) + 1, m + 1)   # the inner rows' diagonal, flat
+        self.lam2 = lay.stability_number ** 2
+        co = collocation(lay, m)
+        length = lay.curved_piece.length
+        self.d_len = d / length                           # w' = d_len @ w (per m)
+        self.one_t = 1.0 - t
+        qw = co.integ[-1]                                 # quadrature weights (times the length)
+        self.qw = qw
+        self.a_tmpl = np.zeros((7, m))
+        self.a_tmpl[3] = qw * (1.0 - t)
+        self.a_tmpl[4] = qw
+        self.a_tmpl[0, m - 1] = 1.0                       # w(1) = 1: the Jacobi system's right-hand side
+        self.a_tmpl[5, 0] = self.a_tmpl[6, m - 1] = 1.0
+        w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
+        # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c,
+        # kind (0 rotation, 1 translation), direction q: per d a_L (times d a_L, per solve)
+        # and the rest with its constant coefficients.
+        per_dal = np.zeros((7, 4, 3, 2))
+        per_dal[0, 1, :, 0], per_dal[0, 2, :, 0] = w_u[2], -w_u[1]   # w d u/d alpha (cos b w_u2 - sin b w_u1)
+        per_dal[1, 0, :, 0] = w_u[3]                                  # w' w3
+        y = np.zeros((7, 4, 3, 2))                                    # per d length
+        y[2, 1, :, 0], y[2, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
+        y[3, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
+        y[4, :, :, 0] = w_u / length                                  # u / length
+        y[4, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
+        rest = y[..., None] * np.asarray(pl.lenq)                   # (7, 4, 3, 2, 3)
+        if pl.node_zero:
+            psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
+            turn = np.eye(4)
+            turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
+            for node, w, d_len in pl.node_zero:
+                rest[5 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
+                rest[5 + node, 0, 2, 1] += d_len                                     # e_z
+        # columns: per d a_L (rotation), the rest's rotations (3 directions), translations (3)
+        cols = np.concatenate([per_dal[..., 0:1], rest[:, :, :, 0, :], rest[:, :, :, 1, :]], 3)   # 7, 4, 3, 7
+        self.xi_t = np.ascontiguousarray(cols.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
+        # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
+        # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
+        # v_b = (3, b) (rows 6-11)
+        rows = np.zeros((2, 6, 4, 3))
+        for b in range(3):
+            rows[0, 3 + b, 3, b] = 1.0
+            rows[1, b, 3, b] = 1.0
+            for o, a, bb, sgn in _LEVI:
+                if bb == b:
+                    rows[0, o, a, b] = sgn
+        self.rows_map = rows.reshape(12, 12)
+        for arr in vars(self).values():
+            if isinstance(arr, np.ndarray):
+                arr.flags.writeable = False
+
+
+def plan(lay0: Layout, tubes, d: float, model_kind: int) -> Plan:
+    """The Plan of layout lay0 (tubes at translation d, m) for one model, cached on the layout."""
+    plans = lay0.jacobian_plan
+    if plans is None:
+        plans = lay0.jacobian_plan = {}
+    pl = plans.get(model_kind)
+    if pl is None:
+        pl = plans[model_kind] = Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1), model_kind)
+    return pl
