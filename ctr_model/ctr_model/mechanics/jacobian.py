@@ -92,11 +92,15 @@ class Jacobian:
         }
 
 
-def _rotation(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+def _frame_of(start, tip):
+    """R (3, 3) of the pose row start [q, p, 1] and rho = [R^T (p_tip - p), 0]: the tip seen from it."""
+    x, y, z, w, px, py, pz, _ = start
+    r = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+         (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+         (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+    dx, dy, dz = tip[0] - px, tip[1] - py, tip[2] - pz
+    return np.array(r), np.array([r[0][0] * dx + r[1][0] * dy + r[2][0] * dz, r[0][1] * dx + r[1][1] * dy
+                                  + r[2][1] * dz, r[0][2] * dx + r[1][2] * dy + r[2][2] * dz, 0.0])
 
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
@@ -143,8 +147,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             rot = None
             rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - E3
         else:
-            rot = _rotation(starts[pl.kc, :4].tolist())
-            rho = np.append((starts[-1, 4:7] - starts[pl.kc, 4:7]) @ rot, 0.0)
+            rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
         g = (a[:, None, :] * f.T[None, :, :]).reshape(28, m)                 # a (x) f per node
         per_node = (nd.xi_t @ g).reshape(7, 3 * m)                            # xi, tau at node j, (c, j)
         pr = ((frames[:, 4:8] - rho).T[:, None, None, :] * keep['rot_t'][None]).reshape(12, 3 * m)
@@ -198,18 +201,12 @@ def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.
     directions, right-trivialised in the piece's start frame, from its closed form at a complex
     perturbation of the inputs (twist a, rate r, length).
     """
-    both = pl.ex_p @ np.array([[alpha0, *dalpha0], [rate0, *drate0], [alpha_end, *dal]])   # (E, 4)
-    a = both[:, :1] + 1j * EPS * (both[:, 1:] + rate0 * pl.ex_dsm)                      # (E, 3)
-    r = pl.ex_st * (rate0 + 1j * EPS * np.array(drate0))
-    feats = np.empty(a.shape + (4,), dtype=complex)
-    feats[:, :, 0] = 1.0
-    np.cos(a, out=feats[:, :, 1])
-    np.sin(a, out=feats[:, :, 2])
-    feats[:, :, 3] = r
-    u = feats @ pl.ex_wt                                                                   # (E, 3, 3)
-    if pl.ex_turning is not None:
-        u[:, :, 2] += r * pl.ex_turning
-    u = u.reshape(-1, 3)
+    ar = (np.array([alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal]) @ pl.ex_inputs).view(complex)
+    feats = pl.ex_feats.copy()                  # [1, cos a, sin a, r] per evaluation
+    np.cos(ar[0::2], out=feats[:, 1])
+    np.sin(ar[0::2], out=feats[:, 2])
+    feats[:, 3] = ar[1::2]
+    u = (feats.reshape(-1) @ pl.ex_u_map).reshape(-1, 3)
     # The closed form of a piece of constant u (turned frame): q = (sin(th/2) n, cos(th/2)),
     # p = c2 n x e_z + c3 n x (n x e_z) + length e_z, c2 = (1 - cos th)/|u|,
     # c3 = length - sin(th)/|u|, th = length |u| (u = 0 through |u| = 1e-150).
@@ -227,8 +224,8 @@ def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.
     p[:, 0] += c2 * n[:, 1]
     p[:, 1] -= c2 * n[:, 0]
     p[:, 2] += pl.ex_length - c3
-    if pl.ex_turning is not None:     # followed by Rz(-r length): q (x) (0, 0, sin g, cos g)
-        g = -0.5 * r.reshape(-1) * pl.ex_length
+    if pl.ex_turn is not None:     # followed by Rz(-r length): q (x) (0, 0, sin g, cos g)
+        g = ar[1::2] * pl.ex_turn
         q = q * np.cos(g)[:, None] + q[:, [1, 0, 3, 2]] * (np.sin(g)[:, None] * TURN_SIGNS)
     q0, p0 = q.real, p.real
     out = np.empty((u.shape[0], 6))

@@ -149,17 +149,40 @@ class Plan:
             st = np.array([float(piece.kind == STRAIGHT) for _, piece, _, _ in exact])
             off = np.array([piece.s0 - self.s_c for _, piece, _, _ in exact])
             d_s0 = np.array([e[3] for e in exact])
-            # a = P @ [alpha0, rate0, alpha_end] and its tangent, per piece
-            self.ex_p = np.stack([st, st * off, 1.0 - st], 1)
-            self.ex_dsm = st[:, None] * (d_s0 - scq)      # times rate0: the start moving along alpha
-            self.ex_st = st[:, None]
-            self.ex_wt = np.array([piece.w[wi].T for _, piece, _, _ in exact])       # (E, 4, 3)
+            # Per evaluation (piece e, direction q) the complex inputs a + i EPS da (the twist at
+            # the piece's start) and r + i EPS dr (the twist rate), as a constant map of
+            # v = [alpha0, rate0, alpha_end, d alpha0 (3), d rate0 (3), d a_L (3)]: straight pieces
+            # take alpha0 + rate0 (s0 - s_c) (their start moving at d s0 - d s_c), the others alpha_end.
+            n_ev = 3 * len(exact)
+            inputs = np.zeros((12, n_ev, 2, 2))               # (v, evaluation, a or r, re or im)
+            for e, (st_e, off_e, ds_e) in enumerate(zip(st, off, d_s0 - scq)):
+                for q in range(3):
+                    n = 3 * e + q
+                    inputs[0:3, n, 0, 0] = st_e, st_e * off_e, 1.0 - st_e
+                    inputs[3 + q, n, 0, 1], inputs[6 + q, n, 0, 1] = st_e * EPS, st_e * off_e * EPS
+                    inputs[9 + q, n, 0, 1] = (1.0 - st_e) * EPS
+                    inputs[1, n, 0, 1] = st_e * ds_e[q] * EPS
+                    inputs[1, n, 1, 0], inputs[6 + q, n, 1, 1] = st_e, st_e * EPS
+            self.ex_inputs = inputs.reshape(12, 4 * n_ev)
+            # u = W [1, cos a, sin a, r] (+ r on z where the frame turns at the rate), one
+            # block per evaluation
             turning = [bool(piece.turns and piece.kind == STRAIGHT) for _, piece, _, _ in exact]
-            self.ex_turning = np.array(turning)[:, None] if any(turning) else None
-            length = np.array([piece.length for _, piece, _, _ in exact])[:, None] + 1j * EPS * np.array(
-                [e[2] for e in exact])
+            block = np.zeros((n_ev, 4, n_ev, 3))
+            for e, (_, piece, _, _) in enumerate(exact):
+                w = piece.w[wi].T.copy()                        # (4, 3)
+                if turning[e]:
+                    w[3, 2] += 1.0
+                for q in range(3):
+                    block[3 * e + q, :, 3 * e + q, :] = w
+            self.ex_u_map = block.reshape(4 * n_ev, 3 * n_ev)
+            self.ex_feats = np.zeros((n_ev, 4), dtype=complex)
+            self.ex_feats[:, 0] = 1.0
+            length = (np.array([piece.length for _, piece, _, _ in exact])[:, None]
+                      + 1j * EPS * np.array([e[2] for e in exact]))
             self.ex_length = length.ravel()
             self.ex_half_length = 0.5 * self.ex_length
+            # followed by Rz(-r length) where the frame turns: half angle -r length / 2
+            self.ex_turn = (-0.5 * self.ex_length * np.repeat(turning, 3)) if any(turning) else None
             for k0, *_ in exact:
                 frames += [k0] * 3
                 coef += list(np.eye(3))
