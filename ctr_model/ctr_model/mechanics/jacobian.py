@@ -40,9 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .jacobian_plan import BASE, CROSS, E3, EPS, FRAME_MAP, OMEGA, TURN_SIGNS, Nodes, Plan, plan
+from .jacobian_plan import BASE, CROSS, E3, EPS, FRAME_MAP, OMEGA, Nodes, Plan, plan
 from .pieces import Layout
-from .se3 import QUAT_MONOMIALS
+from .se3 import QUAT_MONOMIALS, exact_end
 
 __all__ = ['Jacobian', 'jacobian']
 
@@ -207,28 +207,10 @@ def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.
     np.sin(ar[0::2], out=feats[:, 2])
     feats[:, 3] = ar[1::2]
     u = (feats.reshape(-1) @ pl.ex_u_map).reshape(-1, 3)
-    # The closed form of a piece of constant u (turned frame): q = (sin(th/2) n, cos(th/2)),
-    # p = c2 n x e_z + c3 n x (n x e_z) + length e_z, c2 = (1 - cos th)/|u|,
-    # c3 = length - sin(th)/|u|, th = length |u| (u = 0 through |u| = 1e-150).
-    norm = np.sqrt((u * u).sum(axis=1) + 1e-300)
-    half = pl.ex_half_length * norm
-    sh, ch = np.sin(half), np.cos(half)
-    sn = sh / norm
-    n = u / norm[:, None]
-    q = np.empty((u.shape[0], 4), dtype=complex)
-    np.multiply(u, sn[:, None], out=q[:, :3])
-    q[:, 3] = ch
-    c2 = 2.0 * sh * sn
-    c3 = pl.ex_length - 2.0 * sn * ch
-    p = n * (c3 * n[:, 2])[:, None]
-    p[:, 0] += c2 * n[:, 1]
-    p[:, 1] -= c2 * n[:, 0]
-    p[:, 2] += pl.ex_length - c3
-    if pl.ex_turn is not None:     # followed by Rz(-r length): q (x) (0, 0, sin g, cos g)
-        g = ar[1::2] * pl.ex_turn
-        q = q * np.cos(g)[:, None] + q[:, [1, 0, 3, 2]] * (np.sin(g)[:, None] * TURN_SIGNS)
+    # the closed form, followed by Rz(-r length) where the frame turns at the rate
+    q, p = exact_end(u, pl.ex_length, None if pl.ex_turn is None else ar[1::2] * pl.ex_turn)
     q0, p0 = q.real, p.real
-    out = np.empty((u.shape[0], 6))
+    out = np.empty((q.shape[0], 6))
     omega = out[:, :3]
     np.matmul((q.imag[:, :, None] * q0[:, None, :]).reshape(-1, 16), OMEGA, out=omega)
     omega *= 1.0 / EPS

@@ -18,7 +18,7 @@ from .pieces import CURVED, STRAIGHT, Layout, layout
 from .se3 import ROTATION_OF_MONOMIALS_T, SKEW
 from .spectral import collocation
 
-__all__ = ['plan']
+__all__ = ['Plan', 'Nodes', 'plan']
 
 EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
 
@@ -63,7 +63,6 @@ def _frame_map() -> np.ndarray:
 
 FRAME_MAP = _frame_map()
 E3 = np.array([0.0, 0.0, 0.0, 1.0])
-TURN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])   # q (x) (0, 0, s, c) = c q + s (y, -x, w, -z)
 BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
 
 
@@ -180,9 +179,8 @@ class Plan:
             length = (np.array([piece.length for _, piece, _, _ in exact])[:, None]
                       + 1j * EPS * np.array([e[2] for e in exact]))
             self.ex_length = length.ravel()
-            self.ex_half_length = 0.5 * self.ex_length
-            # followed by Rz(-r length) where the frame turns: half angle -r length / 2
-            self.ex_turn = (-0.5 * self.ex_length * np.repeat(turning, 3)) if any(turning) else None
+            # followed by Rz(-r length) where the frame turns: the angle is r times this
+            self.ex_turn = (-self.ex_length * np.repeat(turning, 3)) if any(turning) else None
             for k0, *_ in exact:
                 frames += [k0] * 3
                 coef += list(np.eye(3))

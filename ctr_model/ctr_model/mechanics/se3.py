@@ -15,8 +15,7 @@ import numpy as np
 
 __all__ = ['SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
            'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices',
-           'prefix_products_inplace',
-           'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
+           'prefix_products_inplace', 'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
 
 # [w]x as a linear map of w: skew(w) = (w @ SKEW).reshape(3, 3)
 SKEW = np.zeros((3, 9))
@@ -266,23 +265,34 @@ def qrot(q, v):
     return v + q[..., 3:4] * t + np.cross(qv, t)
 
 
-def exact_end(u, rate, length):
-    """Poses (q (B, 4), p (B, 3)) after a piece of constant u (B, 3) (turned frame) and
-    length (B,) m, followed by the turn Rz(-rate * length) (rate (B,) or 0).
+def exact_end(u, length, turn=None):
+    """Poses (q (N, 4), p (N, 3)) after a piece of constant u (N, 3) (turned frame) and
+    length (N,) m, followed by the turn Rz(turn) (angle (N,) rad, or None for none).
 
-    Analytic in its arguments (no branches, complex-safe): u = 0 is reached through
-    |u| = 1e-150, where every coefficient is finite and the limit is exact.
+    q = (sin(th/2) n, cos(th/2)), p = c2 n x e_z + c3 n x (n x e_z) + length e_z with
+    th = length |u|, n = u / |u|, c2 = (1 - cos th) / |u|, c3 = length - sin(th) / |u|.
+    Analytic in its arguments (no branches, complex-safe: the Jacobian's complex step runs
+    through it): u = 0 is reached through |u| = 1e-150, where every coefficient is finite
+    and the limit is exact.
     """
-    norm = np.sqrt(np.einsum('...i,...i->...', u, u) + 1e-300)
-    n = u / norm[..., None]
-    half = 0.5 * norm * length
+    norm = np.sqrt((u * u).sum(axis=-1) + 1e-300)
+    half = 0.5 * length * norm
     sh, ch = np.sin(half), np.cos(half)
-    q = np.concatenate([n * sh[..., None], ch[..., None]], -1)
-    c2 = 2.0 * sh * sh / norm
-    c3 = length - 2.0 * sh * ch / norm
-    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
-    p = np.stack([c2 * ny + c3 * nx * nz, -c2 * nx + c3 * ny * nz, length + c3 * (nz * nz - 1.0)], -1)
-    g = -0.5 * rate * length
-    zero = np.zeros_like(g)
-    turn = np.stack([zero, zero, np.sin(g), np.cos(g)], -1)
-    return qmul(q, turn), p
+    sn = sh / norm
+    n = u / norm[..., None]
+    q = np.empty(u.shape[:-1] + (4,), dtype=np.result_type(u, length))
+    np.multiply(u, sn[..., None], out=q[..., :3])
+    q[..., 3] = ch
+    c2 = 2.0 * sh * sn
+    c3 = length - 2.0 * sn * ch
+    p = n * (c3 * n[..., 2])[..., None]
+    p[..., 0] += c2 * n[..., 1]
+    p[..., 1] -= c2 * n[..., 0]
+    p[..., 2] += length - c3
+    if turn is not None:    # q (x) (0, 0, sin g, cos g) = cos g q + sin g (y, -x, w, -z)
+        g = 0.5 * turn
+        q = q * np.cos(g)[..., None] + q[..., [1, 0, 3, 2]] * (np.sin(g)[..., None] * _TURN_SIGNS)
+    return q, p
+
+
+_TURN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])

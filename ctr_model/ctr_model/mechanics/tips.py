@@ -61,7 +61,7 @@ def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
             turning = piece.turns and piece.kind == STRAIGHT
             if turning:
                 uu[:, 2] += rate0
-            ql, pl_ = exact_end(uu, rate0 if turning else np.zeros(b), np.full(b, piece.length))
+            ql, pl_ = exact_end(uu, np.full(b, piece.length), -rate0 * piece.length if turning else None)
         p = p + qrot(q, pl_)
         q = qmul(q, ql)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
