@@ -15,7 +15,7 @@ import numpy as np
 
 from .chebyshev import cheb_nodes, diff_matrix
 from .pieces import CURVED, STRAIGHT, Layout, layout
-from .se3 import ROTATION_OF_MONOMIALS_T, SKEW
+from .se3 import LEVI_CIVITA, ROTATION_OF_MONOMIALS_T, SKEW
 from .spectral import collocation
 
 __all__ = ['Plan', 'Nodes', 'plan']
@@ -23,7 +23,7 @@ __all__ = ['Plan', 'Nodes', 'plan']
 EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
 
 
-_LEVI = [(0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0, 1, 1.0), (2, 1, 0, -1.0)]
+_LEVI = LEVI_CIVITA
 
 
 def _bilinear(terms, n: int, k: int, out: int) -> np.ndarray:

@@ -13,15 +13,17 @@ import math
 
 import numpy as np
 
-__all__ = ['SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
+__all__ = ['LEVI_CIVITA', 'SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
            'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices',
            'prefix_products_inplace', 'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
 
-# [w]x as a linear map of w: skew(w) = (w @ SKEW).reshape(3, 3)
+# The Levi-Civita symbol as (o, i, j, sign): (a x b)_o = sum sign a_i b_j
+LEVI_CIVITA = ((0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0, 1, 1.0),
+               (2, 1, 0, -1.0))
+# [w]x as a linear map of w: skew(w) = (w @ SKEW).reshape(3, 3), [w]x_ij = -eps_ijk w_k
 SKEW = np.zeros((3, 9))
-for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0),
-                          (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
-    SKEW[_k, 3 * _i + _j] = _sign
+for _o, _i, _j, _sign in LEVI_CIVITA:
+    SKEW[_j, 3 * _o + _i] = -_sign
 SKEW.flags.writeable = False
 ONES4 = np.ones(4)
 
