@@ -27,10 +27,12 @@ times a coefficient per direction:
 * the base turns by theta0 = -Lt1 g2/(g1 + g2) alpha'(0) about z;
 
 and each row goes to the tip's rows through the pose at its piece's start (from the
-solve's cumulative poses). The solve-independent parts (which rows, in which frame, and
-the constant matrices that do the node sums and the frame changes in one product each)
-are built once per layout and cached with it: the work per call is a few dozen numpy
-operations, whose fixed cost, not the arithmetic, is what a Jacobian costs.
+solve's cumulative poses); the curved piece's rows and those of the zero-length pieces at
+its ends are summed in its start frame relative to the tip, which on a single curved piece
+leaves no frame change. The solve-independent parts (which rows, in which frame, and the
+constant matrices that do the node sums and the frame changes in one product each) are
+built once per layout and cached with it (jacobian_plan.py): the work per call is a few
+dozen numpy operations, whose fixed cost, not the arithmetic, is what a Jacobian costs.
 """
 from __future__ import annotations
 
