@@ -1,5 +1,4 @@
-"""Derivatives of the distal twist and the tip pose with respect to the inputs (see
-docs/model_jacobian_and_steps.md).
+"""Derivatives of the distal twist and the tip pose with respect to the inputs (docs/model.md §13).
 
 Columns: rotation psi (per rad) and translation d (per m). Tip rows: x, y, z of the tip
 position in the base frame (m per input unit), then wx, wy, wz, the tip frame's spatial
@@ -12,13 +11,28 @@ respect to d is one-sided: *extending* is the derivative for increasing d (from 
 *retracting* the one for decreasing d (from d - 0), both per m of d. Away from such
 points they are equal.
 
-How: the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
-w(s_c) - tau_eff w'(s_c) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's
-Chebyshev nodes; the curved piece's end-frame tangent is the variational integral
-int Ad_T(s) du ds along the frame (plus the terms of its moving ends), by the same nodes'
-quadrature; each exact piece's from its closed form (evaluated at a complex perturbation
-of 1e-30, which is its exact derivative); and the pieces add up as spatial twists
-(the tangent of a product of poses).
+How: three directions (rotation, extending, retracting). The tip's tangent is a sum of
+rows, each a body twist (w, v) in the frame at the start of one of the solve's pieces
+times a coefficient per direction:
+
+* the twist's tangents come from the Jacobi field w'' = c cos(a) w (d input / d a_L =
+  w(s_c) - tau_eff w'(s_c) with w(L) = 1, w'(L) = 0), collocated on the curved overlap's
+  Chebyshev nodes;
+* the curved piece's end-frame tangent is the variational integral int Ad_T(s) du ds
+  along the frame (plus the terms of its moving ends), by the same nodes' quadrature, on
+  the frames the solve collocated: two rows, per d a_L and per d length;
+* each exact piece's from its closed form at a complex perturbation of 1e-30 (its exact
+  derivative), all pieces and directions in one batch: a row per direction;
+* a piece of zero length at a meeting point grows along its body twist (u, e_z);
+* the base turns by theta0 = -Lt1 g2/(g1 + g2) alpha'(0) about z;
+
+and each row goes to the tip's rows through the pose at its piece's start (from the
+solve's cumulative poses); the curved piece's rows and those of the zero-length pieces at
+its ends are summed in its start frame relative to the tip, which on a single curved piece
+leaves no frame change. The solve-independent parts (which rows, in which frame, and the
+constant matrices that do the node sums and the frame changes in one product each) are
+built once per layout and cached with it (jacobian_plan.py): the work per call is a few
+dozen numpy operations, whose fixed cost, not the arithmetic, is what a Jacobian costs.
 """
 from __future__ import annotations
 
@@ -28,11 +42,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .centerline import CURVED, STRAIGHT, _cheb_nodes, _colloc, _diff_matrix, _exact_end, layout
+from .jacobian_plan import BASE, CROSS, E3, EPS, FRAME_MAP, OMEGA, Nodes, Plan, plan
+from .pieces import Layout
+from .se3 import QUAT_MONOMIALS, exact_end
 
 __all__ = ['Jacobian', 'jacobian']
 
-_EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
 ROWS = ('x', 'y', 'z', 'wx', 'wy', 'wz')
 COLUMNS = ('rotation', 'translation')
 
@@ -79,188 +94,74 @@ class Jacobian:
         }
 
 
-_SKEWP = np.zeros((3, 9))   # skew(p).ravel() = p @ _SKEWP
-for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0),
-                          (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
-    _SKEWP[_k, 3 * _i + _j] = _sign
+def _frame_of(start, tip):
+    """R (3, 3) of the pose row start [q, p, 1] and rho = [R^T (p_tip - p), 0]: the tip seen from it."""
+    x, y, z, w, px, py, pz, _ = start
+    r = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+         (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+         (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+    dx, dy, dz = tip[0] - px, tip[1] - py, tip[2] - pz
+    return np.array(r), np.array([r[0][0] * dx + r[1][0] * dy + r[2][0] * dz, r[0][1] * dx + r[1][1] * dy
+                                  + r[2][1] * dz, r[0][2] * dx + r[1][2] * dy + r[2][2] * dz, 0.0])
 
 
-class _Plan:
-    """Per translation: the contributions to the tip's tangent on both sides.
-
-    Directions: 0 rotation, 1 translation extending (side d + 0), 2 translation
-    retracting (side d - 0). Each contribution is a piece (or the base) at the start of
-    the solve's piece k0: 'curved', 'exact' (positive length, shared by both sides, its
-    end moving at the side's rates) or 'zero' (zero length, one side only).
+def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
+    """The Jacobian at a solved input; keep: what centerline() kept of the solve on the
+    layout lay0 of these tubes at this translation.
     """
-
-    def __init__(self, lay0, plus, minus):
-        self.contrib = []
-        self.lenq = np.zeros(3)
-        self.scq = np.zeros(3)
-        self.taueff_d = np.zeros(3)
-        self.curved_in = [None, None, None]
-        for side, lay_s in ((1, plus), (2, minus)):
-            cps = lay_s.curved_piece
-            if cps is not None:
-                self.lenq[side] = cps.slope1 - cps.slope0
-                self.scq[side] = cps.slope0
-                self.taueff_d[side] = lay_s.tau_slope + cps.slope0
-                self.curved_in[side] = (lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
-        shared = {}
-        for side, lay_s in ((1, plus), (2, minus)):
-            k0 = 0
-            for piece in lay_s.pieces:
-                if piece.s1 == piece.s0:
-                    d_len = np.zeros(3)
-                    d_len[side] = piece.slope1 - piece.slope0
-                    self.contrib.append(('zero', k0, piece, d_len, None))
-                else:
-                    entry = shared.setdefault(k0, [piece, np.zeros(3), np.zeros(3)])
-                    entry[1][side] = piece.slope1 - piece.slope0
-                    entry[2][side] = piece.slope0
-                    k0 += 1
-        for k0 in sorted(shared):
-            piece, d_len, d_s0 = shared[k0]
-            kind = 'curved' if piece.kind == CURVED else 'exact'
-            self.contrib.append((kind, k0, piece, d_len, d_s0))
-        self.lenq_list, self.scq_list = self.lenq.tolist(), self.scq.tolist()
-        self.moves_length = bool(np.any(self.lenq != 0.0))
-        self.lenq_over_len = self.lenq / lay0.curved_piece.length if lay0.curved_piece is not None else self.lenq
-        self.tau_eff = lay0.tau + (lay0.curved_piece.s0 if lay0.curved_piece is not None else 0.0)
-        # zero-length contributions last, so that their rows are one slice
-        self.contrib.sort(key=lambda c: c[0] == 'zero')
-        self.rows = list(range(len(self.contrib)))
-        n_zero = sum(1 for c in self.contrib if c[0] == 'zero')
-        self.zero_rows = slice(len(self.contrib) - n_zero, len(self.contrib))
-        self.w_rows = [(tuple(tuple(float(v) for v in row) for row in c[2].w[0]),
-                        tuple(tuple(float(v) for v in row) for row in c[2].w[1])) for c in self.contrib]
-        self.d_len_lists = [c[3].tolist() for c in self.contrib]
-        self.row_curved = next((n for n, c in enumerate(self.contrib) if c[0] == 'curved'), None)
-        self.order = np.array([c[1] for c in self.contrib], dtype=int)
-        self.taueff_d = self.taueff_d.tolist()
-        self.curved_k0 = next((k0 for kind, k0, *_ in self.contrib if kind == 'curved'), None)
-        self.nodes = {}
-        self.one_sided = bool(len(plus.pieces) != len(minus.pieces) or any(
-            (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind) for a, b in zip(plus.pieces, minus.pieces)))
-
-
-
-class _Nodes:
-    """Per layout and node count: the Jacobi field's collocation and the maps that turn
-    the tangents of u at the nodes into the curved piece's end-frame tangent."""
-
-    def __init__(self, lay, m: int, model_kind: int):
-        t, wts = _cheb_nodes(m)
-        d = _diff_matrix(t, wts)
-        tmpl = d @ d
-        tmpl[m - 1] = 0.0
-        tmpl[m - 1, m - 1] = 1.0
-        tmpl[0] = d[m - 1]
-        lam = lay.stability_number
-        mask = np.full(m, lam * lam)
-        mask[0] = mask[m - 1] = 0.0
-        self.tmpl, self.lam2, self.d = tmpl, mask, d
-        self.unit = np.zeros(m)
-        self.unit[m - 1] = 1.0
-        self.one_t = 1.0 - t
-        co = _colloc(lay, m)
-        w_u = co.w_u[model_kind]
-        self.w_cs = np.stack([w_u[2], -w_u[1]])            # [cos b, sin b] -> d u / d alpha
-        self.w3 = w_u[3]
-        qw = co.integ[-1]                                   # quadrature weights times length
-        self.qw = qw
-        self.one_t_qw = self.one_t * qw
-        self.c_one_t_qw = lay.c * self.one_t_qw
-        self.dqw = qw[:, None] * d
-        for arr in (self.tmpl, self.lam2, self.d, self.unit, self.one_t, self.w_cs, self.qw, self.one_t_qw,
-                    self.c_one_t_qw, self.dqw):
-            arr.flags.writeable = False
-
-
-# quaternion monomials q_i q_j (i <= j) -> R (row major)
-_QI = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
-_QJ = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
-_QSEL = np.zeros((4, 20))
-_QSEL[_QI, np.arange(10)] = 1.0
-_QSEL[_QJ, 10 + np.arange(10)] = 1.0
-_Q2R = np.zeros((10, 9))
-for _n, (_i, _j) in enumerate(zip(_QI, _QJ)):
-    _pair = (int(_i), int(_j))
-    _terms = {(0, 0): [(0, 1), (4, -1), (8, -1)], (1, 1): [(0, -1), (4, 1), (8, -1)], (2, 2): [(0, -1), (4, -1), (8, 1)],
-              (3, 3): [(0, 1), (4, 1), (8, 1)], (0, 1): [(1, 2), (3, 2)], (0, 2): [(2, 2), (6, 2)],
-              (1, 2): [(5, 2), (7, 2)], (2, 3): [(1, -2), (3, 2)], (1, 3): [(2, 2), (6, -2)],
-              (0, 3): [(5, -2), (7, 2)]}[_pair]
-    for _e, _c in _terms:
-        _Q2R[_n, _e] = _c
-_Q2RT = _Q2R.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
-
-
-def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) -> Jacobian:
-    """The Jacobian at a solved input; keep: what centerline() kept of the solve (on the
-    layout lay0 of these tubes at this translation)."""
-    d = float(translation)
-    if lay0 is None:
-        lay0 = layout(tubes, d)
-    pl = lay0.jacobian_plan
+    plans = lay0.jacobian_plan
+    pl = plans.get(model_kind) if plans is not None else None
     if pl is None:
-        pl = lay0.jacobian_plan = _Plan(lay0, layout(tubes, d, 1), layout(tubes, d, -1))
+        pl = plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
-    lenq = pl.lenq_list
-    gam = np.zeros((len(pl.rows), 3, 6))     # body tangents (w, v) of each contribution
-    if keep['magnus']:
-        m = keep['m']
-        f = keep['f']
-        nd = pl.nodes.get((m, model_kind))
+    lenq = pl.lenq
+    starts = keep['starts']
+    if starts is None:   # the curved piece is the whole robot: the base and its end
+        starts = np.stack([BASE, keep['frames'][-1]]) if (pl.general or pl.base_turn) else None
+    if pl.magnus:
+        m, f, frames = keep['m'], keep['f'], keep['frames']
+        nd = pl.nodes.get(m)
         if nd is None:
-            nd = pl.nodes[(m, model_kind)] = _Nodes(lay0, m, model_kind)
-        length = lay0.curved_piece.length
+            nd = pl.nodes[m] = Nodes(lay0, m, pl)
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
-        a = nd.tmpl.copy()
-        a.flat[::m + 1] += nd.lam2 * f[:, 1]
-        jw = dgesv(a, nd.unit)[2]
-        # rows w, alpha' (1 - t), w_t, c sin b (1 - t), each times the quadrature weight and
-        # the length (what the variational integral below needs)
-        scal = np.empty((4, m))
-        np.multiply(jw, nd.qw, out=scal[0])
-        np.multiply(f[:, 3], nd.one_t_qw, out=scal[1])
-        np.matmul(nd.dqw, jw, out=scal[2])
-        np.multiply(f[:, 2], nd.c_one_t_qw, out=scal[3])
-        jw0, jt0 = float(jw[0]), float(nd.d[0] @ jw)
-        tau_eff = pl.tau_eff
-        d_input = jw0 - tau_eff * jt0 / length     # d input / d a_L = w(s_c) - tau_eff w'(s_c)
-        # input = a(s_c) - tau_eff a'(s_c), a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda):
-        # at fixed a_L it moves with lambda and tau_eff.
-        k_in = lay0.c * float(f[0, 2]) * tau_eff
-        dal = [1.0 / d_input] + [(rate0 * (lenq[n] + pl.taueff_d[n]) + k_in * lenq[n]) / d_input for n in (1, 2)]
-        # Tangents of u at the nodes (at fixed t, as the nodes ride with s_c and L):
-        # d alpha = w d a_L - alpha' (1 - t) d length, d alpha' = w' d a_L / length + c sin b (1 - t) d length,
-        # d u = d alpha d u/d alpha + d alpha' w3 + (d length / length) u (A holds length G(u)).
-        coef = np.array([dal[0], 0.0, dal[0] / length, 0.0, dal[1], -lenq[1], dal[1] / length, lenq[1],
-                         dal[2], -lenq[2], dal[2] / length, lenq[2]]).reshape(3, 4)
-        dalpha = coef[:, :2] @ scal[:2]
-        drate = coef[:, 2:] @ scal[2:]
-        du = dalpha[..., None] * (f[:, 1:3] @ nd.w_cs)
-        du += drate[..., None] * nd.w3
-        if pl.moves_length:
-            du += pl.lenq_over_len[:, None, None] * (keep['u'] * nd.qw[:, None])
-        # The end frame's tangent, right-trivialised in the piece's start frame, is the
-        # variational integral  int_0^1 Ad_T(t) (length du + d length u, d length e_z) dt
-        # (T(t) the frame relative to the start), by the quadrature of the same nodes.
-        frames = keep['frames']
-        mono = frames[:, :4] @ _QSEL
-        rot_t = ((mono[:, :10] * mono[:, 10:]) @ _Q2RT).reshape(m, 3, 3)          # R^T at the nodes
-        kern = np.empty((m, 3, 6))                                                 # (R | skew(p) R)^T
-        kern[:, :, :3] = rot_t
-        np.matmul(rot_t, np.swapaxes((frames[:, 4:7] @ _SKEWP).reshape(m, 3, 3), 1, 2), out=kern[:, :, 3:])
-        np.matmul(du.reshape(3, 3 * m), kern.reshape(3 * m, 6), out=gam[pl.row_curved])
-        if pl.moves_length:
-            gam[pl.row_curved, :, 3:] += pl.lenq_over_len[:, None] * frames[-1, 4:7]
+        at = nd.tmpl_t.copy()
+        at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
+        a = nd.a_tmpl.copy()                           # a[0] = the right-hand side, solved in place
+        dgesv(at.T, a[0], overwrite_a=1, overwrite_b=1)
+        np.matmul(nd.d_len, a[0], out=a[1])
+        np.multiply(f[:, 3], nd.one_t, out=a[2])
+        jw0, jt0 = a[:2, 0].tolist()
+        a[:3] *= nd.qw
         sin_b0 = float(f[0, 2])
-        dalpha0 = [dal[q] * jw0 - lenq[q] * rate0 for q in range(3)]
-        drate0 = [dal[q] * jt0 / length + lenq[q] * lay0.c * sin_b0 for q in range(3)]
-        s_c = lay0.curved_piece.s0
-        curved_done = True
+        # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
+        # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
+        # lambda and tau_eff.
+        d_input = jw0 - pl.tau_eff * jt0
+        k_in = pl.c * pl.tau_eff * sin_b0
+        dal = [1.0 / d_input, (rate0 * (lenq[1] + pl.taueff_d[1]) + k_in * lenq[1]) / d_input,
+               (rate0 * (lenq[2] + pl.taueff_d[2]) + k_in * lenq[2]) / d_input]
+        c_sin = pl.c * sin_b0
+        dalpha0 = [dal[0] * jw0, dal[1] * jw0 - lenq[1] * rate0, dal[2] * jw0 - lenq[2] * rate0]
+        drate0 = [dal[0] * jt0, dal[1] * jt0 + lenq[1] * c_sin, dal[2] * jt0 + lenq[2] * c_sin]
+        dal_arr = np.array(dal)
+        # The sums over the curved piece's nodes (see Nodes), in its start frame relative to the tip
+        if pl.kc_identity:
+            rot = None
+            rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - E3
+        else:
+            rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
+        g = (a[:, None, :] * f.T[None, :, :]).reshape(28, m)                 # a (x) f per node
+        per_node = (nd.xi_t @ g).reshape(7, 3 * m)                            # xi, tau at node j, (c, j)
+        pr = ((frames[:, 4:8] - rho).T[:, None, None, :] * keep['rot_t'][None]).reshape(12, 3 * m)
+        sums = nd.rows_map @ (pr @ per_node.T)                                # sum_j P_ja (R_j x)_b -> rows
+        tip = sums[:6, :1] * dal_arr
+        tip += sums[:6, 1:4]
+        tip += sums[6:, 4:7]
+        if rot is not None:
+            tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
+        if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
+            px, py = starts[-1, 4:6].tolist()
+            tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == 0:
@@ -271,72 +172,51 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0=None) 
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
                     dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
-        s_c = 0.0
-        curved_done = False
-    zero = []
-    for row, (kind, k0, piece, d_len, d_s0) in zip(pl.rows, pl.contrib):
-        if kind == 'zero':
-            # Zero length here: the identity, growing at d_len along its body twist (u, e_z).
-            if piece.kind == STRAIGHT:
-                a, r = alpha0 + rate0 * (piece.s0 - s_c), rate0
-            else:
-                a, r = alpha_end, 0.0    # beyond the overlap, or a curved piece of zero length at its end
-            ca, sa = math.cos(a), math.sin(a)
-            u = [w0 + w1 * ca + w2 * sa + w3 * r for w0, w1, w2, w3 in pl.w_rows[row][model_kind == 2]]
-            zero.extend([dl * u[0], dl * u[1], dl * u[2], 0.0, 0.0, dl] for dl in pl.d_len_lists[row])
-        elif not (kind == 'curved' and curved_done):
-            end = keep['ends'][k0]
-            end = end[:7].tolist()
-            np.matmul(_exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, np.array(dal),
-                                     np.array(dalpha0), np.array(drate0), pl.scq, d_len, d_s0),
-                      _trivialise(end[:4], end[4:]), out=gam[row])
-    if zero:
-        gam[pl.zero_rows] = np.array(zero).reshape(-1, 3, 6)
-    # Spatial twists: (w, v) at the pose of the piece's start is (w, v) @ Ad^T, the solve
-    # having kept Ad^T of every piece's start pose; then the tip's velocity v + w x p_tip.
-    spatial = (gam @ keep['adt'][pl.order]).sum(axis=0)      # (3, 6)
-    if lay0.outer_transmission:
-        spatial[:, 2] += (-lay0.outer_transmission * lay0.share) * np.array(drate0)   # the base's Rz(theta0)
-    tip = (spatial @ keep['tip_map']).T                   # rows x y z wx wy wz
-    tip.flags.writeable = False
-    dal = np.array(dal)
+        tip = None
+    if pl.general:
+        rows = np.empty((len(pl.frames), 6))
+        if pl.zero:
+            feats = []
+            for straight, s0 in pl.zero:
+                # beyond the overlap, or a curved piece of zero length at its end: alpha_end
+                a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
+                feats.append((1.0, math.cos(a_z), math.sin(a_z), r))
+            rows[pl.zero_rows] = (pl.zero_map @ np.array(feats)[:, :, None])[:, :, 0]
+        if pl.exact:
+            rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
+        # each row to the tip's rows through the pose at its frame (FRAME_MAP)
+        n = starts.shape[0]
+        mono = starts[:, :4] @ QUAT_MONOMIALS
+        delta = (starts[-1, 4:8] + E3) - starts[:, 4:8]                     # [p_tip - p, 1]
+        phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
+        general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
+                   @ FRAME_MAP).T @ pl.coef
+        tip = general if tip is None else tip + general
+    tip.flags.writeable = False                           # rows x y z wx wy wz, columns per direction
+    dal = dal_arr if pl.magnus else np.array(dal)
     dal.flags.writeable = False
     return Jacobian(tip[:, :2], tip[:, ::2], dal[:2], dal[::2], pl.one_sided)
 
 
-def _trivialise(q, p):
-    """(7, 6) T: [dq, dp] @ T = (w, v) = (d T) T^-1 at the pose (q, p):
-    w = 2 vec(dq (x) conj q), v = dp - w x p."""
-    x, y, z, w = q
-    px, py, pz = p
-    m = (2 * w, 2 * z, -2 * y, -2 * z, 2 * w, 2 * x, 2 * y, -2 * x, 2 * w, -2 * x, -2 * y, -2 * z)
-    out = _TRIV.copy()
-    # rows of w @ skew(p)^T = p x w: (py w2 - pz w1, pz w0 - px w2, px w1 - py w0)
-    out.flat[_TRIV_IDX] = m + tuple(v for i in range(4) for v in (
-        py * m[3 * i + 2] - pz * m[3 * i + 1], pz * m[3 * i] - px * m[3 * i + 2], px * m[3 * i + 1] - py * m[3 * i]))
+def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:
+    """(3 E, 6): the body twists (w, v) of every exact piece's end-pose tangent along the three
+    directions, right-trivialised in the piece's start frame, from its closed form at a complex
+    perturbation of the inputs (twist a, rate r, length).
+    """
+    ar = (np.array([alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal]) @ pl.ex_inputs).view(complex)
+    feats = pl.ex_feats.copy()                  # [1, cos a, sin a, r] per evaluation
+    np.cos(ar[0::2], out=feats[:, 1])
+    np.sin(ar[0::2], out=feats[:, 2])
+    feats[:, 3] = ar[1::2]
+    u = (feats.reshape(-1) @ pl.ex_u_map).reshape(-1, 3)
+    # the closed form, followed by Rz(-r length) where the frame turns at the rate
+    q, p = exact_end(u, pl.ex_length, None if pl.ex_turn is None else ar[1::2] * pl.ex_turn)
+    q0, p0 = q.real, p.real
+    out = np.empty((q.shape[0], 6))
+    omega = out[:, :3]
+    np.matmul((q.imag[:, :, None] * q0[:, None, :]).reshape(-1, 16), OMEGA, out=omega)
+    omega *= 1.0 / EPS
+    # v = dp - w x p = dp + p x w
+    np.matmul((p0[:, :, None] * omega[:, None, :]).reshape(-1, 9), CROSS, out=out[:, 3:])
+    out[:, 3:] += p.imag * (1.0 / EPS)
     return out
-
-
-_TRIV = np.zeros((7, 6))
-_TRIV[4:, 3:] = np.eye(3)
-_TRIV_IDX = np.array([6 * r + c for r in range(4) for c in range(3)] + [6 * r + 3 + c for r in range(4) for c in range(3)])
-
-
-def _exact_tangent(piece, model_kind, rate0, alpha0, alpha_end, s_c, dal, da0, dr0, dsc, d_len, d_s0):
-    """[dq, dp] (3, 7) of an exact piece's end pose along the three directions, from its
-    closed form at a complex perturbation of the inputs."""
-    w = piece.w[0 if model_kind != 2 else 1]
-    turning = piece.turns and piece.kind == STRAIGHT
-    if piece.kind == STRAIGHT:
-        a = alpha0 + rate0 * (piece.s0 - s_c) + 1j * _EPS * (da0 + dr0 * (piece.s0 - s_c) + rate0 * (d_s0 - dsc))
-        r = rate0 + 1j * _EPS * dr0
-    else:
-        a = alpha_end + 1j * _EPS * dal
-        r = np.zeros(3, dtype=complex)
-    f = np.stack([np.ones(3, dtype=complex), np.cos(a), np.sin(a), r], -1)
-    u = f @ w.T
-    if turning:
-        u[:, 2] += r
-    length = piece.length + 1j * _EPS * d_len
-    q, p = _exact_end(u, r if turning else np.zeros(3), length)
-    return np.concatenate([q.imag, p.imag], 1) / _EPS

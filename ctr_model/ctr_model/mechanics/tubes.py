@@ -1,4 +1,4 @@
-"""Tubes and tube sets: geometry, stiffness and validation (MODEL.md section 1).
+"""Tubes and tube sets: geometry, stiffness and validation (docs/model.md §1, §2).
 
 All quantities are SI: lengths in m, moduli in Pa, curvatures in 1/m, angles in rad.
 Tube 1 is the outer tube (fixed to the frame), tube 2 the inner tube (rotated and
@@ -185,7 +185,8 @@ class TubeSet:
 
     def with_shear_modulus_scale(self, scale: float) -> 'TubeSet':
         """A copy with both tubes' shear modulus multiplied by ``scale`` (the "true" tubes of
-        a rig that differs from the model, and the parameter calibration fits)."""
+        a rig that differs from the model, and the parameter calibration fits).
+        """
         if scale == 1.0:
             return self
         return self.with_changes(outer={'shear_modulus': self.outer.shear_modulus * scale},
