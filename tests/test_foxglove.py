@@ -10,7 +10,6 @@ lasted long enough), plus a visualization_msgs/MarkerArray from the test's own n
 from __future__ import annotations
 
 import dataclasses
-import re
 
 import numpy as np
 import pytest
@@ -49,16 +48,6 @@ def plain(value):
             if not name.startswith('_') and not name.isupper()}
 
 
-def recorder_counts(log):
-    """The counts of the recorder's last line: 'recorder: wrote N messages (topic: n, ...)'."""
-    line = log.read_text().strip().splitlines()[-1]
-    match = re.fullmatch(r'recorder: wrote (\d+) messages \((.*)\) to .*', line)
-    assert match, line
-    counts = {t: int(n) for t, n in (item.rsplit(': ', 1) for item in match[2].split(', '))}
-    assert sum(counts.values()) == int(match[1])
-    return counts
-
-
 def test_every_message_decodes_with_the_official_readers(piped):
     bag = piped['out'] / 'bag'
     [mcap_file] = list(bag.glob('*.mcap'))
@@ -76,8 +65,9 @@ def test_every_message_decodes_with_the_official_readers(piped):
             decoded.setdefault(channel.topic, []).append(msg)
     counts = {topic: len(msgs) for topic, msgs in decoded.items()}
     # a topic subscribed to with nothing on it yet (/diagnostics comes once a second) has 0
-    assert counts == {t: n for t, n in recorder_counts(piped['out'] / 'logs' / 'recorder.log').items()
-                      if n}
+    # the recorder's own account of what it received, stored in the bag
+    received = {t: entry['received'] for t, entry in bagio.recording(bag).items()}
+    assert counts == {t: n for t, n in received.items() if n}
     assert counts == {t: n for t, n in bagio.topic_counts(bag).items() if n}   # metadata.yaml
     # what the project's own reader (rosbags) decodes, field for field
     ours = bagio.read_bag(bag)

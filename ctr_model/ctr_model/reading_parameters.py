@@ -2,7 +2,7 @@
 
 ``reading.model`` is ``none`` by default: the disk reading is the elastic twist, exactly.
 The other values (thresholds, weights, linear weight, scalings, contact) are those of
-:meth:`ctr_model.mechanics.ReadingModel.from_parameters` (docs/model_reading.md §6), which
+:meth:`ctr_model.mechanics.ReadingModel.from_parameters` (docs/model.md §12.6), which
 checks them as a whole.
 
 The distal contact of moment friction is given as a whole or not at all: with
@@ -31,7 +31,7 @@ _CONTACT_SCALARS = ('reading.contact.phase', 'reading.contact.stability_number',
 READING_PARAMETERS: dict[str, ParameterSpec] = {
     'reading.model': ParameterSpec(
         'none', 'what the disk reads: none (the elastic twist), prandtl_ishlinskii or '
-        'moment_friction (docs/model_reading.md)', one_of=READING_KINDS),
+        'moment_friction (docs/model.md §12)', one_of=READING_KINDS),
     'reading.thresholds': ParameterSpec(
         [], 'threshold of each play (moment friction: where its scaling is 1)', 'rad',
         list_of=float, note='each >= 0'),

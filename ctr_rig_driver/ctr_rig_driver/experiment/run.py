@@ -184,6 +184,7 @@ class ExperimentRun(HistoryResets):
         """
         link = self.link
         translation = self.protocol.translation
+        count = link.model_count   # before the command: the answer may come before the rig
         mark = link.command_translation(translation)
         if not self.wait(lambda: link.settled(mark, None, translation, self.ns.settle_samples),
                          max(60.0, self.ns.settle_timeout)):
@@ -192,10 +193,10 @@ class ExperimentRun(HistoryResets):
             return
         deadline = time.monotonic() + max(self.ns.settle_timeout, 10.0)
         while time.monotonic() < deadline:
-            count = link.model_count
             if self.wait(lambda: link.model_count > count
                          and abs(link.model_translation - translation) <= 1e-12, 0.5):
                 return
+            count = link.model_count
             link.command_translation(translation)
 
     # -- the protocol -------------------------------------------------------------------
