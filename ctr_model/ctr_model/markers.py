@@ -28,9 +28,9 @@ import numpy as np
 
 from ctr_msgs_py.convert import MarkerSpec
 
-__all__ = ['TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID', 'MAX_BODY_POINTS',
-           'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL', 'body_range',
-           'marker_specs']
+__all__ = ['MarkerSchedule', 'TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID',
+           'MAX_BODY_POINTS', 'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL',
+           'body_range', 'marker_specs']
 
 # visualization_msgs/Marker constants
 ARROW = 0
@@ -135,3 +135,50 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
                               pose=(*at, 0.0, 0.0, 0.0, 1.0), scale=(0.0, 0.0, height),
                               color=TEXT_COLOR, text=text))
     return markers
+
+
+class MarkerSchedule:
+    """When markers go out: at most ``rate`` (Hz) messages a second, the newest prediction
+    drawn as soon as the rate allows (a trailing publish: the last prediction is always
+    drawn), a DELETEALL first after start and whenever :meth:`clear` is asked. Time is
+    ``time.monotonic()``; 0 Hz draws nothing.
+    """
+
+    def __init__(self, rate: float):
+        self.rate = rate
+        self.due = False          # the last prediction is not drawn yet
+        self.next = 0.0           # the earliest time of the next message
+        self.clear_first = True   # DELETEALL in the next message
+        self.published = 0
+        self.seconds = 0.0        # spent building, encoding and publishing, in all
+        self.last_bytes = 0
+
+    def set_rate(self, rate: float) -> None:
+        self.rate = rate
+        self.next = 0.0
+        self.due = self.due and rate > 0.0
+
+    def clear(self) -> None:
+        self.clear_first = True
+
+    def new_prediction(self) -> None:
+        self.due = self.rate > 0.0
+
+    def ready(self, now: float) -> bool:
+        return self.due and now >= self.next
+
+    def wait(self, now: float) -> float:
+        """Seconds until a due message may go out (inf when none is due)."""
+        return self.next - now if self.due else math.inf
+
+    def sent(self, now: float, size: int, seconds: float) -> None:
+        self.due = self.clear_first = False
+        self.next = now + 1.0 / self.rate
+        self.published += 1
+        self.last_bytes = size
+        self.seconds += seconds
+
+    def values(self) -> dict:
+        """For the node's diagnostics."""
+        return {'marker_rate': self.rate, 'markers_published': self.published,
+                'marker_time_total_ms': self.seconds * 1e3, 'marker_message_bytes': self.last_bytes}

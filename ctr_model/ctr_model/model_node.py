@@ -39,6 +39,10 @@ A runtime change is validated as a whole (tube set, model, samples, frame id, th
 model at the current translation, and a trial solve at the current joint values) and
 either applied, with a new prediction published, or refused with a one-line reason naming
 the parameter, leaving the node as it was.
+
+Why one module of about 500 lines: it is one node's wiring, in sections (parameters, the
+reading history, commands, the prediction loop, markers, diagnostics); what stands alone
+lives beside it (command_intake, markers, reading_history, model_diagnostics).
 """
 from __future__ import annotations
 
@@ -62,16 +66,15 @@ from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
-from . import markers, reading_parameters, tube_parameters
+from . import markers, model_diagnostics, reading_parameters, tube_parameters
 from .command_intake import CommandIntake, PendingPrediction
+from .mechanics import MODELS, Solution, TubeError, solve
 from .params import tube_set_from_parameters
-from .mechanics import MODELS, ReadingModel, Solution, TubeError, solve
-from .reading_history import ReadingHistory
+from .reading_history import ReadingHistory, ReadingModels
 
 NODE_NAME = contract.MODEL_NODE
 WARN_THROTTLE_SEC = 1.0
 IDLE_WAIT_SEC = 0.1            # longest wait: how soon the loop notices a shutdown
-READING_MODELS_KEPT = 256      # reading models kept by translation (moment friction)
 
 PARAMETERS: dict[str, ParameterSpec] = {
     'model': ParameterSpec(
@@ -158,17 +161,10 @@ class ModelNode(Node):
         self._solve_failures = 0
         self._solve_time_max = 0.0
         self._disk_reading: float | None = None
-        self._reading_failures = 0
         self._history_resets = 0
         self._history: ReadingHistory | None = None
         self._use_reading(reading_values)
-        self._marker_rate = values['marker_rate']
-        self._marker_due = False                     # the last prediction is not drawn yet
-        self._marker_next = 0.0                      # time.monotonic() of the next allowed
-        self._marker_clear = True                    # DELETEALL first
-        self._markers_published = 0
-        self._marker_time = 0.0                      # s spent on markers, in all
-        self._marker_bytes = 0                       # size of the last marker message
+        self._markers = markers.MarkerSchedule(values['marker_rate'])
 
         qos = contract.PREDICTION_QOS
         self._pub_twist = self.create_publisher(Float64, contract.MODEL_DISTAL_TWIST, qos)
@@ -216,35 +212,16 @@ class ModelNode(Node):
 
     def _use_reading(self, values: dict) -> None:
         """Take ``reading.*`` values (already checked) and relax the history at the target."""
-        self._reading_values = dict(values)
-        self._reading_models: dict[float, ReadingModel] = {}
-        self._reading_model = None
+        values, tubes = dict(values), self._tubes
+        self._reading = ReadingModels(
+            values['reading.model'],
+            lambda translation: reading_parameters.reading_model(values, tubes, translation),
+            lambda line: self.get_logger().warning(line, throttle_duration_sec=WARN_THROTTLE_SEC))
         if values['reading.model'] == 'none':
             self._history = None
             return
-        self._history = ReadingHistory(self._reading_model_at, self._elastic_twist_at)
+        self._history = ReadingHistory(self._reading.at, self._elastic_twist_at)
         self._relax_history()
-
-    def _reading_model_at(self, translation: float) -> ReadingModel:
-        """The reading model at ``translation`` (m): moment friction takes its contact from
-        the tubes there unless the contact is given; kept by translation.
-        """
-        model = self._reading_models.get(translation)
-        if model is None:
-            try:
-                model = reading_parameters.reading_model(self._reading_values, self._tubes,
-                                                         translation)
-            except ConfigError as exc:   # e.g. a bistable overlap there: keep the last model
-                self._reading_failures += 1
-                self.get_logger().warning(f'reading model at translation {translation} m: {exc}; '
-                                          'keeping the last one',
-                                          throttle_duration_sec=WARN_THROTTLE_SEC)
-                model = self._reading_model
-            if len(self._reading_models) >= READING_MODELS_KEPT:
-                self._reading_models.clear()
-            self._reading_models[translation] = model
-        self._reading_model = model
-        return model
 
     def _elastic_twist_at(self, rotation: float, translation: float) -> float:
         """A twist-only solve (no centerline) following the branch; rad."""
@@ -317,9 +294,7 @@ class ModelNode(Node):
         if 'diagnostics_period' in names:
             self._make_diag_timer()
         if 'marker_rate' in names:
-            self._marker_rate = self._value('marker_rate')
-            self._marker_next = 0.0
-            self._marker_due = self._marker_due and self._marker_rate > 0.0
+            self._markers.set_rate(self._value('marker_rate'))
         reading = reading_parameters.touches_reading(parameters)
         if (not tube_parameters.touches_tubes(parameters) and not reading
                 and not names & set(_PREDICTION_PARAMETERS)):
@@ -328,7 +303,7 @@ class ModelNode(Node):
         if tubes != self._tubes or 'model' in names:
             self._follow = None
         if tubes != self._tubes or 'frame_id' in names:
-            self._marker_clear = True
+            self._markers.clear()
         tubes_changed = tubes != self._tubes
         self._tubes = tubes
         if reading or tubes_changed or 'model' in names:
@@ -451,7 +426,7 @@ class ModelNode(Node):
                                         throttle_duration_sec=WARN_THROTTLE_SEC)
             return False
         self._published += 1
-        self._marker_due = self._marker_rate > 0.0
+        self._markers.new_prediction()
         return True
 
     def publish_markers(self, now: float) -> bool:
@@ -459,14 +434,13 @@ class ModelNode(Node):
         marker rate allows it at ``now`` (time.monotonic()); True if published.
         """
         sol = self._solution
-        if not self._marker_due or now < self._marker_next or sol is None:
+        if not self._markers.ready(now) or sol is None:
             return False
-        self._marker_due = False
         started = time.perf_counter()
         try:
             specs = markers.marker_specs(sol, sol.tubes,
                                          None if self._history is None else self._disk_reading,
-                                         clear=self._marker_clear)
+                                         clear=self._markers.clear_first)
             data = convert.encode_marker_array(*self._solution_stamp, self._value('frame_id'),
                                                specs)
             self._pub_tubes.publish(data)
@@ -475,11 +449,7 @@ class ModelNode(Node):
                 self.get_logger().error(f'publishing markers failed: {exc}',
                                         throttle_duration_sec=WARN_THROTTLE_SEC)
             return False
-        self._marker_clear = False
-        self._marker_next = now + 1.0 / self._marker_rate
-        self._markers_published += 1
-        self._marker_bytes = len(data)
-        self._marker_time += time.perf_counter() - started
+        self._markers.sent(now, len(data), time.perf_counter() - started)
         return True
 
     def spin(self, stop) -> None:
@@ -495,8 +465,7 @@ class ModelNode(Node):
                 other = False
                 if self._pending is None:
                     timeout = IDLE_WAIT_SEC
-                    if self._marker_due:
-                        timeout = min(timeout, self._marker_next - time.monotonic())
+                    timeout = min(timeout, self._markers.wait(time.monotonic()))
                     if timeout > 0.0:
                         if intake.available:
                             other = intake.wait(timeout)
@@ -513,23 +482,8 @@ class ModelNode(Node):
     # --- diagnostics ----------------------------------------------------------------------
 
     def diagnostic_values(self) -> dict:
-        sol = self._solution
-        values = {}
-        if sol is not None:
-            values.update({
-                'lambda': sol.stability_number,
-                'stability_margin': sol.stability_margin,
-                'unique_for_all_inputs': sol.unique_for_all_inputs,
-                'equilibria': len(sol.equilibria),
-                'branch': sol.branch,
-                'branch_stable': sol.stable,
-                'rotation': sol.rotation,
-                'translation': sol.translation,
-                'distal_twist': sol.distal_twist,
-                'disk_reading': self._disk_reading,
-                'solve_time_ms': sol.solve_time * 1e3,
-            })
-        values.update({
+        return {
+            **model_diagnostics.solution_values(self._solution, self._disk_reading),
             'solve_time_max_ms': self._solve_time_max * 1e3,
             'model': self._value('model'),
             'samples': self._value('samples'),
@@ -539,55 +493,15 @@ class ModelNode(Node):
             'commands_rejected': self._rejected.total,
             'predictions_published': self._published,
             'solve_failures': self._solve_failures,
-            'marker_rate': self._marker_rate,
-            'markers_published': self._markers_published,
-            'marker_time_total_ms': self._marker_time * 1e3,
-            'marker_message_bytes': self._marker_bytes,
-        })
-        values.update(self._reading_diagnostics())
-        for subject, count in sorted(self._rejected.by_subject.items()):
-            values[f'rejected.{subject}'] = count
-        for kind, count in sorted(self._rejected_kinds.items()):
-            values[f'rejected_kind.{kind}'] = count
-        if self._rejected.last:
-            values['last_rejection'] = self._rejected.last
-        return values
-
-    def _reading_diagnostics(self) -> dict:
-        history = self._history
-        values = {'reading_model': self._reading_values['reading.model']}
-        if history is None or history.state is None:
-            values['reading_elements'] = 0
-            return values
-        state = history.state
-        model = self._reading_model
-        values.update({
-            'reading_elements': 0 if model is None else model.size,
-            'reading_state_elastic_twist': state.elastic_twist,
-            'reading_state_reading': state.reading,
-            'reading_offset': state.offset,
-            'reading_history_steps': history.steps,
-            'reading_history_solves': history.solves,
-            'reading_history_resets': self._history_resets,
-            'reading_failures': self._reading_failures,
-        })
-        return values
+            **self._markers.values(),
+            **model_diagnostics.reading_values(self._reading, self._history, self._history_resets),
+            **model_diagnostics.rejection_values(self._rejected, self._rejected_kinds),
+        }
 
     def _publish_diagnostics(self) -> None:
         try:
-            sol = self._solution
-            if sol is None:
-                level, message = 'STALE', 'no prediction yet'
-            elif self._solve_failures:
-                level, message = 'ERROR', f'{self._solve_failures} solves failed'
-            elif not sol.stable:
-                level, message = 'WARN', 'the followed equilibrium is unstable (snap expected)'
-            elif len(sol.equilibria) > 1:
-                level, message = 'OK', f'{len(sol.equilibria)} equilibria at this input'
-            else:
-                level, message = 'OK', 'predicting'
-            if self._rejected.total:
-                message += f'; {self._rejected.total} commands rejected'
+            level, message = model_diagnostics.level(self._solution, self._solve_failures,
+                                                     self._rejected.total)
             status = (f'{self.get_name()}: prediction', level, message, NODE_NAME,
                       self.diagnostic_values())
             self._pub_diag.publish(convert.diagnostic_array_msg(self._now(), [status]))

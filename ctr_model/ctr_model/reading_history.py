@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 from .mechanics import ReadingModel, ReadingState, advance, relaxed_state
 
-__all__ = ['ReadingHistory']
+__all__ = ['ReadingHistory', 'ReadingModels']
 
 
 def _sign(value: float) -> int:
@@ -96,3 +96,38 @@ class ReadingHistory:
         self.pending = None
         self._direction = 0
         self.steps += 1
+
+
+class ReadingModels:
+    """The configured reading model at each translation (m), from ``build(translation)``
+    (moment friction takes its contact from the tubes there unless the contact is given).
+    Kept by translation; where ``build`` raises ValueError (e.g. a bistable overlap) the
+    last model stays, counted in ``failures`` and passed to ``warn`` as one line.
+    """
+
+    KEPT = 256   # translations remembered at most
+
+    def __init__(self, kind: str, build: Callable[[float], ReadingModel],
+                 warn: Callable[[str], None]):
+        self.kind = kind
+        self.build = build
+        self.warn = warn
+        self.failures = 0
+        self.current: ReadingModel | None = None
+        self._by_translation: dict[float, ReadingModel] = {}
+
+    def at(self, translation: float) -> ReadingModel:
+        model = self._by_translation.get(translation)
+        if model is None:
+            try:
+                model = self.build(translation)
+            except ValueError as exc:
+                self.failures += 1
+                self.warn(f'reading model at translation {translation} m: {exc}; keeping the '
+                          'last one')
+                model = self.current
+            if len(self._by_translation) >= self.KEPT:
+                self._by_translation.clear()
+            self._by_translation[translation] = model
+        self.current = model
+        return model

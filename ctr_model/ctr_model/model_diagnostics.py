@@ -1,0 +1,76 @@
+"""What the model node says on /diagnostics: pure functions of its state, no ROS.
+
+One DiagnosticStatus ``ctr_model: prediction``: a level and message for the followed
+equilibrium, and key values: the solution (lambda, stability margin, equilibria, branch,
+joint values, twist, disk reading, solve time), the counters (commands accepted,
+superseded, rejected by subject and kind, predictions, solve failures, markers) and the
+reading model's state.
+"""
+from __future__ import annotations
+
+__all__ = ['level', 'solution_values', 'reading_values', 'rejection_values']
+
+
+def level(solution, solve_failures: int, rejected: int) -> tuple[str, str]:
+    """(level name, message) of the node's status."""
+    if solution is None:
+        name, message = 'STALE', 'no prediction yet'
+    elif solve_failures:
+        name, message = 'ERROR', f'{solve_failures} solves failed'
+    elif not solution.stable:
+        name, message = 'WARN', 'the followed equilibrium is unstable (snap expected)'
+    elif len(solution.equilibria) > 1:
+        name, message = 'OK', f'{len(solution.equilibria)} equilibria at this input'
+    else:
+        name, message = 'OK', 'predicting'
+    if rejected:
+        message += f'; {rejected} commands rejected'
+    return name, message
+
+
+def solution_values(solution, disk_reading) -> dict:
+    """The last prediction (none before the first)."""
+    if solution is None:
+        return {}
+    return {
+        'lambda': solution.stability_number,
+        'stability_margin': solution.stability_margin,
+        'unique_for_all_inputs': solution.unique_for_all_inputs,
+        'equilibria': len(solution.equilibria),
+        'branch': solution.branch,
+        'branch_stable': solution.stable,
+        'rotation': solution.rotation,
+        'translation': solution.translation,
+        'distal_twist': solution.distal_twist,
+        'disk_reading': disk_reading,
+        'solve_time_ms': solution.solve_time * 1e3,
+    }
+
+
+def reading_values(models, history, resets: int) -> dict:
+    """The reading model (reading_history.ReadingModels) and its history's state."""
+    values = {'reading_model': models.kind}
+    if history is None or history.state is None:
+        values['reading_elements'] = 0
+        return values
+    state = history.state
+    values.update({
+        'reading_elements': 0 if models.current is None else models.current.size,
+        'reading_state_elastic_twist': state.elastic_twist,
+        'reading_state_reading': state.reading,
+        'reading_offset': state.offset,
+        'reading_history_steps': history.steps,
+        'reading_history_solves': history.solves,
+        'reading_history_resets': resets,
+        'reading_failures': models.failures,
+    })
+    return values
+
+
+def rejection_values(rejected, kinds: dict[str, int]) -> dict:
+    """Rejected commands by subject and by kind, and the last reason."""
+    values = {f'rejected.{subject}': count for subject, count in sorted(rejected.by_subject.items())}
+    values.update({f'rejected_kind.{kind}': count for kind, count in sorted(kinds.items())})
+    if rejected.last:
+        values['last_rejection'] = rejected.last
+    return values
