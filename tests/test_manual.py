@@ -21,8 +21,9 @@ import pytest
 from ctr_msgs_py import contract
 from ctr_rig_driver.analysis.steps import extract_steps, read_experiment_bag
 from ctr_rig_driver.bag import read as bagio
-from ctr_rig_driver.experiment.manual import (LineReader, ManualSession, ReadAgain, Reading,
-                                              Refused, Stop, instruction, parse_answer, unwrap)
+from ctr_rig_driver.experiment.manual_session import (LineReader, ManualSession, ReadAgain, Reading,
+                                                      Refused, Stop, instruction, parse_answer,
+                                                      unwrap)
 from ctr_rig_driver.experiment.protocol import Protocol
 
 import manual_run
