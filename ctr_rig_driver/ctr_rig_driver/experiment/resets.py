@@ -60,15 +60,21 @@ class HistoryResets:
             mark = link.seq  # the reset puts the rotation at 0 at once: wait to see it there
             self.wait(lambda: link.settled(mark, 0.0, None, 1), max(self.ns.settle_timeout, 5.0))
         self._bring_model_to(origin)
-        model = link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT)
-        entry['model'] = model[1] if model else None
+        entry['model'] = self._reset_model_history(True)
+        self.path.reset(origin)
+        entry['origin_deg'] = math.degrees(origin)
+        self.record.resets.append(entry)
+
+    def _reset_model_history(self, ready: bool) -> str | None:
+        """Call the model's reset_history (when ``ready``: the model is where the rig is);
+        returns its answer, warning once when there is none or it was refused."""
+        model = self.link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT) \
+            if ready else None
         if model is None or not model[0]:
             self._warn_once('model', f'the model node offers no {MODEL_RESET_HISTORY} '
                             '(std_srvs/Trigger)' + (f' or refused it ({model[1]})' if model else '')
                             + ': its predicted reading keeps its own history')
-        self.path.reset(origin)
-        entry['origin_deg'] = math.degrees(origin)
-        self.record.resets.append(entry)
+        return model[1] if model else None
 
     def rebuild_model_history(self, step: int, model_mark: int) -> None:
         """A restarted model node: reset at the run's start, then the turning points again,
@@ -87,14 +93,8 @@ class HistoryResets:
             link.command_translation(translation)
             self.wait(lambda: link.model_count > model_mark and link.model_at(origin, translation),
                       0.5)
-        model = None
-        if link.model_count > model_mark and link.model_at(origin, translation):
-            model = link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT)
-        entry['model'] = model[1] if model else None
-        if model is None or not model[0]:
-            self._warn_once('model', f'the model node offers no {MODEL_RESET_HISTORY} '
-                            '(std_srvs/Trigger)' + (f' or refused it ({model[1]})' if model else '')
-                            + ': its predicted reading keeps its own history')
+        entry['model'] = self._reset_model_history(
+            link.model_count > model_mark and link.model_at(origin, translation))
         replay = self.path.replay()
         for rotation in replay:
             mark = link.command_rotation(rotation)
