@@ -67,7 +67,8 @@ class HistoryResets:
 
     def _reset_model_history(self, ready: bool) -> str | None:
         """Call the model's reset_history (when ``ready``: the model is where the rig is);
-        returns its answer, warning once when there is none or it was refused."""
+        returns its answer, warning once when there is none or it was refused.
+        """
         model = self.link.call_trigger(MODEL_RESET_HISTORY, self.wait, SERVICE_TIMEOUT) \
             if ready else None
         if model is None or not model[0]:
