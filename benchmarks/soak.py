@@ -17,7 +17,11 @@ Phases, each against real node processes over DDS:
    prediction, time since the command it answers was sent, in the last quarter of the
    flood is at most twice that of the first quarter + 50 ms), the last command is answered
    and equals ``ctr_model.mechanics.solve``, nothing is rejected, and its resident memory
-   (VmRSS) after the flood is within ``--rss-slack-mib`` of what it was after a 1 s warm-up.
+   (VmRSS) after the flood is within ``--rss-slack-mib`` of what it was after the warm-up:
+   at least 1 s and WARM_PREDICTIONS predictions, enough to fill the core's caches of
+   layouts and plans (256 each: random translations make a new layout almost every
+   prediction, so a loaded machine that predicts slowly would otherwise count the caches
+   filling as growth). The flood runs its length after the warm-up.
    The long soak also bounds every age by ``--max-age`` (1 s); the short mode, which must
    hold on a loaded machine, does not bound speed.
 2. record: the recorder under 1 kHz on each of 3 topics (long 60 s, short 5 s). Held if
@@ -279,6 +283,7 @@ class Model:
 # --------------------------------------------------------------------------- phases
 
 BACKLOG_FACTOR = 2.0
+WARM_PREDICTIONS = 300   # more than the core's layout and plan caches hold (256)
 BACKLOG_SLACK_S = 0.05
 
 
@@ -292,12 +297,14 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
     proc = Proc('model_node', MODEL, logs)
     sent_at: dict[int, float] = {}
     ages: list[float] = []
+    predicted = [0]
     lock = threading.Lock()
 
     def on_prediction(js):
         now = time.monotonic()
         with lock:
             t = sent_at.get(js.header.stamp.sec)
+            predicted[0] += 1
         if t is not None:
             ages.append(now - t)
     model = Model(client, hook=on_prediction)
@@ -307,15 +314,18 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
         start = time.monotonic()
         sent = 0
         batch = 10
-        rss_warm = None
+        rss_warm = warm_at = None
         rng = random.Random(1)
         while True:
             now = time.monotonic()
-            if now - start >= seconds + 1.0:
+            if warm_at is not None and now - warm_at >= seconds:
                 break
-            if rss_warm is None and now - start >= 1.0:
-                rss_warm = proc.rss_kib()
-                ages.clear()                              # the warm-up does not count
+            # warm when the caches are full (or after the flood's length in any case)
+            if warm_at is None and now - start >= 1.0 and (predicted[0] >= WARM_PREDICTIONS
+                                                           or now - start >= seconds):
+                rss_warm, warm_at = proc.rss_kib(), now
+                with lock:
+                    ages.clear()                          # the warm-up does not count
             for _ in range(batch):
                 sent += 1
                 with lock:
@@ -360,6 +370,7 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
                          age_p50_last_quarter_ms=round(1e3 * late, 1), no_backlog=no_backlog,
                          max_age_ms=None if max_age is None else 1e3 * max_age,
                          answer_after_ms=round(1e3 * answer_s, 1),
+                         warm_up_s=round(warm_at - start, 1), warm_predictions=WARM_PREDICTIONS,
                          rss_warm_mib=round(rss_warm / 1024, 1),
                          rss_end_mib=round(rss_end / 1024, 1),
                          rss_growth_mib=round(growth_mib, 2), rss_slack_mib=rss_slack_mib))

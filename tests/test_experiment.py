@@ -71,8 +71,13 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
     for topic in (contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
                   contract.RIG_DISK_READING_STAMPED):
         assert counts[topic] > 2 * len(steps), topic
-    assert counts[contract.MODEL_DISTAL_TWIST] >= 1
-    assert counts[contract.MODEL_JOINT_STATES] == counts[contract.MODEL_DISTAL_TWIST]
+    # every command's prediction is in the bag (the translation's and 25 rotations'); the
+    # model's prediction at start comes before the run, and on a loaded machine the recorder
+    # may have matched some of its topics in time for it and not others
+    answered = len(steps) + 1
+    for topic in (contract.MODEL_DISTAL_TWIST, contract.MODEL_DISK_READING, contract.MODEL_CENTERLINE,
+                  contract.MODEL_FRAMES, contract.MODEL_JOINT_STATES):
+        assert counts[topic] in (answered, answered + 1), (topic, counts)
     assert counts[contract.DIAGNOSTICS] >= 1
 
     summary = json.loads((out / 'summary.json').read_text())
@@ -96,6 +101,9 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
         assert data.startswith(PNG) and len(data) > 10_000, name
     record = json.loads((out / 'experiment.json').read_text())
     assert record['processes'] == {'model node': 0, 'rig driver': 0, 'recorder': 0}
+    lost = {topic: row['lost'] for topic, row in record['recording'].items()}
+    assert set(lost) == set(counts) and lost.pop(contract.DIAGNOSTICS) in (0, None)  # several publishers
+    assert set(lost.values()) == {0}, lost
     assert record['unsettled_steps'] == []
 
 

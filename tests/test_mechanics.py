@@ -515,7 +515,20 @@ def test_jacobian_is_one_sided_where_the_tube_ends_pass():
     away = solve(PAPER, 1.0, 0.05, jacobian=True).jacobian
     assert not away.one_sided
     assert np.array_equal(away.tip_extending, away.tip_retracting)
-    assert away.tip is away.tip_extending
+    assert np.array_equal(away.tip, away.tip_extending)
+    assert np.array_equal(away.distal_twist, away.distal_twist_extending)
+
+
+def test_jacobian_is_immutable():
+    jac = solve(PAPER, 1.0, 0.05, jacobian=True).jacobian
+    before = jac.tip_extending.copy()
+    with pytest.raises(AttributeError, match='Jacobian is immutable: cannot set one_sided'):
+        jac.one_sided = True
+    for side in (jac.tip_extending, jac.tip_retracting, jac.distal_twist_extending,
+                 jac.distal_twist_retracting):
+        with pytest.raises(ValueError, match='read-only'):
+            side[0] = 0.0
+    assert np.array_equal(jac.tip_extending, before) and jac.one_sided is False
 
 
 def test_jacobian_is_off_by_default_and_checked():

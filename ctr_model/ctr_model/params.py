@@ -6,14 +6,13 @@ declares them and as ``config/rig.yaml`` writes them.
 """
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
 from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 
-from .mechanics.tubes import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet
+from .mechanics.tubes import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet, finite_number
 
 __all__ = ['ParameterFileError', 'TUBE_PREFIXES', 'tube_parameter_names',
            'tube_set_from_parameters', 'load_tube_set', 'default_params_file',
@@ -54,16 +53,6 @@ def default_tube_parameters() -> dict[str, Any]:
     return {k: v for k, v in values.items() if k in names}
 
 
-def _number(name: str, value: Any) -> float:
-    # ROS users write 1 for 1.0; a bool or a string is a mistake worth naming.
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TubeError(name, f'expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise TubeError(name, f'must be finite, got {value}')
-    return value
-
-
 def tube_set_from_parameters(params: Mapping[str, Any]) -> TubeSet:
     """TubeSet from flattened parameters (``tubes.outer.*``, ``tubes.inner.*``, ``translation_limits``)."""
     tubes = {}
@@ -72,12 +61,12 @@ def tube_set_from_parameters(params: Mapping[str, Any]) -> TubeSet:
         unknown = sorted(set(present) - set(TUBE_FIELDS))
         if unknown:
             raise TubeError(f'{prefix}.{unknown[0]}', 'unknown tube parameter')
-        values = {name: _number(f'{prefix}.{name}', v) for name, v in present.items()}
+        values = {name: finite_number(f'{prefix}.{name}', v) for name, v in present.items()}
         tubes[prefix] = Tube.from_mapping(values, prefix=prefix)
     limits = params.get('translation_limits', DEFAULT_TRANSLATION_LIMITS)
     if isinstance(limits, (str, bytes)) or not hasattr(limits, '__len__') or len(limits) != 2:
         raise TubeError('translation_limits', f'expected [lower, upper], got {limits!r}')
-    limits = tuple(_number('translation_limits', v) for v in limits)
+    limits = tuple(finite_number('translation_limits', v) for v in limits)
     return TubeSet(tubes['tubes.outer'], tubes['tubes.inner'], limits)
 
 

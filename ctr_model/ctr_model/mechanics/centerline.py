@@ -25,7 +25,7 @@ import numpy as np
 from .accuracy import uses_chain
 from .chebyshev import cheb_nodes, interp_matrix
 from .magnus import centerline_chain, plan
-from .pieces import CURVED, DISTAL, STRAIGHT, Layout, layout
+from .pieces import CURVED, DISTAL, STRAIGHT, Layout, exact_piece_u, layout
 from .se3 import ONES4, exact_local, pose_map
 from .spectral import collocate, collocation, node_twist
 
@@ -124,7 +124,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
     pieces' starts and the tip (starts, rows [q, p, 1]; None when the curved piece is the
     whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes
-    (rot_t: (3, 3, m), R_j[b, c] at [b, c, j]).
+    (rotations: (9, m), R_j[b, c] at [3 b + c, j]).
     """
     magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
     rate0 = 0.0
@@ -146,7 +146,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         s_c = lay.curved_start
         profile = sp.profile @ prof_in
         if keep is not None:
-            keep['m'], keep['f'], keep['frames'], keep['rot_t'] = m, f, frames, rot.T.reshape(3, 3, m)
+            keep['m'], keep['f'], keep['frames'], keep['rotations'] = m, f, frames, rot
     else:
         sp = sample_plan(lay, samples, model_kind, 0)
         profile = np.full(samples, alpha)
@@ -175,14 +175,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
             both = extra @ frames    # the samples and, last, the piece's end
         else:
             s0, w, turning = info
-            if kind == STRAIGHT:
-                a0, r = alpha0 + rate0 * (s0 - s_c), rate0
-            else:
-                a0, r = alpha_end, 0.0
-            ca, sa = math.cos(a0), math.sin(a0)
-            uu = [wi[0] + wi[1] * ca + wi[2] * sa + wi[3] * r for wi in w]
-            if turning:
-                uu[2] += rate0
+            uu = exact_piece_u(kind, s0, w, turning, alpha0, rate0, alpha_end, s_c)
             both = exact_local(uu, rate0 if turning else 0.0, extra)
         if pose is not None:
             both = both @ pose

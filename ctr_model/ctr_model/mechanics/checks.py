@@ -5,23 +5,16 @@ core.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from .tubes import TubeError
+from .tubes import TubeError, finite_number
 
 __all__ = ['number', 'sequence', 'numbers']
 
 
-def number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TubeError(name, f'expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise TubeError(name, f'must be finite, got {value}')
-    return value
+number = finite_number   # the one rule, beside TubeError
 
 
 def sequence(name: str, values: Any, what: str) -> list:
@@ -36,8 +29,5 @@ def numbers(name: str, values: Any) -> tuple[float, ...]:
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise TubeError(name, f'expected a list of numbers, got {values!r}')
-        v = float(v)
-        if not math.isfinite(v):
-            raise TubeError(name, f'must be finite, got {v}')
-        out.append(v)
+        out.append(finite_number(name, v))
     return tuple(out)

@@ -37,7 +37,6 @@ dozen numpy operations, whose fixed cost, not the arithmetic, is what a Jacobian
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg.lapack import dgesv
@@ -52,7 +51,6 @@ ROWS = ('x', 'y', 'z', 'wx', 'wy', 'wz')
 COLUMNS = ('rotation', 'translation')
 
 
-@dataclass(frozen=True, eq=False)
 class Jacobian:
     """d (tip pose, distal twist) / d (rotation, translation); see the module docstring.
 
@@ -62,13 +60,44 @@ class Jacobian:
     and decreasing (retracting) translation. distal_twist_extending, _retracting: (2,),
     d alpha_L / d rotation (rad/rad) and / d translation (rad/m). one_sided: whether the
     two sides differ here (the translation sits where two piece ends meet, e.g. d = 0).
+    Immutable: read-only arrays, no attribute can be set. It holds the three directions
+    (rotation, extending, retracting) as one (6, 3) and one (3,) array and gives the sides
+    as views (a solve with a Jacobian pays no more than it must for building it).
     """
 
-    tip_extending: np.ndarray
-    tip_retracting: np.ndarray
-    distal_twist_extending: np.ndarray
-    distal_twist_retracting: np.ndarray
-    one_sided: bool
+    __slots__ = ('_tip', '_distal_twist', 'one_sided')
+
+    def __init__(self, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool):
+        """tip (6, 3) and distal_twist (3,): columns rotation, extending, retracting."""
+        tip.setflags(write=False)
+        distal_twist.setflags(write=False)
+        object.__setattr__(self, '_tip', tip)
+        object.__setattr__(self, '_distal_twist', distal_twist)
+        object.__setattr__(self, 'one_sided', one_sided)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f'Jacobian is immutable: cannot set {name}')
+
+    def __repr__(self) -> str:
+        return (f'Jacobian(tip_extending={self.tip_extending!r}, tip_retracting={self.tip_retracting!r}, '
+                f'distal_twist_extending={self.distal_twist_extending!r}, '
+                f'distal_twist_retracting={self.distal_twist_retracting!r}, one_sided={self.one_sided})')
+
+    @property
+    def tip_extending(self) -> np.ndarray:
+        return self._tip[:, :2]
+
+    @property
+    def tip_retracting(self) -> np.ndarray:
+        return self._tip[:, ::2]
+
+    @property
+    def distal_twist_extending(self) -> np.ndarray:
+        return self._distal_twist[:2]
+
+    @property
+    def distal_twist_retracting(self) -> np.ndarray:
+        return self._distal_twist[::2]
 
     @property
     def tip(self) -> np.ndarray:
@@ -125,24 +154,24 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             nd = pl.nodes[m] = Nodes(lay0, m, pl)
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
         at = nd.tmpl_t.copy()
-        at.ravel()[nd.diag] += nd.lam2 * f[1:-1, 1]
+        inner = at.reshape(-1)[nd.diag]                # a view: the inner rows' diagonal
+        inner += f[1:-1, 1] * nd.lam2
         a = nd.a_tmpl.copy()                           # a[0] = the right-hand side, solved in place
         dgesv(at.T, a[0], overwrite_a=1, overwrite_b=1)
-        np.matmul(nd.d_len, a[0], out=a[1])
+        a[1] = nd.d_len.dot(a[0])                      # (.dot: a third of matmul's fixed cost here)
         np.multiply(f[:, 3], nd.one_t, out=a[2])
         jw0, jt0 = a[:2, 0].tolist()
-        a[:3] *= nd.qw
         sin_b0 = float(f[0, 2])
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
         # lambda and tau_eff.
-        d_input = jw0 - pl.tau_eff * jt0
-        k_in = pl.c * pl.tau_eff * sin_b0
-        dal = [1.0 / d_input, (rate0 * (lenq[1] + pl.taueff_d[1]) + k_in * lenq[1]) / d_input,
-               (rate0 * (lenq[2] + pl.taueff_d[2]) + k_in * lenq[2]) / d_input]
-        c_sin = pl.c * sin_b0
-        dalpha0 = [dal[0] * jw0, dal[1] * jw0 - lenq[1] * rate0, dal[2] * jw0 - lenq[2] * rate0]
-        drate0 = [dal[0] * jt0, dal[1] * jt0 + lenq[1] * c_sin, dal[2] * jt0 + lenq[2] * c_sin]
+        tau_eff, c, len1, len2, k1, k2 = pl.magnus_scalars
+        d_input = jw0 - tau_eff * jt0
+        k_in = c * tau_eff * sin_b0
+        dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input, (rate0 * k2 + k_in * len2) / d_input]
+        c_sin = c * sin_b0
+        dalpha0 = [dal[0] * jw0, dal[1] * jw0 - len1 * rate0, dal[2] * jw0 - len2 * rate0]
+        drate0 = [dal[0] * jt0, dal[1] * jt0 + len1 * c_sin, dal[2] * jt0 + len2 * c_sin]
         dal_arr = np.array(dal)
         # The sums over the curved piece's nodes (see Nodes), in its start frame relative to the tip
         if pl.kc_identity:
@@ -150,13 +179,17 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - E3
         else:
             rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
-        g = (a[:, None, :] * f.T[None, :, :]).reshape(28, m)                 # a (x) f per node
-        per_node = (nd.xi_t @ g).reshape(7, 3 * m)                            # xi, tau at node j, (c, j)
-        pr = ((frames[:, 4:8] - rho).T[:, None, None, :] * keep['rot_t'][None]).reshape(12, 3 * m)
-        sums = nd.rows_map @ (pr @ per_node.T)                                # sum_j P_ja (R_j x)_b -> rows
-        tip = sums[:6, :1] * dal_arr
-        tip += sums[:6, 1:4]
-        tip += sums[6:, 4:7]
+        fq = np.multiply(f.T, nd.qw, order='C')                               # qw_j f_j, (4, m)
+        g = (a[:, None, :] * fq[None, :, :]).reshape(28, m)                   # a (x) qw f per node
+        if nd.ends:                                                           # the end nodes' f
+            g[20:24, 0] = f[0]
+            g[24:28, m - 1] = f[m - 1]
+        per_node = nd.xi_t.dot(g).reshape(7, 3 * m)                           # xi, tau at node j, (c, j)
+        p_rel = np.subtract(frames[:, 4:8].T, rho[:, None], order='C')       # P_j, (4, m)
+        pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)
+        sums = nd.rows_map.dot(pr.dot(per_node.T))                            # sum_j P_ja (R_j x)_b -> rows
+        tip = sums[:6, 1:4] + sums[6:, 4:7]
+        tip += sums[:6, :1] * dal_arr
         if rot is not None:
             tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
@@ -192,10 +225,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
                    @ FRAME_MAP).T @ pl.coef
         tip = general if tip is None else tip + general
-    tip.flags.writeable = False                           # rows x y z wx wy wz, columns per direction
-    dal = dal_arr if pl.magnus else np.array(dal)
-    dal.flags.writeable = False
-    return Jacobian(tip[:, :2], tip[:, ::2], dal[:2], dal[::2], pl.one_sided)
+    # rows x y z wx wy wz, columns per direction
+    return Jacobian(tip, dal_arr if pl.magnus else np.array(dal), pl.one_sided)
 
 
 def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:

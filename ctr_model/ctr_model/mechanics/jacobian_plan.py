@@ -114,6 +114,9 @@ class Plan:
         cp = lay0.curved_piece
         self.s_c = cp.s0 if self.magnus else 0.0
         self.tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
+        # what d a_L per direction needs, unpacked once per call
+        self.magnus_scalars = (self.tau_eff, lay0.c, self.lenq[1], self.lenq[2],
+                               self.lenq[1] + self.taueff_d[1], self.lenq[2] + self.taueff_d[2])
         self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
         self.node_zero = []                 # (node 0 or 1 (= m - 1), piece, d_len)
         rest = zero
@@ -204,9 +207,10 @@ class Nodes:
     du/d alpha + c sin b (1 - t) w3 + u / length, e_z / length: the moving end). A zero-length
     piece at an end of the curved piece (node 0 or m - 1) adds its twist (u, e_z) d_len
     there. Every xi_j and tau_j is a constant map (xi_map, with the coefficients per
-    direction: d a_L, d length, d_len) of the products g_j = a_j (x) f_j,
-    a = [qw w, qw w', qw (1 - t) alpha', qw (1 - t), qw, delta_0, delta_m-1] (7, the deltas
-    pick the end nodes), f = [1, cos b, sin b, alpha'] (4). With P_j = [p_j - rho, 1] (rho:
+    direction: d a_L, d length, d_len) of the products g_j = a_j (x) qw_j f_j,
+    a = [w, w', (1 - t) alpha', 1 - t, 1] (5), then the unweighted f_j at the end nodes
+    (node 0 and m - 1: 2 x 4 more, for the zero-length pieces), f = [1, cos b, sin b, alpha'].
+    With P_j = [p_j - rho, 1] (rho:
     the tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame
     as sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned
     into (velocity, angular velocity) by the constant rows_map.
@@ -228,12 +232,13 @@ class Nodes:
         self.d_len = d / length                           # w' = d_len @ w (per m)
         self.one_t = 1.0 - t
         qw = co.integ[-1]                                 # quadrature weights (times the length)
-        self.qw = qw
+        self.qw = qw                                      # they multiply f: g = a (x) qw f
         self.a_tmpl = np.zeros((7, m))
-        self.a_tmpl[3] = qw * (1.0 - t)
-        self.a_tmpl[4] = qw
+        self.a_tmpl[3] = 1.0 - t
+        self.a_tmpl[4] = 1.0
         self.a_tmpl[0, m - 1] = 1.0                       # w(1) = 1: the Jacobi system's right-hand side
-        self.a_tmpl[5, 0] = self.a_tmpl[6, m - 1] = 1.0
+        # rows 5 and 6 (the deltas) stay 0 here: g takes f unweighted at the end nodes there
+        self.ends = bool(pl.node_zero)
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
         # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c,
         # kind (0 rotation, 1 translation), direction q: per d a_L (times d a_L, per solve)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .accuracy import curved_steps
 from .chebyshev import cheb_nodes, interp_matrix
-from .pieces import DISTAL, STRAIGHT, Layout
+from .pieces import DISTAL, STRAIGHT, Layout, exact_piece_u
 from .se3 import exp_se3, prefix_products_inplace, quaternions_from_flat, rz_matrix
 from .spectral import node_twist
 
@@ -143,19 +143,9 @@ def _turn_rows(steps, pl: Plan, rate):
 
 
 def _exact_u(pl: Plan, alpha0: float, rate0: float, alpha_end: float, s_c: float) -> np.ndarray:
-    """u (turned frame) at the start of each exact piece, (E, 3): floats, the pieces are few."""
-    rows = []
-    for kind, s0, w, turning in pl.exact_scalar:
-        if kind == STRAIGHT:
-            a0, r = alpha0 + rate0 * (s0 - s_c), rate0
-        else:
-            a0, r = alpha_end, 0.0
-        ca, sa = math.cos(a0), math.sin(a0)
-        u = [wi[0] + wi[1] * ca + wi[2] * sa + wi[3] * r for wi in w]
-        if turning:
-            u[2] += rate0
-        rows.append(u)
-    return np.array(rows)
+    """u (turned frame) at the start of each exact piece, (E, 3)."""
+    return np.array([exact_piece_u(kind, s0, w, turning, alpha0, rate0, alpha_end, s_c)
+                     for kind, s0, w, turning in pl.exact_scalar])
 
 
 def centerline_chain(lay: Layout, model_kind: int, a_distal: float, samples: int, tolerance: float):

@@ -21,7 +21,7 @@ from .centerline import centerline
 from .jacobian import Jacobian, jacobian as _jacobian
 from .pieces import layout
 from .torsion import Equilibrium, branches
-from .tubes import TubeError, TubeSet
+from .tubes import TubeError, TubeSet, finite_number
 
 __all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature']
 
@@ -129,12 +129,7 @@ class Solution:
 
 
 def _check_rotation(rotation) -> float:
-    try:
-        value = float(rotation)
-    except (TypeError, ValueError):
-        raise TubeError('rotation', f'expected a number, got {rotation!r}') from None
-    if not math.isfinite(value):
-        raise TubeError('rotation', f'must be finite, got {value}')
+    value = finite_number('rotation', rotation)
     if abs(value) > MAX_ABS_ROTATION:
         raise TubeError('rotation', f'{value:g} rad is beyond +-{MAX_ABS_ROTATION:g} rad, where a '
                         'float no longer resolves the twist')

@@ -22,7 +22,7 @@ from .chebyshev import cheb_nodes
 from .tubes import TubeSet
 from .twist import effective_precurvature
 
-__all__ = ['STRAIGHT', 'CURVED', 'DISTAL', 'SNAP', 'Piece', 'Layout', 'layout']
+__all__ = ['STRAIGHT', 'CURVED', 'DISTAL', 'SNAP', 'Piece', 'Layout', 'layout', 'exact_piece_u']
 
 SNAP = 1e-12           # m: piece ends closer than this are the same point
 
@@ -186,3 +186,22 @@ class Layout:
 def layout(tubes: TubeSet, d: float, side: int = 0) -> Layout:
     return Layout(tubes, d, side)
 
+
+def exact_piece_u(kind: int, s0: float, w, turning: bool, alpha0: float, rate0: float,
+                  alpha_end: float, s_c: float) -> list:
+    """u (1/m, 3 floats) at the start of an exact piece (docs/model.md §8.1).
+
+    w: the piece's W as rows of floats, u = W [1, cos a, sin a, r]: a straight overlap
+    (STRAIGHT) has the twist alpha0 + rate0 (s0 - s_c) and rate rate0, other pieces the
+    distal twist alpha_end and rate 0; where the frame turns at the twist rate (turning),
+    u_z gains rate0. Floats: the pieces are few, numpy's fixed cost would dominate.
+    """
+    if kind == STRAIGHT:
+        a0, r = alpha0 + rate0 * (s0 - s_c), rate0
+    else:
+        a0, r = alpha_end, 0.0
+    ca, sa = math.cos(a0), math.sin(a0)
+    u = [wi[0] + wi[1] * ca + wi[2] * sa + wi[3] * r for wi in w]
+    if turning:
+        u[2] += rate0
+    return u

@@ -25,6 +25,10 @@ from .twist import TWO_PI
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
 
+# R (9, m) from the monomials (m, 10) in one product: ROTATION_OF_MONOMIALS transposed
+ROTATION_OF_MONOMIALS_BY_ROWS = np.ascontiguousarray(ROTATION_OF_MONOMIALS.T)
+ROTATION_OF_MONOMIALS_BY_ROWS.flags.writeable = False
+
 # z = [Re a, Im a, Re b, Im b] (the first row (a, b) of the SU(2) matrix) -> q = (x, y, z, w)
 Z2Q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
 Z2Q.flags.writeable = False
@@ -126,8 +130,9 @@ def collocation(lay: Layout, m: int) -> Collocation:
 def collocate(co: Collocation, u, rotations: bool = False):
     """The frames at the m nodes, relative to the piece's start, for u (m, 3) at the nodes.
 
-    Returns frames (m, 8): rows [q, p, 1]; the rotation matrices there (m, 9) row-major if
-    ``rotations`` (else None); and the solve's y (2m,) complex with its LU factors (lu, piv).
+    Returns frames (m, 8): rows [q, p, 1]; the rotation matrices there if ``rotations``
+    (else None), as (9, m): R_j[b, c] at [3 b + c, j] (the Jacobian's node sums read them
+    by rows); and the solve's y (2m,) complex with its LU factors (lu, piv).
     """
     m = co.m
     at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
@@ -138,8 +143,8 @@ def collocate(co: Collocation, u, rotations: bool = False):
     mono = frames[:, :4] @ QUAT_MONOMIALS
     mono = mono[:, :10] * mono[:, 10:]
     if rotations:
-        rot = mono @ ROTATION_OF_MONOMIALS
-        tangent = rot[:, 2::3]
+        rot = ROTATION_OF_MONOMIALS_BY_ROWS.dot(mono.T)
+        tangent = rot[2::3].T
     else:
         rot, tangent = None, mono @ TANGENT_OF_MONOMIALS
     np.matmul(co.integ, tangent, out=frames[:, 4:7])

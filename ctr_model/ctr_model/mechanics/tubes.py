@@ -10,7 +10,9 @@ import math
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any, Mapping
 
-__all__ = ['Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'DEFAULT_TRANSLATION_LIMITS']
+import numpy as np
+
+__all__ = ['Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'DEFAULT_TRANSLATION_LIMITS', 'finite_number']
 
 DEFAULT_TRANSLATION_LIMITS = (-0.1, 0.1)
 """m: the paper's ball screw travel, the limits of a TubeSet given none."""
@@ -23,6 +25,20 @@ class TubeError(ValueError):
         self.parameter = parameter
         self.reason = reason
         super().__init__(f'{parameter}: {reason}')
+
+
+def finite_number(name: str, value) -> float:
+    """Return value as a finite float, or raise TubeError naming it.
+
+    The one rule for every number the core takes: an int or a float (numpy's too; ROS users
+    write 1 for 1.0), not a bool or a string, which are mistakes worth naming.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TubeError(name, f'expected a number, got {value!r}')
+    number = float(value)
+    if not math.isfinite(number):
+        raise TubeError(name, f'must be finite, got {number}')
+    return number
 
 
 @dataclass(frozen=True)
@@ -49,13 +65,7 @@ class Tube:
 
     def __post_init__(self):
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TubeError(f.name, f'expected a number, got {value!r}')
-            value = float(value)
-            if not math.isfinite(value):
-                raise TubeError(f.name, f'must be finite, got {value}')
-            object.__setattr__(self, f.name, value)
+            object.__setattr__(self, f.name, finite_number(f.name, getattr(self, f.name)))
         for name in ('outer_diameter', 'wall_thickness', 'youngs_modulus', 'shear_modulus'):
             if getattr(self, name) <= 0.0:
                 raise TubeError(name, f'must be positive, got {getattr(self, name)}')
@@ -162,12 +172,7 @@ class TubeSet:
 
     def check_translation(self, translation: float) -> float:
         """Return ``translation`` as float, or raise TubeError naming it."""
-        try:
-            d = float(translation)
-        except (TypeError, ValueError):
-            raise TubeError('translation', f'expected a number, got {translation!r}') from None
-        if not math.isfinite(d):
-            raise TubeError('translation', f'must be finite, got {d}')
+        d = finite_number('translation', translation)
         low, high = self.translation_limits
         if not low <= d <= high:
             raise TubeError('translation', f'{d} m is outside the limits [{low}, {high}] m')
