@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from ctr_msgs_py.validate import MAX_ABS_ROTATION
+from ctr_msgs_py.validate import MAX_COMMAND_ROTATION
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
@@ -224,7 +224,7 @@ def test_random_joint_states(msg):
     assert isinstance(command, JointCommand)
     if ROT in given_:
         assert math.isfinite(command.rotation) and command.rotation == given_[ROT]
-        assert abs(command.rotation) <= MAX_ABS_ROTATION
+        assert abs(command.rotation) <= MAX_COMMAND_ROTATION
         assert math.copysign(1.0, command.rotation) == 1.0 or command.rotation != 0.0
     else:
         assert command.rotation is None

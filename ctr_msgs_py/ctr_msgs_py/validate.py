@@ -24,7 +24,7 @@ _MAX_NAME = 40  # characters of a name echoed into a message
 class JointCommand:
     """Validated joint values; None for a joint the command does not set.
 
-    rotation: rad, finite, not wrapped, at most MAX_ABS_ROTATION in magnitude.
+    rotation: rad, finite, not wrapped, at most MAX_COMMAND_ROTATION in magnitude.
     translation: m, finite, within the limits.
     """
 
@@ -32,7 +32,7 @@ class JointCommand:
     translation: float | None = None
 
 
-MAX_ABS_ROTATION = 1.0e6
+MAX_COMMAND_ROTATION = 1.0e6
 """rad: a rotation command beyond this (159155 turns) is refused. No rig winds that far, and
 far beyond it a float no longer resolves a degree (at 1e13 rad its step is 2e-3 rad)."""
 
@@ -110,9 +110,9 @@ def _scalar(msg_or_float: Any) -> Any:
 
 def _rotation(value: Any) -> float:
     value = _finite(INNER_ROTATION, value)
-    if abs(value) > MAX_ABS_ROTATION:
-        raise CommandRejected(INNER_ROTATION, f'{value:g} rad is beyond +-{MAX_ABS_ROTATION:g} rad '
-                              f'({MAX_ABS_ROTATION / (2 * math.pi):.0f} turns)', 'out_of_limits')
+    if abs(value) > MAX_COMMAND_ROTATION:
+        raise CommandRejected(INNER_ROTATION, f'{value:g} rad is beyond +-{MAX_COMMAND_ROTATION:g} rad '
+                              f'({MAX_COMMAND_ROTATION / (2 * math.pi):.0f} turns)', 'out_of_limits')
     return value
 
 

@@ -185,11 +185,11 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             g[20:24, 0] = f[0]
             g[24:28, m - 1] = f[m - 1]
         per_node = nd.xi_t.dot(g).reshape(7, 3 * m)                           # xi, tau at node j, (c, j)
+        per_node[1:4] += dal_arr[:, None] * per_node[0]                       # + d a_L per direction
         p_rel = np.subtract(frames[:, 4:8].T, rho[:, None], order='C')       # P_j, (4, m)
         pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)
-        sums = nd.rows_map.dot(pr.dot(per_node.T))                            # sum_j P_ja (R_j x)_b -> rows
-        tip = sums[:6, 1:4] + sums[6:, 4:7]
-        tip += sums[:6, :1] * dal_arr
+        x = pr.dot(per_node[1:].T)                                            # sum_j P_ja (R_j x)_b
+        tip = nd.tip_map.dot(x.reshape(72)).reshape(6, 3)
         if rot is not None:
             tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z

@@ -26,7 +26,9 @@ from .tubes import TubeError, TubeSet, finite_number
 __all__ = ['MODELS', 'Solution', 'solve', 'in_plane_curvature', 'rigid_curvature']
 
 MODELS = ('torsion', 'rigid', 'in_plane')
-MAX_ABS_ROTATION = 1.0e9         # rad; the float step there is 1e-7 rad
+FLOAT_ROTATION_LIMIT = 1.0e9
+"""rad: the core's guard, where a float still resolves the twist (its step there is 1e-7 rad);
+commands stop far below it (ctr_msgs_py.validate.MAX_COMMAND_ROTATION)."""
 MODEL_KINDS = {'torsion': 0, 'rigid': 1, 'in_plane': 2}
 _EMPTY = np.empty(0)
 _EMPTY3 = np.empty((0, 3))
@@ -130,8 +132,8 @@ class Solution:
 
 def _check_rotation(rotation) -> float:
     value = finite_number('rotation', rotation)
-    if abs(value) > MAX_ABS_ROTATION:
-        raise TubeError('rotation', f'{value:g} rad is beyond +-{MAX_ABS_ROTATION:g} rad, where a '
+    if abs(value) > FLOAT_ROTATION_LIMIT:
+        raise TubeError('rotation', f'{value:g} rad is beyond +-{FLOAT_ROTATION_LIMIT:g} rad, where a '
                         'float no longer resolves the twist')
     return value
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .accuracy import TIP_TOLERANCE, check_tolerance
-from .models import MAX_ABS_ROTATION, MODEL_KINDS, Solution, _check_model
+from .models import FLOAT_ROTATION_LIMIT, MODEL_KINDS, Solution, _check_model
 from .pieces import layout
 from .tips import tip_poses
 from .torsion import branches
@@ -60,8 +60,8 @@ def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = '
         raise TubeError('rotations', 'no inputs to sweep')
     if not np.all(np.isfinite(psi)):
         raise TubeError('rotations', 'must be finite')
-    if np.max(np.abs(psi)) > MAX_ABS_ROTATION:
-        raise TubeError('rotations', f'beyond +-{MAX_ABS_ROTATION:g} rad')
+    if np.max(np.abs(psi)) > FLOAT_ROTATION_LIMIT:
+        raise TubeError('rotations', f'beyond +-{FLOAT_ROTATION_LIMIT:g} rad')
     br = branches(tubes, d)
     ov = br.ov
     count = psi.size
