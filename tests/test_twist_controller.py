@@ -252,6 +252,66 @@ def test_controller_settles_the_rig_within_one_division(start_process, ros_clien
     print('feedback:', report, 'feed-forward errors (deg):', np.degrees(ff_errors).round(2))
 
 
+def test_controller_settles_on_readings_taken_at_rest_not_on_late_ones(start_process, ros_client):
+    """A scripted rig publishing as the rig driver does (each reading plain and stamped): at
+    rest on the command, then readings from the motion (stamped before the rest) arriving
+    late, as a busy machine can deliver them, then readings taken at rest. The controller
+    must judge the rest by the latter only."""
+    from sensor_msgs.msg import JointState
+
+    start_process(*CONTROLLER, '--ros-args', '--params-file', str(CONFIG),
+                  '-p', 'status_period:=0.2')
+    controller = Controller(ros_client)
+    commands = ros_client.collect(Float64, contract.ROTATION_COMMAND, contract.COMMAND_QOS)
+    node = ros_client.node
+    joints = node.create_publisher(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
+    plain = node.create_publisher(Float64, contract.RIG_DISK_READING, contract.STATE_QOS)
+    stamped = node.create_publisher(JointState, contract.RIG_DISK_READING_STAMPED, contract.STATE_QOS)
+    clock = [1_000]                                       # s, the scripted rig's stamps
+
+    def joint_state(rotation):
+        clock[0] += 1
+        msg = JointState(name=list(contract.JOINT_NAMES), position=[rotation, 0.0],
+                         velocity=[0.0, 0.0])
+        msg.header.stamp.sec = clock[0]
+        joints.publish(msg)
+
+    def reading(value, sec):
+        msg = JointState(name=[contract.DISK_READING_JOINT], position=[value])
+        msg.header.stamp.sec = sec
+        stamped.publish(msg)
+        plain.publish(Float64(data=value))
+
+    assert ros_client.wait_for(lambda: all(p.get_subscription_count() > 0
+                                           for p in (joints, plain, stamped)), 20.0)
+    controller.wait_up()
+    joint_state(0.0)                                      # the rig as first seen
+    target = 40.0 * DEG
+    start = len(controller.statuses)
+    controller.target_pub.publish(Float64(data=target))
+    assert ros_client.wait_for(lambda: commands, 10.0)
+    command = commands[-1].data
+    late = target - 5.0 * DEG                            # read while still moving
+    rest_from = clock[0] + 1
+    for _ in range(8):                                   # at rest on the command: 8 > settle_samples
+        joint_state(command)
+    for _ in range(3):                                   # the motion's readings, delivered late
+        reading(late, rest_from - 1)
+    joint_state(command)                                 # the rest goes on: judge now
+    ros_client.wait_for(lambda: False, 1.0, scale=False)  # time to (mis)judge them
+
+    def at_rest_on_target():                             # the rig streams on, read at rest
+        reading(target, clock[0])
+        joint_state(command)
+        return any(controller.values(v)['settled'] == 'True' for v in controller.statuses[start:])
+
+    assert ros_client.wait_for(at_rest_on_target, 10.0)
+    done = next(controller.values(v) for v in controller.statuses[start:]
+                if controller.values(v)['settled'] == 'True')
+    assert float(done['reading']) == target and done['within_tolerance'] == 'True'
+    assert done['iterations'] == '0' and len(commands) == 1   # no correction from a late reading
+
+
 def test_bad_controller_configuration_exits_2(start_process):
     procs = [start_process(*CONTROLLER, '--ros-args', '-p', 'gain:=-1.0'),
              start_process(*CONTROLLER, '--ros-args', '-p', 'model:=bouc_wen')]

@@ -17,8 +17,11 @@ disk reads whole turns) and commands the inner tube's rotation on
    relaxed where it first sees the rig (a rig reset: call ``~/reset_history`` with the
    rig's ``~/reset``), and takes the indexer step whose predicted reading is nearer;
 2. feedback (``feedback: true``): once the rig has settled on the command
-   (``settle_samples`` joint states on it and at rest, ``ctr_rig_driver.rig``, and a fresh
-   disk reading), the error e = target - reading of /ctr/rig/disk_reading is integrated:
+   (``settle_samples`` joint states on it and at rest, ``ctr_rig_driver.rig``, and two disk
+   readings taken at rest: stamped no earlier than the first joint state at rest, on
+   /ctr/rig/disk_reading_stamped; a rig that publishes only /ctr/rig/disk_reading has its
+   readings counted as they arrive, which on a busy machine may be readings still queued
+   from the motion), the error e = target - reading is integrated:
    command += gain * e / slope, the slope of the predicted reading along the correction
    (with a reading model) or alpha'(command) (without), in whole indexer steps (at least
    one step while |e| > tolerance), then it waits for the rig to settle again; until
@@ -130,9 +133,10 @@ class TwistController(Node):
         self._rotation = math.nan
         self._joint_seen = False
         self._disk = math.nan
-        self._disk_count = 0
+        self._disk_stamped = False      # the rig publishes stamped readings: use only those
         self._rest_count = 0
-        self._rest_disk_index = 0
+        self._rest_stamp: int | None = None   # ns, the first joint state at rest
+        self._disk_at_rest = 0          # disk readings taken at rest since then
         self._state = 'idle'
         self._t_target = 0.0
         self._t_command = 0.0
@@ -150,6 +154,8 @@ class TwistController(Node):
                                  contract.STATE_QOS)
         self.create_subscription(Float64, contract.RIG_DISK_READING, self._on_disk,
                                  contract.STATE_QOS)
+        self.create_subscription(JointState, contract.RIG_DISK_READING_STAMPED,
+                                 self._on_disk_stamped, contract.STATE_QOS)
         self.create_service(Trigger, '~/reset_history', self._on_reset_history)
         self._status_timer = self.create_timer(self.get_parameter('status_period').value,
                                                self._heartbeat)
@@ -254,13 +260,28 @@ class TwistController(Node):
     def _send(self, command: float) -> None:
         self._state = 'moving'
         self._rest_count = 0
+        self._rest_stamp = None
         self._t_command = time.monotonic()
         self._command_pub.publish(Float64(data=float(command)))
         self._publish_status()
 
     def _on_disk(self, msg: Float64) -> None:
-        self._disk = float(msg.data)
-        self._disk_count += 1
+        # the plain reading only from a rig that offers no stamped one
+        if not (self._disk_stamped or self.count_publishers(contract.RIG_DISK_READING_STAMPED)):
+            self._take_disk(float(msg.data), None)
+
+    def _on_disk_stamped(self, msg: JointState) -> None:
+        # executors do not deliver two topics in time order: the stamp says when it was read
+        if list(msg.name) != [contract.DISK_READING_JOINT] or len(msg.position) != 1:
+            return
+        self._disk_stamped = True
+        self._take_disk(float(msg.position[0]), msg.header.stamp.sec * 1_000_000_000
+                        + msg.header.stamp.nanosec)
+
+    def _take_disk(self, reading: float, stamp: int | None) -> None:
+        self._disk = reading
+        if self._rest_stamp is not None and (stamp is None or stamp >= self._rest_stamp):
+            self._disk_at_rest += 1
 
     def _on_joints(self, msg: JointState) -> None:
         values = dict(zip(msg.name, msg.position))
@@ -289,12 +310,14 @@ class TwistController(Node):
                    and all(at_rest(v) for v in speeds.values()))
         if not settled:
             self._rest_count = 0
+            self._rest_stamp = None
             return
         self._rest_count += 1
         if self._rest_count == 1:
-            self._rest_disk_index = self._disk_count
+            self._rest_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._disk_at_rest = 0
         if (self._rest_count < self.get_parameter('settle_samples').value
-                or self._disk_count - self._rest_disk_index < 2):
+                or self._disk_at_rest < 2):
             return
         command = self.loop.update(self._disk)
         if command is None:
