@@ -215,25 +215,13 @@ def test_controller_settles_the_rig_within_one_division(start_process, ros_clien
     rig.wait_up()
     controller.wait_up()
 
-    def disk_at_rest(command: float) -> float:
-        # the reading paired by stamp with a joint state at rest on the final command: on a
-        # busy machine readings from before the rest can still be arriving after the status
-        def stamp(msg):
-            return (msg.header.stamp.sec, msg.header.stamp.nanosec)
-
-        def found():
-            rest = {stamp(j) for j in rig.joints[-200:]
-                    if abs(j.position[0] - command) <= DEG / 2 and j.velocity[0] == 0.0}
-            return next((d.position[0] for d in reversed(rig.stamped) if stamp(d) in rest), None)
-
-        assert ros_client.wait_for(lambda: found() is not None, 10.0)
-        return found()
-
+    # each disk reading checked is the one paired by stamp with a joint state at rest on the
+    # final command: on a busy machine readings from before the rest still arrive after the status
     report = []
     for degrees in (10.0, 123.4, 350.0, 200.6):
         target = degrees * DEG
         v = controller.go(target)
-        disk = disk_at_rest(float(v['command']))
+        disk = rig.settle(rotation=float(v['command']))[1]
         assert abs(disk - target) <= DEG + 1e-9, (degrees, math.degrees(disk))
         assert float(v['reading']) == disk and v['within_tolerance'] == 'True'
         assert v['_level'] == 0 and v['feedback'] == 'True'
@@ -253,7 +241,7 @@ def test_controller_settles_the_rig_within_one_division(start_process, ros_clien
     for degrees in (100.0, 250.0):
         target = degrees * DEG
         v = controller.go(target)
-        disk = disk_at_rest(float(v['command']))
+        disk = rig.settle(rotation=float(v['command']))[1]
         assert v['iterations'] == '0' and v['feedback'] == 'False'
         ff_errors.append(abs(disk - target))
         assert (v['_level'] == 1) == (abs(disk - target) > DEG + 1e-9)
