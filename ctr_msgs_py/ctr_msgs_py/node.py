@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -30,7 +32,7 @@ from .parameters import EXIT_BAD_CONFIG, ConfigError, ParameterSpec
 
 __all__ = ['descriptor', 'declare_parameters', 'proposed_values', 'accept_integers_for_doubles',
            'refuse_bad_changes', 'startup_problem', 'run_node', 'spin_until_stopped', 'StopRequest',
-           'EXIT_BAD_CONFIG']
+           'wait_acknowledged', 'ACK_TIMEOUT', 'EXIT_BAD_CONFIG']
 
 SPIN_PERIOD = 0.1   # s: how soon a spinning node notices a stop request
 
@@ -181,6 +183,26 @@ def spin_until_stopped(node, stop: 'StopRequest') -> None:
         executor.shutdown(timeout_sec=0.5)
 
 
+ACK_TIMEOUT = 1.0
+"""s: how long a node that stops waits for its subscribers to acknowledge what it published."""
+
+
+def wait_acknowledged(node, timeout: float = ACK_TIMEOUT) -> bool:
+    """Wait until every subscriber has acknowledged what ``node``'s own publishers sent, at
+    most ``timeout`` s in all; whether they all did. A reliable writer destroyed at once drops
+    the samples still on their way (on a busy machine: the last prediction, a hand-read
+    rig's last reading), and nothing would count them lost: no later message shows the gap.
+    """
+    deadline = time.monotonic() + timeout
+    acked = True
+    for publisher in node.publishers:
+        if publisher.topic_name in ('/rosout', '/parameter_events'):
+            continue
+        left = max(deadline - time.monotonic(), 0.0)
+        acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked
+
+
 def run_node(factory: Callable[[], Any], node_name: str, args: Sequence[str] | None = None, *,
              startup_check: StartupCheck | None = None,
              spin: Callable[[Any, 'StopRequest'], None] = spin_until_stopped) -> int:
@@ -216,6 +238,8 @@ def run_node(factory: Callable[[], Any], node_name: str, args: Sequence[str] | N
             pass
         finally:
             if node is not None:
+                if stop.count < 2 and rclpy.ok():      # a second signal: the user insists
+                    wait_acknowledged(node)
                 node.destroy_node()
             rclpy.try_shutdown()
     return status

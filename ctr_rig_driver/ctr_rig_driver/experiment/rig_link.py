@@ -15,6 +15,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ctr_msgs_py import contract
+from ctr_msgs_py.node import wait_acknowledged
 
 from ..rig import ROTATION_TOLERANCE, TRANSLATION_TOLERANCE, at_rest, on_target
 
@@ -185,7 +186,11 @@ class RigLink:
         return {info.node_name for info in self.node.get_publishers_info_by_topic(topic)}
 
     def close(self) -> None:
+        """Destroy the node once what it published has been acknowledged (a hand-read rig's
+        last reading, ctr_msgs_py.node.wait_acknowledged).
+        """
         try:
+            wait_acknowledged(self.node)
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
         finally:
