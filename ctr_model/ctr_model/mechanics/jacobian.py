@@ -219,11 +219,11 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
         # each row to the tip's rows through the pose at its frame (FRAME_MAP)
         n = starts.shape[0]
-        mono = starts[:, :4] @ QUAT_MONOMIALS
+        mono = starts[:, :4].dot(QUAT_MONOMIALS)
         delta = (starts[-1, 4:8] + E3) - starts[:, 4:8]                     # [p_tip - p, 1]
         phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
         general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
-                   @ FRAME_MAP).T @ pl.coef
+                   .dot(FRAME_MAP)).T.dot(pl.coef)
         tip = general if tip is None else tip + general
     # rows x y z wx wy wz, columns per direction
     return Jacobian(tip, dal_arr if pl.magnus else np.array(dal), pl.one_sided)
@@ -234,12 +234,12 @@ def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.
     directions, right-trivialised in the piece's start frame, from its closed form at a complex
     perturbation of the inputs (twist a, rate r, length).
     """
-    ar = (np.array([alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal]) @ pl.ex_inputs).view(complex)
+    ar = np.array([alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal]).dot(pl.ex_inputs).view(complex)
     feats = pl.ex_feats.copy()                  # [1, cos a, sin a, r] per evaluation
     np.cos(ar[0::2], out=feats[:, 1])
     np.sin(ar[0::2], out=feats[:, 2])
     feats[:, 3] = ar[1::2]
-    u = (feats.reshape(-1) @ pl.ex_u_map).reshape(-1, 3)
+    u = feats.reshape(-1).dot(pl.ex_u_map).reshape(-1, 3)
     # the closed form, followed by Rz(-r length) where the frame turns at the rate
     q, p = exact_end(u, pl.ex_length, None if pl.ex_turn is None else ar[1::2] * pl.ex_turn)
     q0, p0 = q.real, p.real
