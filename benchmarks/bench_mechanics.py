@@ -81,13 +81,13 @@ def main() -> int:
         ('solve, 101-sample centerline', lambda: solve(tubes, nxt(), samples=101), 1, args.calls, 'full'),
         ('solve, 2-sample centerline (base, tip)', lambda: solve(tubes, nxt(), samples=2), 1, args.calls,
          'full'),
+        ('solve with jacobian, 101-sample centerline',
+         lambda: solve(tubes, nxt(), samples=101, jacobian=True),
+         1, args.calls, 'full'),
         ('solve, twist only', lambda: solve(tubes, nxt(), samples=0), 1, args.calls, 'twist'),
         ('solve, cold tube set (caches cleared), 101', cold, 1, 3, 'full'),
         ('sweep of 3600 inputs, twist only', lambda: sweep(tubes, grid), 3600, 1, 'twist'),
         ('sweep of 3600 inputs, with tips', lambda: sweep(tubes, grid, with_tips=True), 3600, 1, 'full'),
-        ('solve with jacobian, 101-sample centerline',
-         lambda: solve(tubes, nxt(), samples=101, jacobian=True),
-         1, args.calls, 'full'),
         ('slow solver: twist (shooting, DOP853 + brentq)', slow_twist, 1, 1, None),
         ('slow solver: twist + tip pose (12 ODEs)', slow_full, 1, 1, None),
         ('quaternions of 101 frames: core', lambda: quaternions_from_matrices(matrices), 1, args.calls, None),
@@ -112,18 +112,23 @@ def main() -> int:
         ratio = f'{slow[base] / median[name]:10.0f}x' if base else ''
         print(f'{name:46s} {ratio:>12s} {_fmt(median[name]):>27s}')
     print()
-    solve_101 = median['solve, 101-sample centerline']
-    with_jac = median['solve with jacobian, 101-sample centerline']
-    print(f'solve with jacobian / solve (101 samples): {with_jac / solve_101:6.2f}'
-          f'   (the jacobian alone / solve: {(with_jac - solve_101) / solve_101:.2f})')
-    two = median['solve, 2-sample centerline (base, tip)']
-    quats = median['quaternions of 101 frames: scipy Rotation'] / median['quaternions of 101 frames: core']
-    print(f'solve 2 samples / solve 101 samples:   {two / solve_101:6.2f}')
+    def paired(case: str, baseline: str) -> float:
+        # the median of the rounds' own ratios: load that changes between rounds cancels
+        return statistics.median(a / b for a, b in zip(samples[case], samples[baseline]))
+
+    solve_101 = 'solve, 101-sample centerline'
+    with_jac = paired('solve with jacobian, 101-sample centerline', solve_101)
+    print(f'solve with jacobian / solve (101 samples): {with_jac:6.2f}'
+          f'   (the jacobian alone / solve: {with_jac - 1.0:.2f})')
+    two = paired('solve, 2-sample centerline (base, tip)', solve_101)
+    quats = paired('quaternions of 101 frames: scipy Rotation', 'quaternions of 101 frames: core')
+    print(f'solve 2 samples / solve 101 samples:   {two:6.2f}')
     print(f'scipy / core quaternions of 101 frames: {quats:5.2f}'
           ' (the solve itself builds none: its frames come as quaternions)')
     print(f'baseline for "twist" rows: slow twist; for the others: slow twist + tip pose. '
           f'Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}; '
-          f'CPU time, medians of {args.rounds} interleaved rounds.')
+          f'CPU time, medians of {args.rounds} interleaved rounds (the ratios above: medians of '
+          f'the rounds\' own ratios).')
     return 0
 
 
