@@ -3,6 +3,9 @@ same run: command published -> Path received.
 
     .venv/bin/python benchmarks/bench_latency.py [--rates 100 1000] [--duration 5] [--reading pi]
 
+One script of about 460 lines: the echo node it starts is this file (``--echo``), so the
+floor and the measurement of it can never drift apart.
+
 Starts two processes in one ROS domain of their own (localhost discovery): the model node
 (``python -m ctr_model.model_node`` with config/rig.yaml, default markers and diagnostics)
 and an echo node (this script with ``--echo``): a trivial node that answers each command

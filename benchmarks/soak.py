@@ -6,6 +6,10 @@ Usage (from the repository root, in the venv)::
     python benchmarks/soak.py --short    # what tests/test_soak_short.py runs: ~30 s
     python benchmarks/soak.py --json results.json
 
+One script of about 700 lines on purpose: every phase is a choreography of processes that is
+read and run only here (tests/test_soak_short.py runs the file as a whole), and a reader
+follows one phase from its function to its row in the table without leaving the file.
+
 The soak runs in its own ROS domain (``--domain``, default 101; an inherited
 ``ROS_DOMAIN_ID`` is ignored, so it never floods a live rig's command topics; other
 processes in that domain would disturb the counts), with localhost-only discovery.
