@@ -56,6 +56,8 @@ class RigLink:
         self.model_rotation = math.nan   # the input of the model's latest prediction, rad
         self.model_translation = math.nan  # m
         self.model_count = 0             # the model's joint states received
+        self.model_stamp = -1            # ns, the latest of them
+        self.command_stamp = 0           # ns, when the last command was sent
         self.seq = 0
         self.joints: list[tuple[int, float, float, float, float]] = []  # seq, rot, vrot, tr, vtr
         self.disk: list[tuple[int, float]] = []
@@ -88,6 +90,7 @@ class RigLink:
     def _on_model(self, msg) -> None:
         names = list(msg.name)
         self.model_count += 1
+        self.model_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         for name, attribute in ((contract.INNER_ROTATION, 'model_rotation'),
                                 (contract.INNER_TRANSLATION, 'model_translation')):
             if name in names:
@@ -100,14 +103,25 @@ class RigLink:
         return (abs(self.model_rotation - rotation) <= 1e-12
                 and abs(self.model_translation - translation) <= 1e-12)
 
+    def model_answered(self, rotation: float, translation: float) -> bool:
+        """Whether the model's latest prediction answers the last command: made for this
+        input and stamped no earlier than the command was sent (the model stamps with the
+        command's stamp, or its clock when the command arrived). A prediction for the same
+        input made before (the same rotation twice) does not count: the command still has
+        to be predicted, and a next command sent at once would supersede it.
+        """
+        return self.model_at(rotation, translation) and self.model_stamp >= self.command_stamp
+
     def spin(self, timeout: float = 0.005) -> None:
         self.executor.spin_once(timeout_sec=timeout)
 
     # -- commands, exactly as `ros2 topic pub` sends them
     def command_rotation(self, rotation: float) -> int:
+        now = self.node.get_clock().now()
+        self.command_stamp = now.nanoseconds
         if self.command_topic == contract.JOINT_COMMANDS:
             msg = JointState()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.stamp = now.to_msg()
             msg.name = [contract.INNER_ROTATION, contract.INNER_TRANSLATION]
             msg.position = [float(rotation), float(self.translation)]
         else:
@@ -117,6 +131,7 @@ class RigLink:
         return mark
 
     def command_translation(self, translation: float) -> int:
+        self.command_stamp = self.node.get_clock().now().nanoseconds
         self.translation = float(translation)
         mark = self.seq
         self.pub_translation.publish(Float64(data=float(translation)))

@@ -240,7 +240,7 @@ class ExperimentRun(HistoryResets):
                 raise Interrupted()
             if not all(p.alive() for p in self.procs):
                 return False
-            answered = link.model_at(rotation, translation)
+            answered = link.model_answered(rotation, translation)
             if settled_at is None and link.settled(mark, rotation, None, self.ns.settle_samples):
                 settled_at = time.monotonic()
             if settled_at is not None:
