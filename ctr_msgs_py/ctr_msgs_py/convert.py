@@ -345,6 +345,11 @@ def encode_marker_array(stamp_sec: int, stamp_nanosec: int, frame_id: str,
 # --- message objects for low-rate topics ------------------------------------------------
 
 
+def stamp_ns(stamp: Any) -> int:
+    """A header stamp (``builtin_interfaces/Time``) as integer ns, to compare stamps exactly."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _time(stamp: Any) -> Time:
     if isinstance(stamp, Time):
         return stamp

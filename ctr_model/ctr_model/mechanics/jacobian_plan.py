@@ -213,8 +213,8 @@ class Nodes:
     With P_j = [p_j - rho, 1] (rho:
     the tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame
     as sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned
-    into (velocity, angular velocity) by the constant rows_map (tip_map: the same for the
-    three directions at once, once d a_L is folded into each direction's xi).
+    into (velocity, angular velocity) by a constant map, tip_map (for the three directions at
+    once, d a_L being folded into each direction's xi first).
     """
 
     def __init__(self, lay: Layout, m: int, pl: Plan):
@@ -273,13 +273,13 @@ class Nodes:
             for o, a, bb, sgn in _LEVI:
                 if bb == b:
                     rows[0, o, a, b] = sgn
-        self.rows_map = rows.reshape(12, 12)
+        rows_map = rows.reshape(12, 12)
         # the tip (6 rows x 3 directions, flat) from the node sums X (12 (a, b) x 6: rotations,
         # then translations, per direction) in one product
         tip_map = np.zeros((6, 3, 12, 2, 3))
         for q in range(3):
-            tip_map[:, q, :, 0, q] = self.rows_map[:6]
-            tip_map[:, q, :, 1, q] = self.rows_map[6:]
+            tip_map[:, q, :, 0, q] = rows_map[:6]
+            tip_map[:, q, :, 1, q] = rows_map[6:]
         self.tip_map = tip_map.reshape(18, 72)
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):

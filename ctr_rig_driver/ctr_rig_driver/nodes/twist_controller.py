@@ -275,8 +275,7 @@ class TwistController(Node):
         if list(msg.name) != [contract.DISK_READING_JOINT] or len(msg.position) != 1:
             return
         self._disk_stamped = True
-        self._take_disk(float(msg.position[0]), msg.header.stamp.sec * 1_000_000_000
-                        + msg.header.stamp.nanosec)
+        self._take_disk(float(msg.position[0]), convert.stamp_ns(msg.header.stamp))
 
     def _take_disk(self, reading: float, stamp: int | None) -> None:
         self._disk = reading
@@ -314,7 +313,7 @@ class TwistController(Node):
             return
         self._rest_count += 1
         if self._rest_count == 1:
-            self._rest_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._rest_stamp = convert.stamp_ns(msg.header.stamp)
             self._disk_at_rest = 0
         if (self._rest_count < self.get_parameter('settle_samples').value
                 or self._disk_at_rest < 2):
