@@ -51,7 +51,7 @@ ROWS = ('x', 'y', 'z', 'wx', 'wy', 'wz')
 COLUMNS = ('rotation', 'translation')
 
 
-class Jacobian:
+class Jacobian(tuple):
     """d (tip pose, distal twist) / d (rotation, translation); see the module docstring.
 
     tip_extending, tip_retracting: (6, 2), rows x y z (m per rad, m per m) and wx wy wz
@@ -60,23 +60,26 @@ class Jacobian:
     and decreasing (retracting) translation. distal_twist_extending, _retracting: (2,),
     d alpha_L / d rotation (rad/rad) and / d translation (rad/m). one_sided: whether the
     two sides differ here (the translation sits where two piece ends meet, e.g. d = 0).
-    Immutable: read-only arrays, no attribute can be set. It holds the three directions
-    (rotation, extending, retracting) as one (6, 3) and one (3,) array and gives the sides
-    as views (a solve with a Jacobian pays no more than it must for building it).
+    Immutable: the arrays are read-only views and no attribute can be set. It holds the
+    three directions (rotation, extending, retracting) in one read-only buffer, the tip's
+    (6 x 3) then the distal twist's (3), and gives the sides as views of it: a solve with
+    a Jacobian pays no more than it must for building it (a tuple, made in C).
     """
 
-    __slots__ = ('_tip', '_distal_twist', 'one_sided')
+    __slots__ = ()
 
-    def __init__(self, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool):
-        """tip (6, 3) and distal_twist (3,): columns rotation, extending, retracting."""
-        tip.setflags(write=False)
-        distal_twist.setflags(write=False)
-        object.__setattr__(self, '_tip', tip)
-        object.__setattr__(self, '_distal_twist', distal_twist)
-        object.__setattr__(self, 'one_sided', one_sided)
+    def __new__(cls, values: np.ndarray, one_sided: bool):
+        """values (21,): the tip's (6, 3) flat, then the distal twist's (3,), columns rotation,
+        extending, retracting; made read-only.
+        """
+        values.setflags(write=False)
+        return tuple.__new__(cls, (values, bool(one_sided)))
 
     def __setattr__(self, name, value):
         raise AttributeError(f'Jacobian is immutable: cannot set {name}')
+
+    # a value, not a pair: compared and hashed by identity, as before it was a tuple
+    __eq__, __ne__, __hash__ = object.__eq__, object.__ne__, object.__hash__
 
     def __repr__(self) -> str:
         return (f'Jacobian(tip_extending={self.tip_extending!r}, tip_retracting={self.tip_retracting!r}, '
@@ -84,20 +87,24 @@ class Jacobian:
                 f'distal_twist_retracting={self.distal_twist_retracting!r}, one_sided={self.one_sided})')
 
     @property
+    def one_sided(self) -> bool:
+        return tuple.__getitem__(self, 1)
+
+    @property
     def tip_extending(self) -> np.ndarray:
-        return self._tip[:, :2]
+        return tuple.__getitem__(self, 0)[:18].reshape(6, 3)[:, :2]
 
     @property
     def tip_retracting(self) -> np.ndarray:
-        return self._tip[:, ::2]
+        return tuple.__getitem__(self, 0)[:18].reshape(6, 3)[:, ::2]
 
     @property
     def distal_twist_extending(self) -> np.ndarray:
-        return self._distal_twist[:2]
+        return tuple.__getitem__(self, 0)[18:20]
 
     @property
     def distal_twist_retracting(self) -> np.ndarray:
-        return self._distal_twist[::2]
+        return tuple.__getitem__(self, 0)[18::2]
 
     @property
     def tip(self) -> np.ndarray:
@@ -123,15 +130,24 @@ class Jacobian:
         }
 
 
+def _new_jacobian(values: np.ndarray, one_sided: bool) -> Jacobian:
+    """Jacobian(values, one_sided) without a Python-level constructor (the hot path)."""
+    values.setflags(write=False)
+    return _make(Jacobian, (values, one_sided))
+
+
+_make = tuple.__new__
+
+
 def _frame_of(start, tip):
-    """R (3, 3) of the pose row start [q, p, 1] and rho = [R^T (p_tip - p), 0]: the tip seen from it."""
+    """R (3, 3) of the pose row start [q, p, 1] and rho = R^T (p_tip - p): the tip seen from it."""
     x, y, z, w, px, py, pz, _ = start
     r = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
          (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
          (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
     dx, dy, dz = tip[0] - px, tip[1] - py, tip[2] - pz
     return np.array(r), np.array([r[0][0] * dx + r[1][0] * dy + r[2][0] * dz, r[0][1] * dx + r[1][1] * dy
-                                  + r[2][1] * dz, r[0][2] * dx + r[1][2] * dy + r[2][2] * dz, 0.0])
+                                  + r[2][1] * dz, r[0][2] * dx + r[1][2] * dy + r[2][2] * dz])
 
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
@@ -143,58 +159,61 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
     if pl is None:
         pl = plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
+    values = np.empty(21)         # the Jacobian's: tip (6 x 3, flat), then distal twist (3)
     lenq = pl.lenq
     starts = keep['starts']
     if starts is None:   # the curved piece is the whole robot: the base and its end
         starts = np.stack([BASE, keep['frames'][-1]]) if (pl.general or pl.base_turn) else None
     if pl.magnus:
-        m, f, frames = keep['m'], keep['f'], keep['frames']
+        m, frames = keep['m'], keep['frames']
+        f = keep['f'].T                                # (4, m), C-ordered: [1, cos b, sin b, alpha'] by rows
         nd = pl.nodes.get(m)
         if nd is None:
             nd = pl.nodes[m] = Nodes(lay0, m, pl)
-        # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0
-        at = nd.tmpl_t.copy()
-        inner = at.reshape(-1)[nd.diag]                # a view: the inner rows' diagonal
-        inner += f[1:-1, 1] * nd.lam2
-        a = nd.a_tmpl.copy()                           # a[0] = the right-hand side, solved in place
-        dgesv(at.T, a[0], overwrite_a=1, overwrite_b=1)
-        a[1] = nd.d_len.dot(a[0])                      # (.dot: a third of matmul's fixed cost here)
-        np.multiply(f[:, 3], nd.one_t, out=a[2])
-        jw0, jt0 = a[:2, 0].tolist()
-        sin_b0 = float(f[0, 2])
+        # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0, scaled (Nodes)
+        at = np.multiply(nd.jacobi_diag, f[1])
+        at += nd.jacobi_t
+        ww = dgesv(at.T, nd.jacobi_rhs, 1, 0)[2]     # (positional: keywords cost a fifth more)
+        ww = nd.weighted_d.dot(ww)        # [qw w, qw w', w(0), w'(0)] (.dot: a third of matmul's cost)
+        jw0, jt0 = ww[2 * m:].tolist()
+        sin_b0 = float(f[2, 0])
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
         # lambda and tau_eff.
         tau_eff, c, len1, len2, k1, k2 = pl.magnus_scalars
         d_input = jw0 - tau_eff * jt0
         k_in = c * tau_eff * sin_b0
-        dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input, (rate0 * k2 + k_in * len2) / d_input]
+        values[18:] = dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input,
+                             (rate0 * k2 + k_in * len2) / d_input]
         c_sin = c * sin_b0
         dalpha0 = [dal[0] * jw0, dal[1] * jw0 - len1 * rate0, dal[2] * jw0 - len2 * rate0]
         drate0 = [dal[0] * jt0, dal[1] * jt0 + len1 * c_sin, dal[2] * jt0 + len2 * c_sin]
-        dal_arr = np.array(dal)
+        a = nd.a_tmpl.copy()
+        # d a_L [qw w, qw w'] per direction
+        np.multiply(values[18:, None], ww[:2 * m], out=a[:6].reshape(3, 2 * m))
+        np.multiply(f[3], nd.one_t_qw, out=a[6])
         # The sums over the curved piece's nodes (see Nodes), in its start frame relative to the tip
-        if pl.kc_identity:
-            rot = None
-            rho = (frames[-1, 4:8] if pl.curved_last else starts[-1, 4:8]) - E3
-        else:
-            rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
-        fq = np.multiply(f.T, nd.qw, order='C')                               # qw_j f_j, (4, m)
-        g = (a[:, None, :] * fq[None, :, :]).reshape(28, m)                   # a (x) qw f per node
-        if nd.ends:                                                           # the end nodes' f
-            g[20:24, 0] = f[0]
-            g[24:28, m - 1] = f[m - 1]
-        per_node = nd.xi_t.dot(g).reshape(7, 3 * m)                           # xi, tau at node j, (c, j)
-        per_node[1:4] += dal_arr[:, None] * per_node[0]                       # + d a_L per direction
-        p_rel = np.subtract(frames[:, 4:8].T, rho[:, None], order='C')       # P_j, (4, m)
-        pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)
-        x = pr.dot(per_node[1:].T)                                            # sum_j P_ja (R_j x)_b
-        tip = nd.tip_map.dot(x.reshape(72)).reshape(6, 3)
-        if rot is not None:
-            tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
-        if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
-            px, py = starts[-1, 4:6].tolist()
-            tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
+        g = (a[:, None, :] * f[None, :, :]).reshape(44, m)                   # a (x) f per node
+        per_node = nd.xi_map.dot(g).reshape(6, 3 * m)                         # xi, tau at node j, (c, j)
+        p_rel = nd.to_last.dot(frames.ravel()).reshape(4, m)                  # [p_j - p_last, 1]
+        rot = None
+        if not pl.curved_last or not pl.kc_identity:    # the tip is not the last node: + p_last - rho
+            if pl.kc_identity:
+                p_last_rho = frames[-1, 4:7] - starts[-1, 4:7]
+            else:
+                rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
+                p_last_rho = frames[-1, 4:7] - rho
+            p_rel[:3] += p_last_rho[:, None]
+        pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # P_j (x) R_j per node
+        x = pr.dot(per_node.T)                                                # sum_j P_ja (R_j x)_b
+        np.dot(nd.tip_map, x.reshape(72), out=values[:18])
+        if rot is not None or pl.base_turn:
+            tip = values[:18].reshape(6, 3)
+            if rot is not None:
+                tip[...] = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
+            if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
+                px, py = starts[-1, 4:6].tolist()
+                tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == 0:
@@ -205,7 +224,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
                     dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
-        tip = None
+        values[18:] = dal
     if pl.general:
         rows = np.empty((len(pl.frames), 6))
         if pl.zero:
@@ -224,9 +243,11 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
         general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
                    .dot(FRAME_MAP)).T.dot(pl.coef)
-        tip = general if tip is None else tip + general
-    # rows x y z wx wy wz, columns per direction
-    return Jacobian(tip, dal_arr if pl.magnus else np.array(dal), pl.one_sided)
+        if pl.magnus:
+            values[:18] += general.reshape(18)
+        else:
+            values[:18] = general.reshape(18)
+    return _new_jacobian(values, pl.one_sided)
 
 
 def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:

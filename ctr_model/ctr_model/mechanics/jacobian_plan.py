@@ -206,63 +206,79 @@ class Nodes:
     with (xi, tau) per d a_L (w du/d alpha + w' w3, 0) and per d length (-alpha' (1 - t)
     du/d alpha + c sin b (1 - t) w3 + u / length, e_z / length: the moving end). A zero-length
     piece at an end of the curved piece (node 0 or m - 1) adds its twist (u, e_z) d_len
-    there. Every xi_j and tau_j is a constant map (xi_map, with the coefficients per
-    direction: d a_L, d length, d_len) of the products g_j = a_j (x) qw_j f_j,
-    a = [w, w', (1 - t) alpha', 1 - t, 1] (5), then the unweighted f_j at the end nodes
-    (node 0 and m - 1: 2 x 4 more, for the zero-length pieces), f = [1, cos b, sin b, alpha'].
-    With P_j = [p_j - rho, 1] (rho:
-    the tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame
-    as sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned
-    into (velocity, angular velocity) by a constant map, tip_map (for the three directions at
-    once, d a_L being folded into each direction's xi first).
+    there. Every xi_j and tau_j of the three directions is a constant map (xi_map) of the
+    products g_j = a_j (x) f_j, f = [1, cos b, sin b, alpha'] and a (11) =
+    qw [d a_L w, d a_L w' (per direction, 6), (1 - t) alpha', 1 - t, 1], then the indicators of
+    node 0 and m - 1 (unweighted: the zero-length pieces' twists). The Jacobi field is solved
+    for weighted, qw w (its matrix's columns divided by qw), so that a needs no weighting per
+    call. With P_j = [p_j - rho, 1] (rho: the tip in the piece's start frame) Ad_T_j (xi, tau)
+    gives the tip's rows in that frame as sum_j P_ja (R_j xi_j)_b (rotations) and
+    P_ja (R_j tau_j)_b (translations), turned into (velocity, angular velocity) by a constant
+    map, tip_map (for the three directions at once).
     """
 
     def __init__(self, lay: Layout, m: int, pl: Plan):
         t, wts = cheb_nodes(m)
         d = diff_matrix(t, wts)
-        # w_tt = -lambda^2 cos(b) w at the inner nodes, w_t(1) = 0 (row 0) and w(1) = 1 (row m-1)
+        co = collocation(lay, m)
+        length = lay.curved_piece.length
+        qw = co.integ[-1]                                 # quadrature weights (times the length)
+        # w_tt = -lambda^2 cos(b) w at the inner nodes, w_t(1) = 0 (row 0) and w(1) = 1 (row m-1),
+        # for the unknown v = scale w (scale = qw but at node 0, where qw is 0): the columns
+        # divided by scale
+        scale = qw.copy()
+        scale[0] = 1.0
         tmpl = d @ d
         tmpl[m - 1] = 0.0
         tmpl[m - 1, m - 1] = 1.0
         tmpl[0] = d[m - 1]
-        self.tmpl_t = np.ascontiguousarray(tmpl.T)      # solved as tmpl_t.T (Fortran order)
-        self.diag = slice(m + 1, (m + 1) * (m - 2) + 1, m + 1)   # the inner rows' diagonal, flat
-        self.lam2 = lay.stability_number ** 2
-        co = collocation(lay, m)
-        length = lay.curved_piece.length
-        self.d_len = d / length                           # w' = d_len @ w (per m)
-        self.one_t = 1.0 - t
-        qw = co.integ[-1]                                 # quadrature weights (times the length)
-        self.qw = qw                                      # they multiply f: g = a (x) qw f
-        self.a_tmpl = np.zeros((7, m))
-        self.a_tmpl[3] = 1.0 - t
-        self.a_tmpl[4] = 1.0
-        self.a_tmpl[0, m - 1] = 1.0                       # w(1) = 1: the Jacobi system's right-hand side
-        # rows 5 and 6 (the deltas) stay 0 here: g takes f unweighted at the end nodes there
-        self.ends = bool(pl.node_zero)
+        self.jacobi_t = np.ascontiguousarray((tmpl / scale).T)   # solved as jacobi_t.T (Fortran order)
+        inner = np.zeros(m)
+        inner[1:-1] = lay.stability_number ** 2
+        # + lambda^2 cos(b_j) / scale_j on the inner diagonal: jacobi_diag * f[1]
+        self.jacobi_diag = np.diag(inner / scale)
+        self.jacobi_rhs = np.zeros(m)
+        self.jacobi_rhs[m - 1] = 1.0
+        # [qw w, qw w' (per m), w(t=0), w'(t=0)] = weighted_d @ v
+        d_v = (d / length) / scale[None, :]
+        self.weighted_d = np.vstack([np.diag(qw / scale), qw[:, None] * d_v, np.eye(m)[:1], d_v[:1]])
+        self.one_t_qw = (1.0 - t) * qw
+        self.a_tmpl = np.zeros((11, m))                   # rows 0-5 and 6: per call
+        self.a_tmpl[7] = (1.0 - t) * qw
+        self.a_tmpl[8] = qw
+        self.a_tmpl[9, 0] = 1.0
+        self.a_tmpl[10, m - 1] = 1.0
+        # P (4, m) = [p_j - p_last, 1] (positions relative to the last node's) = to_last @ the
+        # frames' rows [q, p, 1], flat
+        to_last = np.zeros((4, m, m, 8))
+        for j in range(m):
+            for k in range(3):
+                to_last[k, j, j, 4 + k] += 1.0
+                to_last[k, j, m - 1, 4 + k] -= 1.0
+            to_last[3, j, j, 7] = 1.0
+        self.to_last = to_last.reshape(4 * m, 8 * m)
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
-        # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c,
-        # kind (0 rotation, 1 translation), direction q: per d a_L (times d a_L, per solve)
-        # and the rest with its constant coefficients.
-        per_dal = np.zeros((7, 4, 3, 2))
-        per_dal[0, 1, :, 0], per_dal[0, 2, :, 0] = w_u[2], -w_u[1]   # w d u/d alpha (cos b w_u2 - sin b w_u1)
-        per_dal[1, 0, :, 0] = w_u[3]                                  # w' w3
-        y = np.zeros((7, 4, 3, 2))                                    # per d length
-        y[2, 1, :, 0], y[2, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
-        y[3, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
-        y[4, :, :, 0] = w_u / length                                  # u / length
-        y[4, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
-        rest = y[..., None] * np.asarray(pl.lenq)                   # (7, 4, 3, 2, 3)
+        # xi (rotations) and tau (translations) per product a_k f_k' (11 x 4), component c,
+        # kind (0 rotation, 1 translation), direction q
+        xi_map = np.zeros((11, 4, 3, 2, 3))
+        for q in range(3):                                # per d a_L, scaled by it in a
+            xi_map[2 * q, 1, :, 0, q], xi_map[2 * q, 2, :, 0, q] = w_u[2], -w_u[1]   # w d u/d alpha
+            xi_map[2 * q + 1, 0, :, 0, q] = w_u[3]                                  # w' w3
+        y = np.zeros((5, 4, 3, 2))                                    # per d length
+        y[0, 1, :, 0], y[0, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
+        y[1, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
+        y[2, :, :, 0] = w_u / length                                  # u / length
+        y[2, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
+        xi_map[6:11] = y[..., None] * np.asarray(pl.lenq)
         if pl.node_zero:
             psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
             turn = np.eye(4)
             turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
             for node, w, d_len in pl.node_zero:
-                rest[5 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
-                rest[5 + node, 0, 2, 1] += d_len                                     # e_z
-        # columns: per d a_L (rotation), the rest's rotations (3 directions), translations (3)
-        cols = np.concatenate([per_dal[..., 0:1], rest[:, :, :, 0, :], rest[:, :, :, 1, :]], 3)   # 7, 4, 3, 7
-        self.xi_t = np.ascontiguousarray(cols.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
+                xi_map[9 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
+                xi_map[9 + node, 0, 2, 1] += d_len                                     # e_z
+        # per_node (kind, direction, component c, node) = xi_map^T g
+        self.xi_map = np.ascontiguousarray(xi_map.reshape(44, 3, 6).transpose(2, 1, 0).reshape(18, 44))
         # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
         # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
         # v_b = (3, b) (rows 6-11)

@@ -37,8 +37,9 @@ Z2Q.flags.writeable = False
 def node_twist(lay: Layout, m: int, a_distal: float):
     """The twist at the curved piece's m nodes for one distal value a_distal (the shifted a_L).
 
-    Returns f = [1, cos b, sin b, alpha'] (m, 4), half = atan2(k cn, k') (m,) and the offset
-    with alpha = 2 half + offset at the nodes (b = a - pi, docs/model.md §6.1):
+    Returns f = [1, cos b, sin b, alpha'] (m, 4; a transposed C-ordered (4, m): the Jacobian
+    reads it by rows), half = atan2(k cn, k') (m,) and the offset with alpha = 2 half + offset
+    at the nodes (b = a - pi, docs/model.md §6.1):
     tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn / dn. Written for few numpy calls.
     """
     b_distal = a_distal - math.pi
@@ -47,13 +48,13 @@ def node_twist(lay: Layout, m: int, a_distal: float):
     k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
     sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
     np.maximum(dn, abs(kp), out=dn)     # as twist.jacobi_elliptic
-    f = np.empty((m, 4))
-    f[:, 0] = 1.0
+    rows = np.empty((4, m))     # f is its transpose
+    rows[0] = 1.0
     kcn = cn * k
     inv = kcn * kcn
     inv += kp * kp
     np.reciprocal(inv, out=inv)
-    cos_b, sin_b, rate = f[:, 1], f[:, 2], f[:, 3]
+    cos_b, sin_b, rate = rows[1], rows[2], rows[3]
     np.multiply(kcn, kcn, out=cos_b)
     np.subtract(kp * kp, cos_b, out=cos_b)
     cos_b *= inv
@@ -61,7 +62,7 @@ def node_twist(lay: Layout, m: int, a_distal: float):
     sin_b *= 2.0 * kp
     np.divide(sn, dn, out=rate)
     rate *= 2.0 * k * kp * lay.sqrt_c
-    return f, np.arctan2(kcn, kp), TWO_PI * turns + math.pi - lay.phase
+    return rows.T, np.arctan2(kcn, kp), TWO_PI * turns + math.pi - lay.phase
 
 
 def node_twist_batch(lay: Layout, m: int, a_distal):
