@@ -13,7 +13,8 @@ from scipy.linalg import eigh_tridiagonal
 from scipy.optimize import brentq
 
 from conftest import CONFIG
-from ctr_model.mechanics import Tube, TubeError, TubeSet, in_plane_curvature, rigid_curvature, solve, sweep
+from ctr_model.mechanics import (Jacobian, Tube, TubeError, TubeSet, in_plane_curvature, rigid_curvature,
+                                 solve, sweep)
 from ctr_model.mechanics.torsion import overlap
 from ctr_model.params import load_tube_set
 from reference import Reference
@@ -529,6 +530,18 @@ def test_jacobian_is_immutable():
         with pytest.raises(ValueError, match='read-only'):
             side[0] = 0.0
     assert np.array_equal(jac.tip_extending, before) and jac.one_sided is False
+
+
+def test_a_jacobian_made_by_hand_holds_read_only_copies():
+    tip, twist = np.arange(18.0).reshape(6, 3), np.array([1.0, 2.0, 3.0])
+    jac = Jacobian(tip, twist, True)
+    tip[0, 0] = twist[0] = -1.0               # the caller's arrays stay theirs
+    assert jac.tip_extending[0, 0] == 0.0 and jac.distal_twist_extending[0] == 1.0
+    assert np.array_equal(jac.tip_retracting, np.arange(18.0).reshape(6, 3)[:, ::2])
+    assert np.array_equal(jac.distal_twist_retracting, [1.0, 3.0]) and jac.one_sided is True
+    with pytest.raises(ValueError, match='read-only'):
+        jac.tip[0, 0] = 5.0
+    assert jac == jac and jac != Jacobian(np.arange(18.0).reshape(6, 3), [1.0, 2.0, 3.0], True)
 
 
 def test_jacobian_is_off_by_default_and_checked():

@@ -31,8 +31,10 @@ solve's cumulative poses); the curved piece's rows and those of the zero-length 
 its ends are summed in its start frame relative to the tip, which on a single curved piece
 leaves no frame change. The solve-independent parts (which rows, in which frame, and the
 constant matrices that do the node sums and the frame changes in one product each) are
-built once per layout and cached with it (jacobian_plan.py): the work per call is a few
-dozen numpy operations, whose fixed cost, not the arithmetic, is what a Jacobian costs.
+built once per layout and cached with it (jacobian_plan.py): the work per call is about
+twenty numpy operations, whose fixed cost (5-25 thousand instructions each, on arrays of a
+few hundred numbers), not the arithmetic, is what a Jacobian costs; the constant maps are
+chosen so that most of them are matrix products.
 """
 from __future__ import annotations
 
@@ -60,20 +62,17 @@ class Jacobian(tuple):
     and decreasing (retracting) translation. distal_twist_extending, _retracting: (2,),
     d alpha_L / d rotation (rad/rad) and / d translation (rad/m). one_sided: whether the
     two sides differ here (the translation sits where two piece ends meet, e.g. d = 0).
-    Immutable: the arrays are read-only views and no attribute can be set. It holds the
-    three directions (rotation, extending, retracting) in one read-only buffer, the tip's
-    (6 x 3) then the distal twist's (3), and gives the sides as views of it: a solve with
-    a Jacobian pays no more than it must for building it (a tuple, made in C).
+    Immutable: the arrays are read-only and no attribute can be set. It holds the three
+    directions (rotation, extending, retracting), the tip's as one (6, 3) and the distal
+    twist's as one (3,) array, and gives the sides as views of them: a solve with a
+    Jacobian pays no more than it must for building it (a tuple, made in C).
     """
 
     __slots__ = ()
 
-    def __new__(cls, values: np.ndarray, one_sided: bool):
-        """values (21,): the tip's (6, 3) flat, then the distal twist's (3,), columns rotation,
-        extending, retracting; made read-only.
-        """
-        values.setflags(write=False)
-        return tuple.__new__(cls, (values, bool(one_sided)))
+    def __new__(cls, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool):
+        """tip (6, 3) and distal_twist (3,), columns rotation, extending, retracting; made read-only."""
+        return _new_jacobian(np.array(tip, dtype=float), np.array(distal_twist, dtype=float), bool(one_sided))
 
     def __setattr__(self, name, value):
         raise AttributeError(f'Jacobian is immutable: cannot set {name}')
@@ -88,23 +87,23 @@ class Jacobian(tuple):
 
     @property
     def one_sided(self) -> bool:
-        return tuple.__getitem__(self, 1)
+        return tuple.__getitem__(self, 2)
 
     @property
     def tip_extending(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[:18].reshape(6, 3)[:, :2]
+        return tuple.__getitem__(self, 0)[:, :2]
 
     @property
     def tip_retracting(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[:18].reshape(6, 3)[:, ::2]
+        return tuple.__getitem__(self, 0)[:, ::2]
 
     @property
     def distal_twist_extending(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[18:20]
+        return tuple.__getitem__(self, 1)[:2]
 
     @property
     def distal_twist_retracting(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[18::2]
+        return tuple.__getitem__(self, 1)[::2]
 
     @property
     def tip(self) -> np.ndarray:
@@ -130,10 +129,11 @@ class Jacobian(tuple):
         }
 
 
-def _new_jacobian(values: np.ndarray, one_sided: bool) -> Jacobian:
-    """Jacobian(values, one_sided) without a Python-level constructor (the hot path)."""
-    values.setflags(write=False)
-    return _make(Jacobian, (values, one_sided))
+def _new_jacobian(tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
+    """The Jacobian of these arrays (made read-only) without a Python-level constructor (the hot path)."""
+    tip.setflags(write=False)
+    distal_twist.setflags(write=False)
+    return _make(Jacobian, (tip, distal_twist, one_sided))
 
 
 _make = tuple.__new__
@@ -159,7 +159,6 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
     if pl is None:
         pl = plan(lay0, tubes, float(translation), model_kind)
     rate0, alpha0, alpha_end = keep['rate0'], keep['alpha0'], keep['alpha_end']
-    values = np.empty(21)         # the Jacobian's: tip (6 x 3, flat), then distal twist (3)
     lenq = pl.lenq
     starts = keep['starts']
     if starts is None:   # the curved piece is the whole robot: the base and its end
@@ -173,9 +172,10 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0, scaled (Nodes)
         at = np.multiply(nd.jacobi_diag, f[1])
         at += nd.jacobi_t
-        ww = dgesv(at.T, nd.jacobi_rhs, 1, 0)[2]     # (positional: keywords cost a fifth more)
-        ww = nd.weighted_d.dot(ww)        # [qw w, qw w', w(0), w'(0)] (.dot: a third of matmul's cost)
-        jw0, jt0 = ww[2 * m:].tolist()
+        v = dgesv(at.T, nd.jacobi_rhs, 1, 0)[2]      # (positional: keywords cost a fifth more)
+        a = nd.a_tmpl.copy()
+        np.dot(nd.weighted_d, v, out=a[5 * m:])      # [qw w, qw w', w(0), w'(0)]
+        jw0, jt0 = a[7 * m:].tolist()
         sin_b0 = float(f[2, 0])
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
@@ -183,18 +183,15 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         tau_eff, c, len1, len2, k1, k2 = pl.magnus_scalars
         d_input = jw0 - tau_eff * jt0
         k_in = c * tau_eff * sin_b0
-        values[18:] = dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input,
-                             (rate0 * k2 + k_in * len2) / d_input]
+        dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input, (rate0 * k2 + k_in * len2) / d_input]
         c_sin = c * sin_b0
         dalpha0 = [dal[0] * jw0, dal[1] * jw0 - len1 * rate0, dal[2] * jw0 - len2 * rate0]
         drate0 = [dal[0] * jt0, dal[1] * jt0 + len1 * c_sin, dal[2] * jt0 + len2 * c_sin]
-        a = nd.a_tmpl.copy()
-        # d a_L [qw w, qw w'] per direction
-        np.multiply(values[18:, None], ww[:2 * m], out=a[:6].reshape(3, 2 * m))
-        np.multiply(f[3], nd.one_t_qw, out=a[6])
+        a = a[:7 * m].reshape(7, m)
+        np.multiply(f[3], nd.one_t_qw, out=a[0])
         # The sums over the curved piece's nodes (see Nodes), in its start frame relative to the tip
-        g = (a[:, None, :] * f[None, :, :]).reshape(44, m)                   # a (x) f per node
-        per_node = nd.xi_map.dot(g).reshape(6, 3 * m)                         # xi, tau at node j, (c, j)
+        g = (a[:, None, :] * f[None, :, :]).reshape(28, m)                   # a (x) f per node
+        per_node = nd.xi_map.dot(g).reshape(7, 3 * m)                         # xi, tau at node j, (c, j)
         p_rel = nd.to_last.dot(frames.ravel()).reshape(4, m)                  # [p_j - p_last, 1]
         rot = None
         if not pl.curved_last or not pl.kc_identity:    # the tip is not the last node: + p_last - rho
@@ -206,14 +203,15 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             p_rel[:3] += p_last_rho[:, None]
         pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # P_j (x) R_j per node
         x = pr.dot(per_node.T)                                                # sum_j P_ja (R_j x)_b
-        np.dot(nd.tip_map, x.reshape(72), out=values[:18])
-        if rot is not None or pl.base_turn:
-            tip = values[:18].reshape(6, 3)
-            if rot is not None:
-                tip[...] = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
-            if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
-                px, py = starts[-1, 4:6].tolist()
-                tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
+        per_direction = nd.per_direction.copy()
+        per_direction[0] = dal
+        tip = nd.tip_map.dot(x.reshape(84)).reshape(6, 4).dot(per_direction)  # (6, 3)
+        distal_twist = per_direction[0]
+        if rot is not None:
+            tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
+        if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
+            px, py = starts[-1, 4:6].tolist()
+            tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == 0:
@@ -224,7 +222,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
                     dal[side] = tau_eff_s * c_s * math.sin(alpha_end + phase_s - math.pi) * lenq[side]
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
-        values[18:] = dal
+        distal_twist = np.array(dal)
     if pl.general:
         rows = np.empty((len(pl.frames), 6))
         if pl.zero:
@@ -243,11 +241,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
         general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
                    .dot(FRAME_MAP)).T.dot(pl.coef)
-        if pl.magnus:
-            values[:18] += general.reshape(18)
-        else:
-            values[:18] = general.reshape(18)
-    return _new_jacobian(values, pl.one_sided)
+        tip = general if not pl.magnus else tip + general
+    return _new_jacobian(tip, distal_twist, pl.one_sided)
 
 
 def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:

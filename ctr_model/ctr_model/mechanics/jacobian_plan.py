@@ -206,15 +206,17 @@ class Nodes:
     with (xi, tau) per d a_L (w du/d alpha + w' w3, 0) and per d length (-alpha' (1 - t)
     du/d alpha + c sin b (1 - t) w3 + u / length, e_z / length: the moving end). A zero-length
     piece at an end of the curved piece (node 0 or m - 1) adds its twist (u, e_z) d_len
-    there. Every xi_j and tau_j of the three directions is a constant map (xi_map) of the
-    products g_j = a_j (x) f_j, f = [1, cos b, sin b, alpha'] and a (11) =
-    qw [d a_L w, d a_L w' (per direction, 6), (1 - t) alpha', 1 - t, 1], then the indicators of
-    node 0 and m - 1 (unweighted: the zero-length pieces' twists). The Jacobi field is solved
-    for weighted, qw w (its matrix's columns divided by qw), so that a needs no weighting per
-    call. With P_j = [p_j - rho, 1] (rho: the tip in the piece's start frame) Ad_T_j (xi, tau)
-    gives the tip's rows in that frame as sum_j P_ja (R_j xi_j)_b (rotations) and
-    P_ja (R_j tau_j)_b (translations), turned into (velocity, angular velocity) by a constant
-    map, tip_map (for the three directions at once).
+    there. Every xi_j and tau_j is a constant map (xi_map) of the products g_j = a_j (x) f_j,
+    f = [1, cos b, sin b, alpha'] and a (7) = [qw (1 - t) alpha', qw (1 - t), qw, the indicators
+    of node 0 and m - 1 (unweighted: the zero-length pieces' twists), qw w, qw w'], into seven
+    groups: per unit d a_L (the rotation's part that every direction takes times its d a_L),
+    then the rotations and the translations of the three directions without it. The Jacobi
+    field is solved for the weighted qw w (the matrix's columns divided by qw; by 1 at node 0,
+    where qw is 0), so that a needs no weighting per call. With P_j = [p_j - rho, 1] (rho: the
+    tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame as
+    sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned into
+    (velocity, angular velocity) per group by a constant map (tip_map) and into the three
+    directions by [[d a_L per direction], I3] (per_direction, its first row per call).
     """
 
     def __init__(self, lay: Layout, m: int, pl: Plan):
@@ -243,11 +245,15 @@ class Nodes:
         d_v = (d / length) / scale[None, :]
         self.weighted_d = np.vstack([np.diag(qw / scale), qw[:, None] * d_v, np.eye(m)[:1], d_v[:1]])
         self.one_t_qw = (1.0 - t) * qw
-        self.a_tmpl = np.zeros((11, m))                   # rows 0-5 and 6: per call
-        self.a_tmpl[7] = (1.0 - t) * qw
-        self.a_tmpl[8] = qw
-        self.a_tmpl[9, 0] = 1.0
-        self.a_tmpl[10, m - 1] = 1.0
+        # a, flat: 7 rows of m, then w(t=0), w'(t=0); rows 0 and 5, 6 (and the two) per call, so
+        # that weighted_d @ v lands in one contiguous stretch
+        a = np.zeros(7 * m + 2)
+        rows_a = a[:7 * m].reshape(7, m)
+        rows_a[1] = (1.0 - t) * qw
+        rows_a[2] = qw
+        rows_a[3, 0] = 1.0
+        rows_a[4, m - 1] = 1.0
+        self.a_tmpl = a
         # P (4, m) = [p_j - p_last, 1] (positions relative to the last node's) = to_last @ the
         # frames' rows [q, p, 1], flat
         to_last = np.zeros((4, m, m, 8))
@@ -258,27 +264,27 @@ class Nodes:
             to_last[3, j, j, 7] = 1.0
         self.to_last = to_last.reshape(4 * m, 8 * m)
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
-        # xi (rotations) and tau (translations) per product a_k f_k' (11 x 4), component c,
-        # kind (0 rotation, 1 translation), direction q
-        xi_map = np.zeros((11, 4, 3, 2, 3))
-        for q in range(3):                                # per d a_L, scaled by it in a
-            xi_map[2 * q, 1, :, 0, q], xi_map[2 * q, 2, :, 0, q] = w_u[2], -w_u[1]   # w d u/d alpha
-            xi_map[2 * q + 1, 0, :, 0, q] = w_u[3]                                  # w' w3
+        # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c, and
+        # group: 0 per unit d a_L (rotations), 1-3 rotations and 4-6 translations per direction
+        xi_map = np.zeros((7, 4, 3, 7))
+        xi_map[5, 1, :, 0], xi_map[5, 2, :, 0] = w_u[2], -w_u[1]     # w d u/d alpha
+        xi_map[6, 0, :, 0] = w_u[3]                                   # w' w3
         y = np.zeros((5, 4, 3, 2))                                    # per d length
         y[0, 1, :, 0], y[0, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
         y[1, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
         y[2, :, :, 0] = w_u / length                                  # u / length
         y[2, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
-        xi_map[6:11] = y[..., None] * np.asarray(pl.lenq)
+        rest = y[..., None] * np.asarray(pl.lenq)                     # (5, 4, 3, kind, direction)
         if pl.node_zero:
             psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
             turn = np.eye(4)
             turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
             for node, w, d_len in pl.node_zero:
-                xi_map[9 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
-                xi_map[9 + node, 0, 2, 1] += d_len                                     # e_z
-        # per_node (kind, direction, component c, node) = xi_map^T g
-        self.xi_map = np.ascontiguousarray(xi_map.reshape(44, 3, 6).transpose(2, 1, 0).reshape(18, 44))
+                rest[3 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
+                rest[3 + node, 0, 2, 1] += d_len                                     # e_z
+        xi_map[:5, :, :, 1:] = rest.reshape(5, 4, 3, 6)
+        # per_node (group, component c, node) = xi_map^T g
+        self.xi_map = np.ascontiguousarray(xi_map.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
         # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
         # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
         # v_b = (3, b) (rows 6-11)
@@ -290,13 +296,16 @@ class Nodes:
                 if bb == b:
                     rows[0, o, a, b] = sgn
         rows_map = rows.reshape(12, 12)
-        # the tip (6 rows x 3 directions, flat) from the node sums X (12 (a, b) x 6: rotations,
-        # then translations, per direction) in one product
-        tip_map = np.zeros((6, 3, 12, 2, 3))
+        # the tip's rows per unit d a_L and per direction without it (6 x 4, flat) from the node
+        # sums X (12 (a, b) x 7 groups) in one product; times [[d a_L per direction], I3] they
+        # are the tip's (6 x 3)
+        tip_map = np.zeros((6, 4, 12, 7))
+        tip_map[:, 0, :, 0] = rows_map[:6]
         for q in range(3):
-            tip_map[:, q, :, 0, q] = rows_map[:6]
-            tip_map[:, q, :, 1, q] = rows_map[6:]
-        self.tip_map = tip_map.reshape(18, 72)
+            tip_map[:, 1 + q, :, 1 + q] = rows_map[:6]
+            tip_map[:, 1 + q, :, 4 + q] = rows_map[6:]
+        self.tip_map = tip_map.reshape(24, 84)
+        self.per_direction = np.vstack([np.zeros(3), np.eye(3)])    # row 0: d a_L, per call
         for arr in vars(self).values():
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
