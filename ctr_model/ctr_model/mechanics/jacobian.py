@@ -38,14 +38,15 @@ chosen so that most of them are matrix products.
 """
 from __future__ import annotations
 
+import cmath
 import math
 
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .jacobian_plan import BASE, CROSS, E3, EPS, FRAME_MAP, OMEGA, Nodes, Plan, plan
+from .jacobian_plan import BASE, EPS, Nodes, Plan, plan
 from .pieces import Layout
-from .se3 import QUAT_MONOMIALS, exact_end
+from .se3 import exact_end_of
 
 __all__ = ['Jacobian', 'jacobian']
 
@@ -224,46 +225,73 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         dalpha0, drate0 = list(dal), [0.0, 0.0, 0.0]   # alpha is constant along the robot
         distal_twist = np.array(dal)
     if pl.general:
-        rows = np.empty((len(pl.frames), 6))
-        if pl.zero:
-            feats = []
-            for straight, s0 in pl.zero:
-                # beyond the overlap, or a curved piece of zero length at its end: alpha_end
-                a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
-                feats.append((1.0, math.cos(a_z), math.sin(a_z), r))
-            rows[pl.zero_rows] = (pl.zero_map @ np.array(feats)[:, :, None])[:, :, 0]
+        rows = []
+        for (straight, s0), zmap in zip(pl.zero, pl.zero_rows_map):
+            # beyond the overlap, or a curved piece of zero length at its end: alpha_end
+            a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
+            feats = (1.0, math.cos(a_z), math.sin(a_z), r)
+            rows.append([sum(m * f for m, f in zip(line, feats)) for line in zmap])
         if pl.exact:
-            rows[pl.exact_rows] = _exact_rows(pl, rate0, alpha0, alpha_end, dal, dalpha0, drate0)
-        # each row to the tip's rows through the pose at its frame (FRAME_MAP)
-        n = starts.shape[0]
-        mono = starts[:, :4].dot(QUAT_MONOMIALS)
-        delta = (starts[-1, 4:8] + E3) - starts[:, 4:8]                     # [p_tip - p, 1]
-        phi = (mono[:, :10] * mono[:, 10:])[:, :, None] * delta[:, None, :]
-        general = ((rows[:, :, None] * phi.reshape(n, 40)[pl.frames][:, None, :]).reshape(-1, 240)
-                   .dot(FRAME_MAP)).T.dot(pl.coef)
+            rows += _exact_rows(pl, [alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal])
+        general = _to_tip(pl.rows_at, rows, starts.tolist())
         tip = general if not pl.magnus else tip + general
     return _new_jacobian(tip, distal_twist, pl.one_sided)
 
 
-def _exact_rows(pl: Plan, rate0, alpha0, alpha_end, dal, dalpha0, drate0) -> np.ndarray:
-    """(3 E, 6): the body twists (w, v) of every exact piece's end-pose tangent along the three
+def _exact_rows(pl: Plan, inputs: list) -> list:
+    """3 E rows: the body twists (w, v) of every exact piece's end-pose tangent along the three
     directions, right-trivialised in the piece's start frame, from its closed form at a complex
-    perturbation of the inputs (twist a, rate r, length).
+    perturbation of the inputs (twist a, rate r, length). inputs: [alpha0, rate0, alpha_end,
+    d alpha0 (3), d rate0 (3), d a_L (3)].
     """
-    ar = np.array([alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal]).dot(pl.ex_inputs).view(complex)
-    feats = pl.ex_feats.copy()                  # [1, cos a, sin a, r] per evaluation
-    np.cos(ar[0::2], out=feats[:, 1])
-    np.sin(ar[0::2], out=feats[:, 2])
-    feats[:, 3] = ar[1::2]
-    u = feats.reshape(-1).dot(pl.ex_u_map).reshape(-1, 3)
-    # the closed form, followed by Rz(-r length) where the frame turns at the rate
-    q, p = exact_end(u, pl.ex_length, None if pl.ex_turn is None else ar[1::2] * pl.ex_turn)
-    q0, p0 = q.real, p.real
-    out = np.empty((q.shape[0], 6))
-    omega = out[:, :3]
-    np.matmul((q.imag[:, :, None] * q0[:, None, :]).reshape(-1, 16), OMEGA, out=omega)
-    omega *= 1.0 / EPS
-    # v = dp - w x p = dp + p x w
-    np.matmul((p0[:, :, None] * omega[:, None, :]).reshape(-1, 9), CROSS, out=out[:, 3:])
-    out[:, 3:] += p.imag * (1.0 / EPS)
+    ar = np.array(inputs).dot(pl.ex_inputs).tolist()    # per evaluation: a, r (real, imaginary)
+    out = []
+    for n, (w, length, turn) in enumerate(pl.exact_evaluations):
+        a, r = complex(ar[4 * n], ar[4 * n + 1]), complex(ar[4 * n + 2], ar[4 * n + 3])
+        ca, sa = cmath.cos(a), cmath.sin(a)
+        u = [w[0][k] + w[1][k] * ca + w[2][k] * sa + w[3][k] * r for k in range(3)]
+        # the closed form (se3.exact_end), followed by Rz(-r length) where the frame turns
+        (x, y, z, qw), p = exact_end_of(u, length, None if turn is None else r * turn)
+        dx, dy, dz, dw = x.imag / EPS, y.imag / EPS, z.imag / EPS, qw.imag / EPS
+        x, y, z, qw = x.real, y.real, z.real, qw.real
+        # omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v); v = dp + p x omega
+        ox = 2.0 * (qw * dx - dw * x - (dy * z - dz * y))
+        oy = 2.0 * (qw * dy - dw * y - (dz * x - dx * z))
+        oz = 2.0 * (qw * dz - dw * z - (dx * y - dy * x))
+        px, py, pz = p[0].real, p[1].real, p[2].real
+        out.append((ox, oy, oz, p[0].imag / EPS + py * oz - pz * oy, p[1].imag / EPS + pz * ox - px * oz,
+                    p[2].imag / EPS + px * oy - py * ox))
     return out
+
+
+def _to_tip(rows_at, rows, starts) -> np.ndarray:
+    """(6, 3): the rows (w, v), each at the pose of its frame (a row [q, p, 1] of starts) times
+    its coefficient per direction, as the tip's rows (R v + (R w) x (p_tip - p), R w).
+    """
+    tx, ty, tz = starts[-1][4:7]
+    tip = [[0.0] * 6 for _ in range(3)]      # per direction
+    frames = {}
+    for (k, coef), (wx, wy, wz, vx, vy, vz) in zip(rows_at, rows):
+        frame = frames.get(k)
+        if frame is None:
+            x, y, z, w, px, py, pz, _ = starts[k]
+            frame = frames[k] = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                                 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                                 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+                                 tx - px, ty - py, tz - pz)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, dx, dy, dz = frame
+        ax = r00 * wx + r01 * wy + r02 * wz
+        ay = r10 * wx + r11 * wy + r12 * wz
+        az = r20 * wx + r21 * wy + r22 * wz
+        bx = r00 * vx + r01 * vy + r02 * vz + ay * dz - az * dy
+        by = r10 * vx + r11 * vy + r12 * vz + az * dx - ax * dz
+        bz = r20 * vx + r21 * vy + r22 * vz + ax * dy - ay * dx
+        for c, out in zip(coef, tip):
+            if c:
+                out[0] += c * bx
+                out[1] += c * by
+                out[2] += c * bz
+                out[3] += c * ax
+                out[4] += c * ay
+                out[5] += c * az
+    return np.array(tip).T

@@ -15,7 +15,7 @@ import numpy as np
 
 from .chebyshev import cheb_nodes, diff_matrix
 from .pieces import CURVED, STRAIGHT, Layout, layout
-from .se3 import LEVI_CIVITA, ROTATION_OF_MONOMIALS_T, SKEW
+from .se3 import LEVI_CIVITA
 from .spectral import collocation
 
 __all__ = ['Plan', 'Nodes', 'plan']
@@ -26,43 +26,6 @@ EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
 _LEVI = LEVI_CIVITA
 
 
-def _bilinear(terms, n: int, k: int, out: int) -> np.ndarray:
-    """(n k, out): (a[:, :, None] * b[:, None, :]).reshape(N, n k) @ it is the bilinear form
-    sum coef a_i b_j into output o, for terms (o, i, j, coef).
-    """
-    mat = np.zeros((n * k, out))
-    for o, i, j, coef in terms:
-        mat[i * k + j, o] += coef
-    mat.flags.writeable = False
-    return mat
-
-
-# omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v), from dq_i q_j
-OMEGA = _bilinear([(o, o, 3, 2.0) for o in range(3)] + [(o, 3, o, -2.0) for o in range(3)]
-                   + [(o, i, j, -2.0 * s) for o, i, j, s in _LEVI], 4, 4, 3)
-CROSS = _bilinear(_LEVI, 3, 3, 3)     # a x b from a_i b_j
-
-
-def _frame_map() -> np.ndarray:
-    """(6 * 40, 6): a body twist row (w, v) at a frame (q, p) goes to the tip's rows
-    (tip velocity, spatial angular velocity) = (w, v) [[R^T [d]x, R^T], [R^T, 0]],
-    d = p_tip - p, as (row (x) phi) @ this, phi = monomials(q) (x) [d, 1] (10 x 4).
-    """
-    rt = ROTATION_OF_MONOMIALS_T.reshape(10, 3, 3)
-    skew = SKEW.reshape(3, 3, 3)                      # skew[c] = [e_c]x
-    big = np.zeros((6, 10, 4, 6))
-    for n in range(10):
-        big[3:, n, 3, :3] += rt[n]                    # v -> tip velocity: R^T
-        big[:3, n, 3, 3:] += rt[n]                    # w -> angular velocity: R^T
-        for c in range(3):
-            big[:3, n, c, :3] += rt[n] @ skew[c]      # w -> tip velocity: R^T [d]x
-    big = big.reshape(240, 6)
-    big.flags.writeable = False
-    return big
-
-
-FRAME_MAP = _frame_map()
-E3 = np.array([0.0, 0.0, 0.0, 1.0])
 BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
 
 
@@ -132,29 +95,37 @@ class Plan:
                     self.node_zero.append((1, piece.w[wi], d_len))
                 else:
                     rest.append((k0, piece, d_len))
-        frames, coef = [], []
-        # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the piece
-        self.zero_rows = slice(0, len(rest))
+        # The rows outside the curved piece are few (one per zero-length piece, three per exact
+        # piece): the Jacobian evaluates them on Python numbers, faster there than numpy on
+        # arrays of a few numbers. rows_at: per row its frame (a piece's start, into the solve's
+        # starts) and its coefficient per direction.
+        self.rows_at = []
+        # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the
+        # piece: the (6 x 4) map of [1, cos a, sin a, alpha'] to (u, e_z)
         self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
-        self.zero_map = np.zeros((len(rest), 6, 4))
-        for z, (k0, piece, d_len) in enumerate(rest):
-            self.zero_map[z, :3] = piece.w[wi]
-            self.zero_map[z, 5, 0] = 1.0
-            frames.append(k0)
-            coef.append(d_len)
+        self.zero_rows_map = []
+        for k0, piece, d_len in rest:
+            zmap = np.zeros((6, 4))
+            zmap[:3] = piece.w[wi]
+            zmap[5, 0] = 1.0
+            self.zero_rows_map.append(tuple(map(tuple, zmap.tolist())))
+            self.rows_at.append((k0, tuple(d_len.tolist())))
         # exact pieces: three rows each (one per direction), from the complex step
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
-        self.exact_rows = slice(len(frames), len(frames) + 3 * len(exact))
         self.exact = len(exact) > 0
+        # per evaluation (piece, direction): W (4 x 3, u = [1, cos a, sin a, r] W, + r on z where
+        # the frame turns at the rate), the complex length, and the complex turn Rz(-r length)
+        # per unit r that follows the closed form (None where the frame does not turn)
+        self.exact_evaluations = []
         if exact:
             st = np.array([float(piece.kind == STRAIGHT) for _, piece, _, _ in exact])
             off = np.array([piece.s0 - self.s_c for _, piece, _, _ in exact])
             d_s0 = np.array([e[3] for e in exact])
-            # Per evaluation (piece e, direction q) the complex inputs a + i EPS da (the twist at
-            # the piece's start) and r + i EPS dr (the twist rate), as a constant map of
-            # v = [alpha0, rate0, alpha_end, d alpha0 (3), d rate0 (3), d a_L (3)]: straight pieces
-            # take alpha0 + rate0 (s0 - s_c) (their start moving at d s0 - d s_c), the others alpha_end.
+            # Per evaluation the complex inputs a + i EPS da (the twist at the piece's start) and
+            # r + i EPS dr (the twist rate), as a constant map of v = [alpha0, rate0, alpha_end,
+            # d alpha0 (3), d rate0 (3), d a_L (3)]: straight pieces take alpha0 + rate0 (s0 - s_c)
+            # (their start moving at d s0 - d s_c), the others alpha_end.
             n_ev = 3 * len(exact)
             inputs = np.zeros((12, n_ev, 2, 2))               # (v, evaluation, a or r, re or im)
             for e, (st_e, off_e, ds_e) in enumerate(zip(st, off, d_s0 - scq)):
@@ -166,30 +137,17 @@ class Plan:
                     inputs[1, n, 0, 1] = st_e * ds_e[q] * EPS
                     inputs[1, n, 1, 0], inputs[6 + q, n, 1, 1] = st_e, st_e * EPS
             self.ex_inputs = inputs.reshape(12, 4 * n_ev)
-            # u = W [1, cos a, sin a, r] (+ r on z where the frame turns at the rate), one
-            # block per evaluation
-            turning = [bool(piece.turns and piece.kind == STRAIGHT) for _, piece, _, _ in exact]
-            block = np.zeros((n_ev, 4, n_ev, 3))
-            for e, (_, piece, _, _) in enumerate(exact):
+            for k0, piece, d_len, _ in exact:
                 w = piece.w[wi].T.copy()                        # (4, 3)
-                if turning[e]:
+                turning = bool(piece.turns and piece.kind == STRAIGHT)
+                if turning:
                     w[3, 2] += 1.0
+                w = tuple(map(tuple, w.tolist()))
                 for q in range(3):
-                    block[3 * e + q, :, 3 * e + q, :] = w
-            self.ex_u_map = block.reshape(4 * n_ev, 3 * n_ev)
-            self.ex_feats = np.zeros((n_ev, 4), dtype=complex)
-            self.ex_feats[:, 0] = 1.0
-            length = (np.array([piece.length for _, piece, _, _ in exact])[:, None]
-                      + 1j * EPS * np.array([e[2] for e in exact]))
-            self.ex_length = length.ravel()
-            # followed by Rz(-r length) where the frame turns: the angle is r times this
-            self.ex_turn = (-self.ex_length * np.repeat(turning, 3)) if any(turning) else None
-            for k0, *_ in exact:
-                frames += [k0] * 3
-                coef += list(np.eye(3))
-        self.general = len(frames) > 0
-        self.frames = np.array(frames, dtype=int)
-        self.coef = np.array(coef).reshape(-1, 3)
+                    length = complex(piece.length, EPS * float(d_len[q]))
+                    self.exact_evaluations.append((w, length, -length if turning else None))
+                    self.rows_at.append((k0, tuple(float(q == k) for k in range(3))))
+        self.general = len(self.rows_at) > 0
         self.phase = lay0.phase
         self.c = lay0.c
         self.nodes = {}

@@ -9,6 +9,7 @@ step) use quaternion arrays (qmul, qrot, exact_end).
 """
 from __future__ import annotations
 
+import cmath
 import math
 
 import numpy as np
@@ -298,3 +299,25 @@ def exact_end(u, length, turn=None):
 
 
 _TURN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+
+
+def exact_end_of(u, length, turn=None):
+    """exact_end for one piece on Python numbers (complex included: the Jacobian's complex
+    step): u (3 numbers), length, turn (or None); returns q (4) and p (3) as lists.
+    """
+    u0, u1, u2 = u
+    norm = cmath.sqrt(u0 * u0 + u1 * u1 + u2 * u2 + 1e-300)
+    half = 0.5 * length * norm
+    sh, ch = cmath.sin(half), cmath.cos(half)
+    sn = sh / norm
+    n0, n1, n2 = u0 / norm, u1 / norm, u2 / norm
+    c2 = 2.0 * sh * sn
+    c3 = length - 2.0 * sn * ch
+    t = c3 * n2
+    q = [u0 * sn, u1 * sn, u2 * sn, ch]
+    p = [n0 * t + c2 * n1, n1 * t - c2 * n0, n2 * t + length - c3]
+    if turn is not None:    # q (x) (0, 0, sin g, cos g) = cos g q + sin g (y, -x, w, -z)
+        cg, sg = cmath.cos(0.5 * turn), cmath.sin(0.5 * turn)
+        x, y, z, w = q
+        q = [cg * x + sg * y, cg * y - sg * x, cg * z + sg * w, cg * w - sg * z]
+    return q, p
