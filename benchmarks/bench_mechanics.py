@@ -33,6 +33,8 @@ from ctr_model.params import load_tube_set  # noqa: E402
 
 import reference  # noqa: E402
 
+EXTENDED = 0.05   # m: the inner tube extended, the robot in three pieces (straight, curved, straight)
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -84,6 +86,10 @@ def main() -> int:
         ('solve with jacobian, 101-sample centerline',
          lambda: solve(tubes, nxt(), samples=101, jacobian=True),
          1, args.calls, 'full'),
+        ('solve, 101 samples, extended 50 mm', lambda: solve(tubes, nxt(), EXTENDED, samples=101), 1,
+         args.calls, None),
+        ('solve with jacobian, 101, extended 50 mm',
+         lambda: solve(tubes, nxt(), EXTENDED, samples=101, jacobian=True), 1, args.calls, None),
         ('solve, twist only', lambda: solve(tubes, nxt(), samples=0), 1, args.calls, 'twist'),
         ('solve, cold tube set (caches cleared), 101', cold, 1, 3, 'full'),
         ('sweep of 3600 inputs, twist only', lambda: sweep(tubes, grid), 3600, 1, 'twist'),
@@ -120,6 +126,8 @@ def main() -> int:
     with_jac = paired('solve with jacobian, 101-sample centerline', solve_101)
     print(f'solve with jacobian / solve (101 samples): {with_jac:6.2f}'
           f'   (the jacobian alone / solve: {with_jac - 1.0:.2f})')
+    extended = paired('solve with jacobian, 101, extended 50 mm', 'solve, 101 samples, extended 50 mm')
+    print(f'the same, extended 50 mm (three pieces):  {extended:6.2f}')
     two = paired('solve, 2-sample centerline (base, tip)', solve_101)
     quats = paired('quaternions of 101 frames: scipy Rotation', 'quaternions of 101 frames: core')
     print(f'solve 2 samples / solve 101 samples:   {two:6.2f}')

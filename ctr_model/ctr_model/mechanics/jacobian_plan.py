@@ -110,7 +110,7 @@ class Plan:
             zmap[5, 0] = 1.0
             self.zero_rows_map.append(tuple(map(tuple, zmap.tolist())))
             self.rows_at.append((k0, tuple(d_len.tolist())))
-        # exact pieces: three rows each (one per direction), from the complex step
+        # exact pieces: a row per direction, from the complex step
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
         self.exact = len(exact) > 0
@@ -126,11 +126,14 @@ class Plan:
             # r + i EPS dr (the twist rate), as a constant map of v = [alpha0, rate0, alpha_end,
             # d alpha0 (3), d rate0 (3), d a_L (3)]: straight pieces take alpha0 + rate0 (s0 - s_c)
             # (their start moving at d s0 - d s_c), the others alpha_end.
-            n_ev = 3 * len(exact)
+            # Where the sides agree, the retracting direction is the extending one: two
+            # evaluations per piece, the second's row for both
+            dirs = (0, 1, 2) if self.one_sided else (0, 1)
+            n_ev = len(dirs) * len(exact)
             inputs = np.zeros((12, n_ev, 2, 2))               # (v, evaluation, a or r, re or im)
             for e, (st_e, off_e, ds_e) in enumerate(zip(st, off, d_s0 - scq)):
-                for q in range(3):
-                    n = 3 * e + q
+                for q in dirs:
+                    n = len(dirs) * e + q
                     inputs[0:3, n, 0, 0] = st_e, st_e * off_e, 1.0 - st_e
                     inputs[3 + q, n, 0, 1], inputs[6 + q, n, 0, 1] = st_e * EPS, st_e * off_e * EPS
                     inputs[9 + q, n, 0, 1] = (1.0 - st_e) * EPS
@@ -143,10 +146,11 @@ class Plan:
                 if turning:
                     w[3, 2] += 1.0
                 w = tuple(map(tuple, w.tolist()))
-                for q in range(3):
+                for q in dirs:
                     length = complex(piece.length, EPS * float(d_len[q]))
                     self.exact_evaluations.append((w, length, -length if turning else None))
-                    self.rows_at.append((k0, tuple(float(q == k) for k in range(3))))
+                    self.rows_at.append((k0, (1.0, 0.0, 0.0) if q == 0 else (0.0, 1.0, 1.0) if len(dirs) == 2
+                                         else tuple(float(q == k) for k in range(3))))
         self.general = len(self.rows_at) > 0
         self.phase = lay0.phase
         self.c = lay0.c
