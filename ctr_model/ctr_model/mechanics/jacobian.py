@@ -141,14 +141,17 @@ _make = tuple.__new__
 
 
 def _frame_of(start, tip):
-    """R (3, 3) of the pose row start [q, p, 1] and rho = R^T (p_tip - p): the tip seen from it."""
+    """R (3, 3) of the pose row start [q, p, 1] and rho = R^T (p_tip - p) (3 numbers): the tip
+    seen from it.
+    """
     x, y, z, w, px, py, pz, _ = start
     r = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
          (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
          (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
     dx, dy, dz = tip[0] - px, tip[1] - py, tip[2] - pz
-    return np.array(r), np.array([r[0][0] * dx + r[1][0] * dy + r[2][0] * dz, r[0][1] * dx + r[1][1] * dy
-                                  + r[2][1] * dz, r[0][2] * dx + r[1][2] * dy + r[2][2] * dz])
+    return np.array(r), (r[0][0] * dx + r[1][0] * dy + r[2][0] * dz,
+                         r[0][1] * dx + r[1][1] * dy + r[2][1] * dz,
+                         r[0][2] * dx + r[1][2] * dy + r[2][2] * dz)
 
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
@@ -197,11 +200,11 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         rot = None
         if not pl.curved_last or not pl.kc_identity:    # the tip is not the last node: + p_last - rho
             if pl.kc_identity:
-                p_last_rho = frames[-1, 4:7] - starts[-1, 4:7]
+                rho = starts[-1, 4:7].tolist()
             else:
                 rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
-                p_last_rho = frames[-1, 4:7] - rho
-            p_rel[:3] += p_last_rho[:, None]
+            (lx, ly, lz), (rx, ry, rz) = frames[-1, 4:7].tolist(), rho
+            p_rel[:3] += [[lx - rx], [ly - ry], [lz - rz]]
         pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # P_j (x) R_j per node
         x = pr.dot(per_node.T)                                                # sum_j P_ja (R_j x)_b
         per_direction = nd.per_direction.copy()
@@ -239,15 +242,21 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
 
 
 def _exact_rows(pl: Plan, inputs: list) -> list:
-    """3 E rows: the body twists (w, v) of every exact piece's end-pose tangent along the three
-    directions, right-trivialised in the piece's start frame, from its closed form at a complex
-    perturbation of the inputs (twist a, rate r, length). inputs: [alpha0, rate0, alpha_end,
-    d alpha0 (3), d rate0 (3), d a_L (3)].
+    """A row per exact evaluation (Plan.exact_evaluations: a piece along a direction): the body
+    twist (w, v) of the piece's end-pose tangent, right-trivialised in the piece's start frame,
+    from its closed form at a complex perturbation of the inputs (twist a, rate r, length).
+    inputs: [alpha0, rate0, alpha_end, d alpha0 (3), d rate0 (3), d a_L (3)].
     """
-    ar = np.array(inputs).dot(pl.ex_inputs).tolist()    # per evaluation: a, r (real, imaginary)
+    alpha0, rate0, alpha_end = inputs[:3]
+    dalpha0, drate0, dal = inputs[3:6], inputs[6:9], inputs[9:12]
     out = []
-    for n, (w, length, turn) in enumerate(pl.exact_evaluations):
-        a, r = complex(ar[4 * n], ar[4 * n + 1]), complex(ar[4 * n + 2], ar[4 * n + 3])
+    for w, length, turn, straight, off, d_off, q in pl.exact_evaluations:
+        # the inputs a + i EPS da (the twist at the piece's start), r + i EPS dr (the rate)
+        if straight:
+            a = complex(alpha0 + rate0 * off, EPS * (dalpha0[q] + drate0[q] * off + rate0 * d_off))
+            r = complex(rate0, EPS * drate0[q])
+        else:
+            a, r = complex(alpha_end, EPS * dal[q]), 0j
         ca, sa = cmath.cos(a), cmath.sin(a)
         u = [w[0][k] + w[1][k] * ca + w[2][k] * sa + w[3][k] * r for k in range(3)]
         # the closed form (se3.exact_end), followed by Rz(-r length) where the frame turns
@@ -275,17 +284,24 @@ def _to_tip(rows_at, rows, starts) -> np.ndarray:
         frame = frames.get(k)
         if frame is None:
             x, y, z, w, px, py, pz, _ = starts[k]
-            frame = frames[k] = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                                 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                                 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+            frame = frames[k] = (None if x == y == z == 0.0 else
+                                 (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                                  2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                                  2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
                                  tx - px, ty - py, tz - pz)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22, dx, dy, dz = frame
-        ax = r00 * wx + r01 * wy + r02 * wz
-        ay = r10 * wx + r11 * wy + r12 * wz
-        az = r20 * wx + r21 * wy + r22 * wz
-        bx = r00 * vx + r01 * vy + r02 * vz + ay * dz - az * dy
-        by = r10 * vx + r11 * vy + r12 * vz + az * dx - ax * dz
-        bz = r20 * vx + r21 * vy + r22 * vz + ax * dy - ay * dx
+        r, dx, dy, dz = frame
+        if r is None:    # the base, not turned
+            ax, ay, az = wx, wy, wz
+        else:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+            ax = r00 * wx + r01 * wy + r02 * wz
+            ay = r10 * wx + r11 * wy + r12 * wz
+            az = r20 * wx + r21 * wy + r22 * wz
+            vx, vy, vz = (r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz,
+                          r20 * vx + r21 * vy + r22 * vz)
+        bx = vx + ay * dz - az * dy
+        by = vy + az * dx - ax * dz
+        bz = vz + ax * dy - ay * dx
         for c, out in zip(coef, tip):
             if c:
                 out[0] += c * bx

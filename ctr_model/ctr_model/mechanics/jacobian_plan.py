@@ -115,40 +115,27 @@ class Plan:
                  if not (piece.kind == CURVED and self.magnus)]
         self.exact = len(exact) > 0
         # per evaluation (piece, direction): W (4 x 3, u = [1, cos a, sin a, r] W, + r on z where
-        # the frame turns at the rate), the complex length, and the complex turn Rz(-r length)
-        # per unit r that follows the closed form (None where the frame does not turn)
+        # the frame turns at the rate), the complex length, the complex turn Rz(-r length) per
+        # unit r that follows the closed form (None where the frame does not turn), whether the
+        # piece is straight, its start's offset from s_c and that offset's rate, the direction
         self.exact_evaluations = []
         if exact:
-            st = np.array([float(piece.kind == STRAIGHT) for _, piece, _, _ in exact])
-            off = np.array([piece.s0 - self.s_c for _, piece, _, _ in exact])
-            d_s0 = np.array([e[3] for e in exact])
-            # Per evaluation the complex inputs a + i EPS da (the twist at the piece's start) and
-            # r + i EPS dr (the twist rate), as a constant map of v = [alpha0, rate0, alpha_end,
-            # d alpha0 (3), d rate0 (3), d a_L (3)]: straight pieces take alpha0 + rate0 (s0 - s_c)
-            # (their start moving at d s0 - d s_c), the others alpha_end.
             # Where the sides agree, the retracting direction is the extending one: two
             # evaluations per piece, the second's row for both
             dirs = (0, 1, 2) if self.one_sided else (0, 1)
-            n_ev = len(dirs) * len(exact)
-            inputs = np.zeros((12, n_ev, 2, 2))               # (v, evaluation, a or r, re or im)
-            for e, (st_e, off_e, ds_e) in enumerate(zip(st, off, d_s0 - scq)):
-                for q in dirs:
-                    n = len(dirs) * e + q
-                    inputs[0:3, n, 0, 0] = st_e, st_e * off_e, 1.0 - st_e
-                    inputs[3 + q, n, 0, 1], inputs[6 + q, n, 0, 1] = st_e * EPS, st_e * off_e * EPS
-                    inputs[9 + q, n, 0, 1] = (1.0 - st_e) * EPS
-                    inputs[1, n, 0, 1] = st_e * ds_e[q] * EPS
-                    inputs[1, n, 1, 0], inputs[6 + q, n, 1, 1] = st_e, st_e * EPS
-            self.ex_inputs = inputs.reshape(12, 4 * n_ev)
-            for k0, piece, d_len, _ in exact:
+            for k0, piece, d_len, d_s0 in exact:
                 w = piece.w[wi].T.copy()                        # (4, 3)
-                turning = bool(piece.turns and piece.kind == STRAIGHT)
+                straight = piece.kind == STRAIGHT
+                turning = bool(piece.turns and straight)
                 if turning:
                     w[3, 2] += 1.0
                 w = tuple(map(tuple, w.tolist()))
                 for q in dirs:
                     length = complex(piece.length, EPS * float(d_len[q]))
-                    self.exact_evaluations.append((w, length, -length if turning else None))
+                    # straight pieces take the twist alpha0 + rate0 (s0 - s_c) (their start moving
+                    # at d s0 - d s_c) and the rate rate0, the others alpha_end and no rate
+                    self.exact_evaluations.append((w, length, -length if turning else None, straight,
+                                                   piece.s0 - self.s_c, float(d_s0[q] - scq[q]), q))
                     self.rows_at.append((k0, (1.0, 0.0, 0.0) if q == 0 else (0.0, 1.0, 1.0) if len(dirs) == 2
                                          else tuple(float(q == k) for k in range(3))))
         self.general = len(self.rows_at) > 0
