@@ -532,6 +532,25 @@ def test_jacobian_is_immutable():
     assert np.array_equal(jac.tip_extending, before) and jac.one_sided is False
 
 
+def test_the_closed_form_for_one_piece_is_the_batch_one():
+    """se3.exact_end_of (Python numbers, the Jacobian's complex step) against se3.exact_end."""
+    from ctr_model.mechanics.se3 import exact_end, exact_end_of
+    rng = np.random.default_rng(3)
+    u = rng.normal(0.0, 8.0, (40, 3)) + 1j * 1e-30 * rng.normal(size=(40, 3))
+    u[:5] = 1j * 1e-30 * rng.normal(size=(5, 3))          # straight: |u| only in the perturbation
+    u[5] = 0.0
+    length = rng.uniform(0.0, 0.2, 40) + 1j * 1e-30 * rng.normal(size=40)
+    turn = rng.normal(0.0, 2.0, 40) + 1j * 1e-30 * rng.normal(size=40)
+    for with_turn in (False, True):
+        q, p = exact_end(u, length, turn if with_turn else None)
+        for n in range(40):
+            q1, p1 = exact_end_of(list(u[n]), complex(length[n]), complex(turn[n]) if with_turn else None)
+            for mine, theirs in ((q1, q[n]), (p1, p[n])):
+                mine = np.array(mine)
+                assert np.allclose(mine.real, theirs.real, rtol=0, atol=1e-15)
+                assert np.allclose(mine.imag / 1e-30, theirs.imag / 1e-30, rtol=1e-12, atol=1e-13)
+
+
 def test_a_jacobian_made_by_hand_holds_read_only_copies():
     tip, twist = np.arange(18.0).reshape(6, 3), np.array([1.0, 2.0, 3.0])
     jac = Jacobian(tip, twist, True)

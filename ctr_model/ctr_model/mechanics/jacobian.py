@@ -22,7 +22,8 @@ times a coefficient per direction:
   along the frame (plus the terms of its moving ends), by the same nodes' quadrature, on
   the frames the solve collocated: two rows, per d a_L and per d length;
 * each exact piece's from its closed form at a complex perturbation of 1e-30 (its exact
-  derivative), all pieces and directions in one batch: a row per direction;
+  derivative), on Python numbers (a few pieces: cheaper than numpy's fixed cost per
+  operation): a row per direction, one for both translation sides where they agree;
 * a piece of zero length at a meeting point grows along its body twist (u, e_z);
 * the base turns by theta0 = -Lt1 g2/(g1 + g2) alpha'(0) about z;
 

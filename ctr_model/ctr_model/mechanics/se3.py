@@ -4,8 +4,9 @@ Conventions (docs/model.md §2, §8.5): quaternions are (x, y, z, w) with w >= 0
 pose is (q, p), the frame's rotation and its origin in the base frame; a body twist is
 (omega, v), here (u, e_z) along the robot. Single solves carry poses as rows
 [q, p, 1] (8 values) multiplied by 8 x 8 maps (pose_map), few numpy calls for few pieces;
-the Magnus chain uses 4 x 4 homogeneous matrices; batches (sweeps, the Jacobian's complex
-step) use quaternion arrays (qmul, qrot, exact_end).
+the Magnus chain uses 4 x 4 homogeneous matrices; batches (sweeps) use quaternion arrays
+(qmul, qrot, exact_end); the Jacobian's complex step runs the same closed form for one piece
+on Python numbers (exact_end_of).
 """
 from __future__ import annotations
 
@@ -274,9 +275,10 @@ def exact_end(u, length, turn=None):
 
     q = (sin(th/2) n, cos(th/2)), p = c2 n x e_z + c3 n x (n x e_z) + length e_z with
     th = length |u|, n = u / |u|, c2 = (1 - cos th) / |u|, c3 = length - sin(th) / |u|.
-    Analytic in its arguments (no branches, complex-safe: the Jacobian's complex step runs
-    through it): u = 0 is reached through |u| = 1e-150, where every coefficient is finite
-    and the limit is exact.
+    Analytic in its arguments (no branches, complex-safe): u = 0 is reached through
+    |u| = 1e-150, where every coefficient is finite and the limit is exact. exact_end_of is
+    the same closed form for one piece on Python numbers (the Jacobian's complex step);
+    tests/test_mechanics.py holds the two equal.
     """
     norm = np.sqrt((u * u).sum(axis=-1) + 1e-300)
     half = 0.5 * length * norm
