@@ -234,7 +234,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             # beyond the overlap, or a curved piece of zero length at its end: alpha_end
             a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
             feats = (1.0, math.cos(a_z), math.sin(a_z), r)
-            rows.append([sum(m * f for m, f in zip(line, feats)) for line in zmap])
+            rows.append([sum(weight * feat for weight, feat in zip(line, feats)) for line in zmap])
         if pl.exact:
             rows += _exact_rows(pl, [alpha0, rate0, alpha_end, *dalpha0, *drate0, *dal])
         general = _to_tip(pl.rows_at, rows, starts.tolist())
