@@ -141,18 +141,34 @@ def _new_jacobian(tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) ->
 _make = tuple.__new__
 
 
-def _frame_of(start, tip):
-    """R (3, 3) of the pose row start [q, p, 1] and rho = R^T (p_tip - p) (3 numbers): the tip
-    seen from it.
+def _to_base(starts, pl: Plan, p_last) -> np.ndarray:
+    """(6, 6): the curved piece's tip rows (in its start frame, taken relative to its last node
+    p_last) to the base frame's: [[R, R [o]x], [0, R]], o = p_last - rho, rho = R^T (p_tip - p)
+    the tip seen from the piece's start (R, p).
     """
-    x, y, z, w, px, py, pz, _ = start
-    r = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-         (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-         (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
-    dx, dy, dz = tip[0] - px, tip[1] - py, tip[2] - pz
-    return np.array(r), (r[0][0] * dx + r[1][0] * dy + r[2][0] * dz,
-                         r[0][1] * dx + r[1][1] * dy + r[2][1] * dz,
-                         r[0][2] * dx + r[1][2] * dy + r[2][2] * dz)
+    tx, ty, tz = starts[-1, 4:7].tolist()
+    if pl.kc_identity:
+        r = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        rx, ry, rz = tx, ty, tz
+    else:
+        x, y, z, w, px, py, pz, _ = starts[pl.kc].tolist()
+        r = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+             2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+             2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+        dx, dy, dz = tx - px, ty - py, tz - pz
+        rx = r[0] * dx + r[3] * dy + r[6] * dz
+        ry = r[1] * dx + r[4] * dy + r[7] * dz
+        rz = r[2] * dx + r[5] * dy + r[8] * dz
+    ox, oy, oz = p_last[0] - rx, p_last[1] - ry, p_last[2] - rz
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    # R [o]x, [o]x = [[0, -oz, oy], [oz, 0, -ox], [-oy, ox, 0]]
+    return np.array([
+        (r00, r01, r02, r01 * oz - r02 * oy, r02 * ox - r00 * oz, r00 * oy - r01 * ox),
+        (r10, r11, r12, r11 * oz - r12 * oy, r12 * ox - r10 * oz, r10 * oy - r11 * ox),
+        (r20, r21, r22, r21 * oz - r22 * oy, r22 * ox - r20 * oz, r20 * oy - r21 * ox),
+        (0.0, 0.0, 0.0, r00, r01, r02),
+        (0.0, 0.0, 0.0, r10, r11, r12),
+        (0.0, 0.0, 0.0, r20, r21, r22)])
 
 
 def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layout) -> Jacobian:
@@ -198,22 +214,16 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         g = (a[:, None, :] * f[None, :, :]).reshape(28, m)                   # a (x) f per node
         per_node = nd.xi_map.dot(g).reshape(7, 3 * m)                         # xi, tau at node j, (c, j)
         p_rel = nd.to_last.dot(frames.ravel()).reshape(4, m)                  # [p_j - p_last, 1]
-        rot = None
-        if not pl.curved_last or not pl.kc_identity:    # the tip is not the last node: + p_last - rho
-            if pl.kc_identity:
-                rho = starts[-1, 4:7].tolist()
-            else:
-                rot, rho = _frame_of(starts[pl.kc].tolist(), starts[-1, 4:7].tolist())
-            (lx, ly, lz), (rx, ry, rz) = frames[-1, 4:7].tolist(), rho
-            p_rel[:3] += [[lx - rx], [ly - ry], [lz - rz]]
         pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # P_j (x) R_j per node
         x = pr.dot(per_node.T)                                                # sum_j P_ja (R_j x)_b
         per_direction = nd.per_direction.copy()
         per_direction[0] = dal
         tip = nd.tip_map.dot(x.reshape(84)).reshape(6, 4).dot(per_direction)  # (6, 3)
         distal_twist = per_direction[0]
-        if rot is not None:
-            tip = (rot @ tip.reshape(2, 3, 3)).reshape(6, 3)
+        if not pl.curved_last or not pl.kc_identity:
+            # the tip is not the last node (o = p_last - rho: the sums took p_j - p_last for
+            # p_j - rho, which adds o x w to the velocities), nor the piece's start the base frame
+            tip = _to_base(starts, pl, frames[-1, 4:7].tolist()).dot(tip)
         if pl.base_turn:   # the base turns by theta0 about z: velocity e_z x p_tip, w e_z
             px, py = starts[-1, 4:6].tolist()
             tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
@@ -251,27 +261,40 @@ def _exact_rows(pl: Plan, inputs: list) -> list:
     alpha0, rate0, alpha_end = inputs[:3]
     dalpha0, drate0, dal = inputs[3:6], inputs[6:9], inputs[9:12]
     out = []
-    for w, length, turn, straight, off, d_off, q in pl.exact_evaluations:
-        # the inputs a + i EPS da (the twist at the piece's start), r + i EPS dr (the rate)
-        if straight:
+    for evaluation in pl.exact_evaluations:
+        if evaluation[0]:      # a straight piece along one direction
+            _, w, length, turn, off, d_off, q = evaluation
             a = complex(alpha0 + rate0 * off, EPS * (dalpha0[q] + drate0[q] * off + rate0 * d_off))
             r = complex(rate0, EPS * drate0[q])
-        else:
-            a, r = complex(alpha_end, EPS * dal[q]), 0j
-        ca, sa = cmath.cos(a), cmath.sin(a)
-        u = [w[0][k] + w[1][k] * ca + w[2][k] * sa + w[3][k] * r for k in range(3)]
-        # the closed form (se3.exact_end), followed by Rz(-r length) where the frame turns
-        (x, y, z, qw), p = exact_end_of(u, length, None if turn is None else r * turn)
-        dx, dy, dz, dw = x.imag / EPS, y.imag / EPS, z.imag / EPS, qw.imag / EPS
-        x, y, z, qw = x.real, y.real, z.real, qw.real
-        # omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v); v = dp + p x omega
-        ox = 2.0 * (qw * dx - dw * x - (dy * z - dz * y))
-        oy = 2.0 * (qw * dy - dw * y - (dz * x - dx * z))
-        oz = 2.0 * (qw * dz - dw * z - (dx * y - dy * x))
-        px, py, pz = p[0].real, p[1].real, p[2].real
-        out.append((ox, oy, oz, p[0].imag / EPS + py * oz - pz * oy, p[1].imag / EPS + pz * ox - px * oz,
-                    p[2].imag / EPS + px * oy - py * ox))
+            out.append(_exact_tangent(w, a, r, length, None if turn is None else r * turn)[0])
+        else:                  # per unit d alpha_end, and the length's (u, e_z)
+            _, w, length, d_lengths, dirs = evaluation
+            tangent, (ux, uy, uz) = _exact_tangent(w, complex(alpha_end, EPS), 0j, length, None)
+            ox, oy, oz, vx, vy, vz = tangent
+            for q, dl in zip(dirs, d_lengths):
+                k = dal[q]
+                out.append((k * ox + dl * ux, k * oy + dl * uy, k * oz + dl * uz,
+                            k * vx, k * vy, k * vz + dl))
     return out
+
+
+def _exact_tangent(w, a, r, length, turn):
+    """The body twist (w, v) of an exact piece's end-pose tangent at the complex inputs a, r,
+    length and turn (perturbed by i EPS along a direction), and its real u.
+    """
+    ca, sa = cmath.cos(a), cmath.sin(a)
+    u = [w[0][k] + w[1][k] * ca + w[2][k] * sa + w[3][k] * r for k in range(3)]
+    # the closed form (se3.exact_end), followed by Rz(-r length) where the frame turns
+    (x, y, z, qw), p = exact_end_of(u, length, turn)
+    dx, dy, dz, dw = x.imag / EPS, y.imag / EPS, z.imag / EPS, qw.imag / EPS
+    x, y, z, qw = x.real, y.real, z.real, qw.real
+    # omega = 2 vec(dq (x) conj(q)) = 2 (q_w dq_v - dq_w q_v - dq_v x q_v); v = dp + p x omega
+    ox = 2.0 * (qw * dx - dw * x - (dy * z - dz * y))
+    oy = 2.0 * (qw * dy - dw * y - (dz * x - dx * z))
+    oz = 2.0 * (qw * dz - dw * z - (dx * y - dy * x))
+    px, py, pz = p[0].real, p[1].real, p[2].real
+    return ((ox, oy, oz, p[0].imag / EPS + py * oz - pz * oy, p[1].imag / EPS + pz * ox - px * oz,
+             p[2].imag / EPS + px * oy - py * ox), (u[0].real, u[1].real, u[2].real))
 
 
 def _to_tip(rows_at, rows, starts) -> np.ndarray:

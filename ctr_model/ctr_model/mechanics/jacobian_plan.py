@@ -114,10 +114,11 @@ class Plan:
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
         self.exact = len(exact) > 0
-        # per evaluation (piece, direction): W (4 x 3, u = [1, cos a, sin a, r] W, + r on z where
-        # the frame turns at the rate), the complex length, the complex turn Rz(-r length) per
-        # unit r that follows the closed form (None where the frame does not turn), whether the
-        # piece is straight, its start's offset from s_c and that offset's rate, the direction
+        # per evaluation: W (4 x 3, u = [1, cos a, sin a, r] W, + r on z where the frame turns at
+        # the rate); for a straight piece along one direction the complex length, the complex
+        # turn Rz(-r length) per unit r that follows the closed form (None where the frame does
+        # not turn), its start's offset from s_c and that offset's rate, the direction; for the
+        # others, per piece, its length and the length's rate per direction
         self.exact_evaluations = []
         if exact:
             # Where the sides agree, the retracting direction is the extending one: two
@@ -130,12 +131,19 @@ class Plan:
                 if turning:
                     w[3, 2] += 1.0
                 w = tuple(map(tuple, w.tolist()))
+                if straight:
+                    # the twist alpha0 + rate0 (s0 - s_c) (the start moving at d s0 - d s_c), the
+                    # rate rate0: an evaluation per direction
+                    for q in dirs:
+                        length = complex(piece.length, EPS * float(d_len[q]))
+                        self.exact_evaluations.append((True, w, length, -length if turning else None,
+                                                       piece.s0 - self.s_c, float(d_s0[q] - scq[q]), q))
+                else:
+                    # alpha_end and no rate: one evaluation along alpha_end serves every direction,
+                    # the length's part is the piece's twist (u, e_z) itself
+                    self.exact_evaluations.append((False, w, piece.length,
+                                                   tuple(float(d_len[q]) for q in dirs), dirs))
                 for q in dirs:
-                    length = complex(piece.length, EPS * float(d_len[q]))
-                    # straight pieces take the twist alpha0 + rate0 (s0 - s_c) (their start moving
-                    # at d s0 - d s_c) and the rate rate0, the others alpha_end and no rate
-                    self.exact_evaluations.append((w, length, -length if turning else None, straight,
-                                                   piece.s0 - self.s_c, float(d_s0[q] - scq[q]), q))
                     self.rows_at.append((k0, (1.0, 0.0, 0.0) if q == 0 else (0.0, 1.0, 1.0) if len(dirs) == 2
                                          else tuple(float(q == k) for k in range(3))))
         self.general = len(self.rows_at) > 0
