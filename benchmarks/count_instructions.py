@@ -25,9 +25,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from bench_mechanics import EXTENDED  # the same extended rig (three pieces)
+
 ROOT = Path(__file__).resolve().parents[1]
 CALLS = 50
-EXTENDED = 0.05   # m, as in bench_mechanics.py: three pieces
 CASES = {
     'solve, 101 samples': (0.0, False),
     'solve with jacobian, 101 samples': (0.0, True),

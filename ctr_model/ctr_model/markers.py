@@ -28,6 +28,8 @@ import numpy as np
 
 from ctr_msgs_py.convert import MarkerSpec
 
+from .mechanics.se3 import rotation_of
+
 __all__ = ['MarkerSchedule', 'TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID',
            'MAX_BODY_POINTS', 'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL',
            'body_range', 'marker_specs']
@@ -93,12 +95,7 @@ def _along(s: np.ndarray, positions: np.ndarray, start: float, end: float) -> np
 
 def _rotation(q) -> np.ndarray:
     """Rotation matrix of the unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(v) for v in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(rotation_of(*(float(v) for v in q))).reshape(3, 3)
 
 
 def marker_specs(solution, tubes, disk_reading: float | None = None,

@@ -47,7 +47,7 @@ from scipy.linalg.lapack import dgesv
 
 from .jacobian_plan import BASE, EPS, Nodes, Plan, plan
 from .pieces import Layout
-from .se3 import exact_end_of
+from .se3 import exact_end_of, rotation_of
 
 __all__ = ['Jacobian', 'jacobian']
 
@@ -152,9 +152,7 @@ def _to_base(starts, pl: Plan, p_last) -> np.ndarray:
         rx, ry, rz = tx, ty, tz
     else:
         x, y, z, w, px, py, pz, _ = starts[pl.kc].tolist()
-        r = (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-             2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-             2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+        r = rotation_of(x, y, z, w)
         dx, dy, dz = tx - px, ty - py, tz - pz
         rx = r[0] * dx + r[3] * dy + r[6] * dz
         ry = r[1] * dx + r[4] * dy + r[7] * dz
@@ -308,10 +306,7 @@ def _to_tip(rows_at, rows, starts) -> np.ndarray:
         frame = frames.get(k)
         if frame is None:
             x, y, z, w, px, py, pz, _ = starts[k]
-            frame = frames[k] = (None if x == y == z == 0.0 else
-                                 (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                                  2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                                  2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+            frame = frames[k] = (None if x == y == z == 0.0 else rotation_of(x, y, z, w),
                                  tx - px, ty - py, tz - pz)
         r, dx, dy, dz = frame
         if r is None:    # the base, not turned

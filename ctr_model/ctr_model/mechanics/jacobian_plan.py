@@ -73,13 +73,13 @@ class Plan:
             (a.slope0, a.slope1, a.kind) != (b.slope0, b.slope1, b.kind)
             for a, b in zip(plus.pieces, minus.pieces)))
         self.lenq = lenq.tolist()
-        self.taueff_d = taueff_d.tolist()
         cp = lay0.curved_piece
         self.s_c = cp.s0 if self.magnus else 0.0
-        self.tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
+        tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
         # what d a_L per direction needs, unpacked once per call
-        self.magnus_scalars = (self.tau_eff, lay0.c, self.lenq[1], self.lenq[2],
-                               self.lenq[1] + self.taueff_d[1], self.lenq[2] + self.taueff_d[2])
+        taueff_d = taueff_d.tolist()        # Python floats: numpy scalars are slow in the per-call arithmetic
+        self.magnus_scalars = (tau_eff, lay0.c, self.lenq[1], self.lenq[2],
+                               self.lenq[1] + taueff_d[1], self.lenq[2] + taueff_d[2])
         self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
         self.node_zero = []                 # (node 0 or 1 (= m - 1), piece, d_len)
         rest = zero
@@ -143,12 +143,11 @@ class Plan:
                     # the length's part is the piece's twist (u, e_z) itself
                     self.exact_evaluations.append((False, w, piece.length,
                                                    tuple(float(d_len[q]) for q in dirs), dirs))
-                for q in dirs:
-                    self.rows_at.append((k0, (1.0, 0.0, 0.0) if q == 0 else (0.0, 1.0, 1.0) if len(dirs) == 2
-                                         else tuple(float(q == k) for k in range(3))))
+                for q in dirs:      # the row's direction, and retracting with extending where they agree
+                    self.rows_at.append((k0, tuple(float(k == q or (k == 2 and q == 1 and not self.one_sided))
+                                                   for k in range(3))))
         self.general = len(self.rows_at) > 0
         self.phase = lay0.phase
-        self.c = lay0.c
         self.nodes = {}
         for value in vars(self).values():
             if isinstance(value, np.ndarray):

@@ -183,6 +183,15 @@ def rz_matrix(angle: float) -> np.ndarray:
 
 
 
+def rotation_of(x, y, z, w) -> tuple:
+    """The rotation matrix of the unit quaternion (x, y, z, w) on Python numbers, row-major
+    (9 numbers): for the few frames the Jacobian and the markers turn one at a time.
+    """
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+
+
 # --- pose rows [q, p, 1] (single solves) -------------------------------------------------
 
 def pose_map(q, p) -> np.ndarray:
