@@ -283,10 +283,24 @@ def test_a_change_of_the_tubes_clears_the_markers_first(node):
 
 
 def test_raw_marker_message_decodes_as_sent(node):
+    # Its own prediction: the markers of the node's start may have gone out before the raw
+    # subscription matched (volatile), and other tests' commands need not have run first.
     m = node
-    assert m.client.wait_for(lambda: bool(m.tubes_raw))
-    msg = deserialize_message(m.tubes_raw[-1], MarkerArray)
+    m.mark()
+    stamp = m.send_joint_state(contract.JOINT_NAMES, (0.77, 0.0))
+    m.wait_prediction(0.77, 0.0, stamp)
+    sent = wait_markers(m, stamp)
+    raw = []
+
+    def arrived():
+        raw[:] = [msg for msg in (deserialize_message(b, MarkerArray) for b in list(m.tubes_raw))
+                  if msg.markers and (msg.markers[-1].header.stamp.sec,
+                                      msg.markers[-1].header.stamp.nanosec) == stamp]
+        return bool(raw)
+    assert m.client.wait_for(arrived)
+    msg = raw[0]
     assert msg.markers and msg.markers[-1].ns == markers.TWIST_NS
+    assert msg == sent
 
 
 def test_reset_history_without_a_reading_model(node):
