@@ -28,7 +28,8 @@ import yaml
 from conftest import wait_for
 from ctr_rig_driver.analysis import report, statistics
 from ctr_rig_driver.bag import read as bagio
-from ctr_rig_driver.bag.loss import TopicTally, recording_entry, total_lost
+from ctr_rig_driver.bag.loss import (SEQUENCE_UNSUPPORTED, TopicTally, recording_entry,
+                                     total_lost)
 from ctr_rig_driver.bag.write import import_message_class
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant
@@ -344,7 +345,7 @@ def test_a_single_publishers_sequence_gaps_are_counted_exactly():
     tally = TopicTally(depth=1000, publishers=frozenset([A]))
     assert feed(tally, [5, 6, 7]) == 0                  # numbering starts wherever it matched
     assert feed(tally, [10, 11, 20]) == 2 + 8
-    assert tally.entry() == {'received': 6, 'lost': 10} and tally.exact
+    assert tally.entry() == {'received': 6, 'lost': 10, 'exact': True} and tally.exact
 
 
 def test_a_restarted_publisher_is_a_new_count_not_a_loss():
@@ -358,9 +359,75 @@ def test_a_restarted_publisher_is_a_new_count_not_a_loss():
     tally2 = TopicTally(depth=1000, publishers=frozenset([A]))
     feed(tally2, [1, 2])
     assert feed(tally2, [40, 41], publishers=(B,)) == 0 and tally2.lost == 0
-    # a number that goes back with the same single publisher is not a gap either
-    tally3 = TopicTally(depth=1000, publishers=frozenset([A]))
-    assert feed(tally3, [7, 8, 2, 3]) == 0 and tally3.lost == 0
+    # a restarted node that matches late: its first number taken is not 1, and not a loss
+    late = TopicTally(depth=1000, publishers=frozenset([A]))
+    feed(late, [1, 2, 3])
+    assert feed(late, [7, 8, 9], publishers=(B,)) == 0
+    assert late.entry() == {'received': 6, 'lost': 0, 'exact': True}
+    # the restarted writer's own gap is then counted, against its GID
+    assert feed(late, [12], publishers=(B,)) == 2 and late.lost == 2 and late.exact
+
+
+def test_a_number_going_back_with_only_the_counted_publisher_in_the_graph_is_unknown():
+    # not the same writer (a writer's numbers only grow), yet the graph shows no other:
+    # the new writer's earlier messages cannot be accounted for
+    tally = TopicTally(depth=1000, publishers=frozenset([A]))
+    assert feed(tally, [7, 8, 2, 3]) == 0
+    assert tally.lost is None and not tally.exact
+    assert tally.entry() == {
+        'received': 4, 'lost': None, 'exact': False,
+        'reason': 'publication sequence number 2 after 8 while the graph shows only the '
+                  'publisher counted: from a writer the graph does not show'}
+
+
+@pytest.mark.parametrize('remembered', [frozenset(), frozenset([A])],
+                         ids=['none-remembered', 'one-remembered'])
+def test_the_end_of_a_run_a_gap_after_the_publisher_left_is_unknown_never_0(remembered):
+    # the runner stops the nodes first and the recorder drains after them: the graph is
+    # empty when the last messages are taken
+    gap = TopicTally(depth=1000, publishers=remembered)
+    assert feed(gap, [1, 2, 3]) == 0
+    assert feed(gap, [50], publishers=()) == 0
+    assert gap.entry() == {
+        'received': 4, 'lost': None, 'exact': False,
+        'reason': 'publication sequence number 50 after 3 with no publisher in the graph '
+                  '(it had left)'}
+    assert gap.lost is None and gap.reason.startswith('publication sequence number 50')
+    # and it stays unknown: later numbers cannot make it exact again
+    feed(gap, [51, 52], publishers=())
+    assert gap.lost is None and not gap.exact
+    # without a gap the graph is never asked and the count stays exact
+    whole = TopicTally(depth=1000, publishers=remembered)
+    assert feed(whole, [1, 2, 3, 4, 5], publishers=()) == 0
+    assert whole.entry() == {'received': 5, 'lost': 0, 'exact': True}
+
+
+def test_a_jump_with_only_a_publisher_seen_before_in_the_graph_is_unknown():
+    tally = TopicTally(depth=1000, publishers=frozenset([A]))
+    feed(tally, [1, 2])
+    feed(tally, [1, 2], publishers=(B,))        # A restarted as B: a new count
+    assert tally.lost == 0 and tally.exact
+    assert feed(tally, [9], publishers=(A,)) == 0   # B gone, only the old A's GID shows
+    assert tally.lost is None and not tally.exact
+    assert 'only a publisher seen before, not the one counted' in tally.reason
+
+
+def test_the_unsupported_sequence_number_sentinel_is_no_number_never_exact():
+    # rclpy hands on rmw's UINT64_MAX where the middleware does not number publications
+    tally = TopicTally(depth=10, publishers=frozenset([A]))
+    for _ in range(3):
+        tally.on_message(SEQUENCE_UNSUPPORTED, lambda: (A,))
+    tally.on_batch(3, 0.0)
+    assert tally.unnumbered and not tally.exact
+    assert tally.entry() == {'received': 3, 'lost': 0, 'exact': False}   # from the events
+    tally.on_lost_event(2)
+    assert tally.lost == 2
+    tally.on_batch(10, 0.0)                     # the history filled: overwrites unseen
+    assert tally.entry() == {
+        'received': 3, 'lost': None, 'exact': False,
+        'reason': 'no publication sequence numbers and a take found the history full: '
+                  'keep-last overwrites are not reported by the message-lost event'}
+    assert SEQUENCE_UNSUPPORTED == 2**64 - 1
 
 
 def test_several_publishers_count_lost_events_or_say_unknown():
@@ -370,7 +437,10 @@ def test_several_publishers_count_lost_events_or_say_unknown():
     tally.on_lost_event(3)
     assert tally.lost == 3
     tally.on_batch(10, 0.2)                 # a take found the history full: overwrites unseen
-    assert tally.lost is None and tally.entry() == {'received': 6, 'lost': None}
+    assert tally.lost is None and tally.entry() == {
+        'received': 6, 'lost': None, 'exact': False,
+        'reason': 'several publishers (interleaved sequence numbers) and a take found the '
+                  'history full: keep-last overwrites are not reported by the message-lost event'}
     # a gap counted while the topic had one publisher stays counted
     early = TopicTally(depth=10, publishers=frozenset([A]))
     feed(early, [1, 2, 4])
@@ -413,10 +483,16 @@ def test_recording_totals_and_the_line_analyze_prints():
     unknown = {'/a': {'received': 10, 'lost': None}, '/b': {'received': 5, 'lost': 0}}
     assert total_lost(complete) == 0 and total_lost(gap) == 3 and total_lost(unknown) is None
     assert statistics.recording_total(complete) == {
-        'received': 15, 'lost': 0, 'complete': True, 'lost_on': {}}
+        'received': 15, 'lost': 0, 'complete': True, 'lost_on': {}, 'unknown_on': {}}
     assert statistics.recording_total(gap) == {
-        'received': 12, 'lost': 3, 'complete': False, 'lost_on': {'/a': 3}}
+        'received': 12, 'lost': 3, 'complete': False, 'lost_on': {'/a': 3}, 'unknown_on': {}}
     assert statistics.recording_total(unknown)['complete'] is None
+    left = {'/a': {'received': 10, 'lost': None, 'reason': 'publication sequence number 9 '
+                   'after 3 with no publisher in the graph (it had left)'},
+            '/b': {'received': 5, 'lost': 0}}
+    assert report.recording_line(statistics.recording_total(left)) == (
+        'recording: 15 messages, lost unknown on /a (publication sequence number 9 after 3 '
+        'with no publisher in the graph (it had left))')
     assert report.recording_line(statistics.recording_total(complete)) == \
         'recording: 15 messages, 0 lost'
     assert report.recording_line(statistics.recording_total(gap)) == \

@@ -126,6 +126,10 @@ def recording_line(total: dict | None) -> str:
         return (f'recording: INCOMPLETE: {sum(total.get("lost_on", {}).values())} messages '
                 f'lost{more} ({where}); {received} recorded')
     if total.get('complete') is None:
+        reasons = {t: r for t, r in total.get('unknown_on', {}).items() if r}
+        if reasons:
+            return (f'recording: {received} messages, lost unknown on '
+                    + '; '.join(f'{t} ({r})' for t, r in reasons.items()))
         return (f'recording: {received} messages, lost unknown (a bag this project\'s '
                 'recorder did not write, or a topic with several publishers whose history filled)')
     return f'recording: {received} messages, 0 lost'

@@ -217,7 +217,8 @@ def summarize(steps: Steps, counts: dict[str, int],
 def recording_total(recording: dict[str, dict] | None) -> dict[str, Any]:
     """Totals of a ``{topic: {received, lost}}`` recording: messages received, lost (None if
     any topic's loss is unknown) and whether the bag is complete (True: nothing lost; False:
-    a gap; None: unknown). Topics that lost messages are listed with their counts.
+    a gap; None: unknown). Topics that lost messages are listed with their counts, topics
+    whose loss is unknown with the recorder's reason (None where it gave none).
     """
     entries = (recording or {}).values()
     received = sum(int(e.get('received') or 0) for e in entries)
@@ -228,7 +229,9 @@ def recording_total(recording: dict[str, dict] | None) -> dict[str, Any]:
     return {'received': received, 'lost': lost if known else None,
             'complete': complete,
             'lost_on': {t: e['lost'] for t, e in sorted((recording or {}).items())
-                        if e.get('lost')}}
+                        if e.get('lost')},
+            'unknown_on': {t: e.get('reason') for t, e in sorted((recording or {}).items())
+                           if e.get('lost') is None}}
 
 
 def clean_json(value):

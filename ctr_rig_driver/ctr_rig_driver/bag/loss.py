@@ -4,16 +4,28 @@ Every message DDS hands a subscription carries its publisher's
 ``publication_sequence_number`` (1, 2, 3, ... per publisher). On a topic with one
 publisher a jump in those numbers is exactly the count of messages lost between the two:
 overwritten in the subscriber's keep-last history while it was not taking, or dropped by
-the publisher before delivery. The number carries no publisher id, so:
+the publisher before delivery. The number carries no publisher id, so a number that does
+not follow the last one is checked against the graph's publishers of the topic at that
+moment (their endpoint GIDs), and only one reading of it is a count:
 
-- a number that does not follow the last one is checked against the graph's publishers
-  of the topic at that moment: the same single publisher means a gap (counted); another
-  single publisher (a restarted node starts again from 1, or from whatever it had sent
-  before it matched) means a new count, no loss;
-- on a topic with several publishers (``/diagnostics``) the numbers interleave and no gap
-  can be attributed: the count there comes from DDS's message-lost event, and is unknown
-  (``None``) as soon as the subscriber's history could have overflowed (one take found it
-  full), because keep-last overwrites are not reported by that event.
+- the graph shows the one publisher being counted, and the number is higher: a gap of that
+  publisher, counted;
+- the graph shows one publisher whose GID was never seen on the topic before: a new writer
+  (a restarted node, numbering from 1 again or from whatever it sent before it matched):
+  a new count, no loss;
+- the graph shows several publishers (``/diagnostics``): the numbers interleave; the count
+  there comes from DDS's message-lost event, and is unknown (``None``) as soon as the
+  subscriber's history could have overflowed (one take found it full), because keep-last
+  overwrites are not reported by that event;
+- anything else cannot be attributed, and the topic's loss is unknown (``None``, not
+  exact, with the reason): no publisher in the graph (it has left: the end of every run,
+  where the nodes stop before the recorder drains), only a publisher that was seen before
+  but is not the one counted, or a number that goes back while the graph shows only the
+  publisher counted (a writer the graph does not show yet). Never 0.
+
+A message without a number (``None``, or rmw's ``UINT64_MAX`` sentinel that rclpy hands on
+where the middleware does not number publications) makes the count inexact: DDS's
+message-lost event is then the count, unknown once a take found the history full.
 
 :class:`TopicTally` is the per-topic state, pure (no ROS): the recorder feeds it.
 :func:`recording_entry` and :func:`total_lost` give the ``{topic: {received, lost}}`` form
@@ -24,10 +36,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping
 
-__all__ = ['TopicTally', 'recording_entry', 'total_lost', 'RECORDING_KEY']
+__all__ = ['TopicTally', 'recording_entry', 'total_lost', 'RECORDING_KEY',
+           'SEQUENCE_UNSUPPORTED']
 
 RECORDING_KEY = 'ctr_recording'
 """Key of the recorder's accounting in the bag's ``metadata.yaml`` ``custom_data`` (JSON)."""
+
+SEQUENCE_UNSUPPORTED = 2**64 - 1
+"""rmw's ``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED`` (UINT64_MAX): what rclpy gives as
+``publication_sequence_number`` where the middleware does not number publications."""
 
 
 @dataclass
@@ -37,7 +54,8 @@ class TopicTally:
     Args:
         depth: History depth of the subscription (messages): a take that finds this many
             waiting means the history may have overflowed.
-        publishers: The topic's publishers (endpoint GIDs) when the subscription was made.
+        publishers: The topic's publishers (endpoint GIDs) when the subscription was made;
+            every GID the graph shows at a later check is added (the GIDs seen so far).
     """
 
     depth: int
@@ -50,7 +68,10 @@ class TopicTally:
     several: bool = False
     """Several publishers were seen: sequence numbers no longer identify a gap."""
     unnumbered: bool = False
-    """A message came without a sequence number (an rmw that does not fill it)."""
+    """A message came without a sequence number (None, or rmw's UINT64_MAX sentinel)."""
+    unattributed: str | None = None
+    """Why a jump in the numbers could not be attributed to a publisher (the loss is then
+    unknown), or None."""
     full: bool = False
     """Once the count was no longer exact, a take found the history full: keep-last may
     have overwritten messages no event reports."""
@@ -62,8 +83,14 @@ class TopicTally:
     longest_wait_s: float = 0.0
     """Longest time a message waited in the history between its arrival and the take."""
     _last: int | None = None
+    _counted: tuple | None = None   # GID of the publisher whose numbers are counted, if known
     _events_before: int = 0     # lost events while the count was exact (the gaps hold them)
     _fresh: bool = False        # this batch holds a publisher's first message
+
+    def __post_init__(self) -> None:
+        self.publishers = frozenset(self.publishers)
+        if len(self.publishers) == 1:
+            (self._counted,) = self.publishers
 
     def on_message(self, sequence: int | None,
                    current_publishers: Callable[[], Iterable]) -> int:
@@ -74,7 +101,7 @@ class TopicTally:
         number does not follow the previous one.
         """
         self.received += 1
-        if sequence is None:
+        if sequence is None or sequence == SEQUENCE_UNSUPPORTED:
             self._inexact()
             self.unnumbered = True
             return 0
@@ -85,19 +112,30 @@ class TopicTally:
         if self.several or sequence == last + 1:
             return 0
         now = frozenset(current_publishers())
+        new = now - self.publishers
+        self.publishers |= now
         if len(now) > 1:
             self._inexact()
             self.several = True             # interleaved numbers: nothing can be attributed
             return 0
-        if now != self.publishers:
-            self.publishers = now           # another publisher (a restart): a new count
+        if new:                             # a GID never seen here: a new writer, a new count
+            (self._counted,) = now
             self._fresh = sequence > 1
             return 0
-        if sequence <= last:
-            return 0                        # a writer's numbers only grow: not a gap
-        missing = sequence - last - 1
-        self.gaps += missing
-        return missing
+        jump = f'publication sequence number {sequence} after {last}'
+        if not now:
+            self._unattributed(f'{jump} with no publisher in the graph (it had left)')
+        elif self._counted not in now:
+            self._unattributed(f'{jump} with only a publisher seen before, not the one '
+                               'counted, in the graph')
+        elif sequence <= last:
+            self._unattributed(f'{jump} while the graph shows only the publisher counted: '
+                               'from a writer the graph does not show')
+        else:
+            missing = sequence - last - 1
+            self.gaps += missing
+            return missing
+        return 0
 
     def on_batch(self, taken: int, longest_wait_s: float) -> None:
         """One take of ``taken`` messages, the oldest of which had waited ``longest_wait_s``."""
@@ -117,23 +155,48 @@ class TopicTally:
         if self.exact:
             self._events_before = self.lost_events
 
+    def _unattributed(self, reason: str) -> None:
+        self._inexact()
+        if self.unattributed is None:
+            self.unattributed = reason
+
     @property
     def exact(self) -> bool:
         """Whether the loss is counted from the sequence numbers of a single publisher."""
-        return not (self.several or self.unnumbered)
+        return not (self.several or self.unnumbered or self.unattributed)
 
     @property
     def lost(self) -> int | None:
-        """Messages lost, or None where that cannot be known."""
-        if self.full_at_start:
+        """Messages lost, or None where that cannot be known (:attr:`reason` says why)."""
+        if self.full_at_start or self.unattributed:
             return None
         if self.exact:
             return self.gaps
         return None if self.full else self.gaps + self.lost_events - self._events_before
 
+    @property
+    def reason(self) -> str | None:
+        """Why :attr:`lost` is unknown, one line; None when it is known."""
+        if self.unattributed:
+            return self.unattributed
+        if self.full_at_start:
+            return ('the first take from a publisher found the history full and did not '
+                    'begin at its first message: what came before may have been overwritten')
+        if self.lost is not None:
+            return None
+        what = ('several publishers (interleaved sequence numbers)' if self.several
+                else 'no publication sequence numbers')
+        return (f'{what} and a take found the history full: keep-last overwrites are not '
+                'reported by the message-lost event')
+
     def entry(self) -> dict:
-        """``{'received': n, 'lost': k or None}``."""
-        return {'received': self.received, 'lost': self.lost}
+        """``{'received': n, 'lost': k or None, 'exact': bool}``, and ``'reason'`` where
+        ``lost`` is None.
+        """
+        entry = {'received': self.received, 'lost': self.lost, 'exact': self.exact}
+        if entry['lost'] is None:
+            entry['reason'] = self.reason
+        return entry
 
 
 def recording_entry(tallies: Mapping[str, TopicTally]) -> dict[str, dict]:

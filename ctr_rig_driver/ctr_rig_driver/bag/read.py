@@ -89,13 +89,18 @@ def recorder_accounting(path: str | Path) -> dict | None:
 
 def recording(path: str | Path) -> dict[str, dict] | None:
     """``{topic: {'received': n, 'lost': k}}`` of a bag; ``lost`` is None where unknown (every
-    topic of a bag the project's recorder did not write). None if the bag cannot be read.
+    topic of a bag the project's recorder did not write), with the recorder's ``reason``
+    where it gave one. None if the bag cannot be read.
     """
     stored = recorder_accounting(path)
     if stored is not None:
-        return {topic: {'received': int(entry.get('received', 0)),
-                        'lost': None if entry.get('lost') is None else int(entry['lost'])}
-                for topic, entry in sorted(stored['recording'].items())}
+        result = {}
+        for topic, entry in sorted(stored['recording'].items()):
+            lost = None if entry.get('lost') is None else int(entry['lost'])
+            result[topic] = {'received': int(entry.get('received', 0)), 'lost': lost}
+            if lost is None and entry.get('reason'):
+                result[topic]['reason'] = str(entry['reason'])
+        return result
     try:
         counts = topic_counts(path)
     except Exception:   # rosbags raises several kinds for a missing or broken bag

@@ -14,10 +14,12 @@ over the wire. The log time of a message (ns since the Unix epoch) is the DDS re
 the publishers' QoS (``ctr_rig_driver.bag.write``).
 
 What it missed: each message's ``publication_sequence_number`` (and, on topics with several
-publishers, DDS's message-lost event) is counted per topic (``ctr_rig_driver.bag.loss``);
+publishers, DDS's message-lost event) is counted per topic (``ctr_rig_driver.bag.loss``
+says the rule: a jump no publisher in the graph accounts for makes the loss unknown);
 the first loss on a topic is warned about once, and the bag's ``metadata.yaml`` carries
-``{topic: {received, lost}}`` (``lost`` null where it cannot be known) under
-``custom_data.ctr_recording``, which ``analyze`` reports and the experiment runner copies.
+``{topic: {received, lost, exact}}`` (``lost`` null where it cannot be known, with a
+``reason``) under ``custom_data.ctr_recording``, which ``analyze`` reports and the
+experiment runner copies.
 
 Never stalling its subscriptions: each time the executor hands it a message, it takes
 everything else already waiting, on every recorded topic, in the same call (a batch), then
@@ -279,11 +281,15 @@ class Recorder(Node):
         stamp = info.get(key)
         self.writer.write(recorded.connection, int(stamp) if stamp else time.time_ns(), data)
         self.stats.total += 1
-        missing = recorded.tally.on_message(info.get('publication_sequence_number'),
-                                            functools.partial(self._publisher_gids, recorded.topic))
+        tally = recorded.tally
+        known = tally.unattributed is None
+        missing = tally.on_message(info.get('publication_sequence_number'),
+                                   functools.partial(self._publisher_gids, recorded.topic))
         if missing:
             self._warn_lost(recorded, f'{missing} messages missing before publication '
                                       f'sequence number {info.get("publication_sequence_number")}')
+        elif known and tally.unattributed is not None:
+            self._warn_lost(recorded, f'{tally.unattributed}: the loss is unknown')
 
     def _on_lost(self, recorded: _Recorded, event: QoSMessageLostInfo) -> None:
         recorded.tally.on_lost_event(event.total_count_change)
@@ -299,7 +305,7 @@ class Recorder(Node):
         try:
             return [_gid(p) for p in self.get_publishers_info_by_topic(topic)]
         except Exception:   # the graph is gone (shutting down): nothing can be attributed
-            return [(), ()]
+            return []
 
     def flush(self) -> None:
         """Write the pending MCAP chunk and flush the file, so a SIGKILL loses less."""
