@@ -362,7 +362,7 @@ class ExperimentRun(HistoryResets):
         self.record.teardown_s = time.monotonic() - t_down
         self.record.recording = bag_read.recording(self.out / 'bag')
         total = recording_total(self.record.recording)
-        if total['complete'] is False:
+        if total['complete'] is False or any(total['unknown_on'].values()):
             print(f'experiment: warning: {report.recording_line(total)}', file=sys.stderr,
                   flush=True)
         self.record.write(self.out)
