@@ -369,6 +369,31 @@ def test_reading_prediction_is_never_recomputed(tmp_path):
     assert second['mean_deg'] == pytest.approx(first['mean_deg'] - 1.0, abs=1e-9)
 
 
+def test_steps_with_no_predicted_reading_are_counted_and_reported(tmp_path):
+    inputs = np.array([x for _, x, _ in Protocol(step_deg=10.0, repetitions=1).steps()])
+    predicted = node_predictions(plant_operator(), inputs)
+    predicted[[5, 6, 20]] = np.nan      # the model node's history failed at three steps
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', inputs,
+                             RigPlant(PlantParameters(rotation_rate=20.0, seed=2)),
+                             predicted_readings=predicted)
+    summary = report.analyze(bag, config=CONFIG, calibrate=False)
+    pred = summary['reading_prediction']
+    assert pred['steps_without_a_prediction'] == 3
+    assert pred['steps_with_a_prediction'] == pred['samples'] == inputs.size - 3
+    assert pred['rms_deg'] is not None
+    lines = report.headline(summary).splitlines()
+    assert (f'reading prediction: 3 steps with no predicted reading (NaN on '
+            f'{contract.MODEL_DISK_READING} where the model node\'s reading history failed, '
+            'see its log, or no prediction paired with the step)') in lines
+    # none missing: nothing said
+    whole = report.analyze(write_protocol_bag(
+        tmp_path / 'whole' / 'bag', inputs, RigPlant(PlantParameters(rotation_rate=20.0, seed=2)),
+        predicted_readings=node_predictions(plant_operator(), inputs)),
+        config=CONFIG, calibrate=False)
+    assert whole['reading_prediction']['steps_without_a_prediction'] == 0
+    assert 'steps with no predicted reading' not in report.headline(whole)
+
+
 def test_without_the_predicted_reading_the_summary_says_so(tmp_path, ideal_plant):
     bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(45.0), ideal_plant)
     summary = report.analyze(bag, config=CONFIG, calibrate=False)

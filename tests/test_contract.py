@@ -125,6 +125,11 @@ def test_markdown_table():
     assert table.endswith('\n')
 
 
+def test_the_readme_table_is_the_contracts():
+    from worktree import ROOT
+    assert contract.markdown_table() in (ROOT / 'README.md').read_text()
+
+
 def test_no_model_or_driver_import():
     import subprocess
     import sys

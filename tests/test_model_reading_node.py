@@ -7,8 +7,10 @@ model (module scope; each test starts by resetting the history).
 """
 from __future__ import annotations
 
+import math
 import random
 
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParametersAtomically
@@ -20,12 +22,12 @@ from conftest import CONFIG, NodeProcess, RosClient
 from ctr_model.mechanics import ReadingModel, advance, relaxed_state, solve
 from ctr_model.model_node import startup_check
 from ctr_model.params import load_tube_set
-from ctr_model.reading_history import ReadingHistory
+from ctr_model.reading_history import FAULT_ENV, ReadingHistory
 from ctr_model.reading_parameters import reading_model
 from ctr_msgs_py import contract, convert
 from ctr_msgs_py.node import startup_problem
 from ctr_msgs_py.parameters import ConfigError
-from test_model_node import NODE, ModelHarness
+from test_model_node import NODE, STATUS, ModelHarness
 from worktree import claim_domain, node_env
 
 TUBES = load_tube_set(CONFIG, 'ctr_model')
@@ -319,3 +321,113 @@ def test_reading_changes_refused_as_a_whole_and_accepted_ones_relax(pi_node):
         m.wait_reading(twist(0.6), start=start)
     finally:
         assert m.set_parameters(**{'reading.weights': WEIGHTS})[0].successful
+
+
+# --- a history that fails -------------------------------------------------------------------
+
+FAILS_ABOVE = 1.0   # rad of elastic twist: above it the test hook makes the history fail
+HOOK = f'elastic twist {{:.6g}} rad is above {FAILS_ABOVE:g} rad (test hook {FAULT_ENV})'
+
+
+@pytest.fixture
+def failing_node(start_process, ros_client):
+    """A model node with the Prandtl-Ishlinskii model whose history fails, on purpose (the
+    test hook ``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE``), above ``FAILS_ABOVE``; own process."""
+    proc = start_process(*NODE, '--ros-args', '--params-file', str(CONFIG),
+                         '-p', 'diagnostics_period:=0.2', *PI_ARGS,
+                         env=node_env(**{FAULT_ENV: str(FAILS_ABOVE)}))
+    return ReadingHarness(ros_client, proc).wait_ready()
+
+
+def wait_nan(m, start: int, timeout=10.0) -> None:
+    ok = m.client.wait_for(lambda: any(math.isnan(r.data) for r in m.readings[start:]), timeout)
+    assert ok, f'no NaN reading; got {[r.data for r in m.readings[start:]]}'
+
+
+def test_a_failed_history_publishes_nan_says_why_and_relaxes_itself(failing_node):
+    m = failing_node
+    assert twist(0.6) < FAILS_ABOVE < twist(2.0) and twist(1.2) < FAILS_ABOVE
+    stamp = m.publish(0.6)
+    m.mark()
+    m.wait_prediction(0.6, 0.0, stamp)
+    m.wait_reading(expected_readings(lambda t: PI, [(0.6, 0.0)])[-1])
+    assert not any(math.isnan(r.data) for r in m.readings)
+    # The history fails on the newest command: its reading is NaN, not the elastic twist.
+    start = len(m.readings)
+    stamp = m.publish(2.0)
+    m.mark()
+    m.wait_prediction(2.0, 0.0, stamp)
+    wait_nan(m, start)
+    assert not any(abs(r.data - twist(2.0)) <= 1e-3 for r in m.readings[start:])  # not elastic
+    x = twist(2.0)
+    reason = (f'reading history failed at rotation 2.0 rad, translation 0.0 m: '
+              f'{HOOK.format(x)}; the history relaxed itself at elastic twist {x!r} rad '
+              '(rotation 2.0 rad, translation 0.0 m)')
+    values = m.wait_status(lambda v: v.get('reading_history_failures') == '1')
+    assert values['reading_history_last_failure'] == reason
+    assert values['readings_not_predicted'] == '1' and values['reading_history_self_resets'] == '1'
+    assert values['disk_reading'] == 'nan'
+    status = [s for s in m.diagnostics[-1].status if s.name == STATUS][0]
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message == f'the reading history failed 1 times, last: {reason}'
+    # The next good command has a reading again, from the history relaxed at twist(2.0).
+    state = relaxed_state(PI, x)
+    for rotation in (1.2, 0.5):
+        state = advance(PI, state, twist(rotation))
+        start = len(m.readings)
+        stamp = m.publish(rotation)
+        m.mark()
+        m.wait_prediction(rotation, 0.0, stamp)
+        m.wait_reading(state.reading, start=start)
+    values = m.wait_status(lambda v: v.get('rotation') == repr(0.5))
+    assert values['readings_not_predicted'] == '1' and values['reading_history_failures'] == '1'
+    assert m.proc.stop() == 0
+    lines = [line for line in m.proc.stderr.splitlines() if 'reading history failed' in line]
+    assert len(lines) == 1 and lines[0].endswith(
+        f'[ctr_model]: {reason.split("; the history")[0]}: no predicted reading for this '
+        f'prediction (NaN on {contract.MODEL_DISK_READING}); the history relaxed itself at '
+        f'elastic twist {x!r} rad (rotation 2.0 rad, translation 0.0 m)'), lines
+
+
+def test_a_turning_point_the_history_fails_on_leaves_no_reading_until_it_relaxed(failing_node):
+    m = failing_node
+    assert twist(1.9) > FAILS_ABOVE > twist(0.5) > twist(0.3)
+    # 1.9 then 0.5 back to back: 1.9 is either predicted (its commit fails) or superseded
+    # (the push of 0.5 folds it in as a turning point, and fails); either way one
+    # prediction has no reading, the history relaxes there, and the next one has a reading.
+    start = len(m.readings)
+    first, second = m.publish(1.9), m.publish(0.5)
+    m.mark()
+    m.wait_prediction(0.5, 0.0, second)
+    wait_nan(m, start)
+    values = m.wait_status(lambda v: v.get('rotation') == repr(0.5))
+    assert values['reading_history_failures'] == '1' and values['readings_not_predicted'] == '1'
+    superseded = not any((j.header.stamp.sec, j.header.stamp.nanosec) == first for j in m.joints)
+    if superseded:
+        assert values['reading_history_last_failure'] == (
+            f'reading history failed at a turning point before rotation 0.5 rad, translation '
+            f'0.0 m: {HOOK.format(twist(1.9))}; the history relaxed itself at elastic twist '
+            f'{twist(0.5)!r} rad (rotation 0.5 rad, translation 0.0 m)')
+        state = relaxed_state(PI, twist(0.5))
+        assert math.isnan(m.readings[-1].data)
+    else:
+        assert values['reading_history_last_failure'].startswith(
+            'reading history failed at rotation 1.9 rad, translation 0.0 m: ')
+        state = advance(PI, relaxed_state(PI, twist(1.9)), twist(0.5))
+        assert m.readings[-1].data == pytest.approx(state.reading, abs=TOL)
+    state = advance(PI, state, twist(0.3))
+    start = len(m.readings)
+    stamp = m.publish(0.3)
+    m.mark()
+    m.wait_prediction(0.3, 0.0, stamp)
+    m.wait_reading(state.reading, start=start)
+    print(f'1.9 superseded: {superseded}')
+
+
+def test_the_test_hook_refuses_a_value_that_is_not_a_number(start_process):
+    proc = start_process(*NODE, '--ros-args', '--params-file', str(CONFIG), *PI_ARGS,
+                         env=node_env(**{FAULT_ENV: 'high'}))
+    assert proc.proc.wait(timeout=30.0) == 2
+    proc.stop()
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert lines == [f"ctr_model: {FAULT_ENV}: expected a finite elastic twist in rad, got 'high'"]

@@ -125,7 +125,8 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
                                   color=AXIS_COLORS[k], points=np.vstack([tip, tip + arrow * axes[:, k]])))
     text = f'twist {math.degrees(solution.distal_twist):.1f} deg'
     if disk_reading is not None:
-        text += f', disk {math.degrees(disk_reading):.1f} deg'
+        text += (f', disk {math.degrees(disk_reading):.1f} deg' if math.isfinite(disk_reading)
+                 else ', disk: no prediction (history failed)')
     height = TEXT_FRACTION * length
     at = tip + 1.5 * arrow * axes[:, 0] + height * axes[:, 2]
     markers.append(MarkerSpec(TWIST_NS, 0, TEXT_VIEW_FACING, ADD,

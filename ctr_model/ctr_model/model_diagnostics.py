@@ -8,15 +8,20 @@ reading model's state.
 """
 from __future__ import annotations
 
-__all__ = ['level', 'solution_values', 'reading_values', 'rejection_values']
+__all__ = ['level', 'solution_values', 'reading_values', 'rejection_values',
+           'history_failure_values']
 
 
-def level(solution, solve_failures: int, rejected: int) -> tuple[str, str]:
+def level(solution, solve_failures: int, rejected: int, history_failures: int = 0,
+          last_history_failure: str = '') -> tuple[str, str]:
     """(level name, message) of the node's status."""
     if solution is None:
         name, message = 'STALE', 'no prediction yet'
     elif solve_failures:
         name, message = 'ERROR', f'{solve_failures} solves failed'
+    elif history_failures:
+        name, message = 'ERROR', (f'the reading history failed {history_failures} times, '
+                                  f'last: {last_history_failure}')
     elif not solution.stable:
         name, message = 'WARN', 'the followed equilibrium is unstable (snap expected)'
     elif len(solution.equilibria) > 1:
@@ -64,6 +69,19 @@ def reading_values(models, history, resets: int) -> dict:
         'reading_history_resets': resets,
         'reading_failures': models.failures,
     })
+    return values
+
+
+def history_failure_values(failures: int, last: str, self_resets: int,
+                           not_predicted: int) -> dict:
+    """The reading history's failures: how many, the last one's reason and what followed,
+    how often it relaxed itself, and how many predictions had no reading (NaN).
+    """
+    values = {'reading_history_failures': failures,
+              'reading_history_self_resets': self_resets,
+              'readings_not_predicted': not_predicted}
+    if last:
+        values['reading_history_last_failure'] = last
     return values
 
 

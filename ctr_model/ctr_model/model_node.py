@@ -26,6 +26,16 @@ points, the newest command's twist from its prediction). ``~/reset_history``
 (std_srvs/Trigger) relaxes it at the current elastic twist and publishes a new
 prediction; a change of the tubes, the model or ``reading.*`` relaxes it too.
 
+When the history fails (a core failure while it folds in a turning point or the newest
+command), the prediction's disk reading is published as NaN: there is no predicted reading
+for it, and the contract keeps one reading per prediction. The failure and its reason go
+to the log (one line) and to ``/diagnostics`` (``reading_history_failures``,
+``reading_history_last_failure``, ``readings_not_predicted``), and the history relaxes
+itself at that prediction's elastic twist (``reading_history_self_resets``; said in the
+same line), so the next prediction has a reading again. Test hook: the environment
+variable ``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE`` (rad) makes the history fail on purpose
+above that elastic twist (``reading_history.FAULT_ENV``; for the tests only).
+
 Stamps: every prediction of one solve carries the command's ``header.stamp`` when a
 JointState command carries a non-zero one (so a bag pairs a prediction with its command),
 otherwise the node's clock when the command arrived (or when the prediction at start or
@@ -46,6 +56,8 @@ lives beside it (command_intake, markers, reading_history, model_diagnostics).
 """
 from __future__ import annotations
 
+import math
+import os
 import time
 
 import rclpy
@@ -70,7 +82,7 @@ from . import markers, model_diagnostics, reading_parameters, tube_parameters
 from .command_intake import CommandIntake, PendingPrediction
 from .mechanics import MODELS, Solution, TubeError, solve
 from .params import tube_set_from_parameters
-from .reading_history import ReadingHistory, ReadingModels
+from .reading_history import FAULT_ENV, ReadingHistory, ReadingModels
 
 NODE_NAME = contract.MODEL_NODE
 WARN_THROTTLE_SEC = 1.0
@@ -163,6 +175,12 @@ class ModelNode(Node):
         self._disk_reading: float | None = None
         self._history_resets = 0
         self._history: ReadingHistory | None = None
+        self._history_fails_above = _history_fault_hook()
+        self._history_fault: str | None = None    # a failure not yet answered by a relax
+        self._history_failures = 0
+        self._history_last_failure = ''
+        self._history_self_resets = 0
+        self._readings_not_predicted = 0
         self._use_reading(reading_values)
         self._markers = markers.MarkerSchedule(values['marker_rate'])
 
@@ -217,10 +235,12 @@ class ModelNode(Node):
             values['reading.model'],
             lambda translation: reading_parameters.reading_model(values, tubes, translation),
             lambda line: self.get_logger().warning(line, throttle_duration_sec=WARN_THROTTLE_SEC))
+        self._history_fault = None
         if values['reading.model'] == 'none':
             self._history = None
             return
-        self._history = ReadingHistory(self._reading.at, self._elastic_twist_at)
+        self._history = ReadingHistory(self._reading.at, self._elastic_twist_at,
+                                       self._history_fails_above)
         self._relax_history()
 
     def _elastic_twist_at(self, rotation: float, translation: float) -> float:
@@ -234,6 +254,44 @@ class ModelNode(Node):
         rotation, translation = self._target
         self._history.relax(rotation, translation, self._elastic_twist_at(rotation, translation))
         self._history_resets += 1
+        self._history_fault = None
+
+    def _history_failed(self, reason: str) -> None:
+        """The history is no longer where the commands left it: count it, keep the reason;
+        the next prediction publishes no reading (NaN) and relaxes it.
+        """
+        self._history_failures += 1
+        self._history_last_failure = reason
+        if self._history_fault is None:
+            self._history_fault = reason
+
+    def _predicted_reading(self, rotation: float, translation: float,
+                           elastic_twist: float) -> float:
+        """The history's reading for this prediction (rad), or NaN when the history failed:
+        then it relaxes at this prediction's elastic twist, and says so in one line.
+        """
+        if self._history_fault is None:
+            try:
+                return self._history.commit(rotation, translation, elastic_twist).reading
+            except Exception as exc:  # a core failure must not kill the node
+                self._history_failed(f'reading history failed at rotation {rotation!r} rad, '
+                                     f'translation {translation!r} m: {_one_line(exc)}')
+        failure, self._history_fault = self._history_fault, None
+        self._readings_not_predicted += 1
+        try:
+            self._history.relax(rotation, translation, elastic_twist)
+        except Exception as exc:
+            self._history_fault = failure      # still failed: the next prediction tries again
+            then = f'relaxing it failed too ({_one_line(exc)})'
+        else:
+            self._history_self_resets += 1
+            then = (f'the history relaxed itself at elastic twist {elastic_twist!r} rad '
+                    f'(rotation {rotation!r} rad, translation {translation!r} m)')
+        self._history_last_failure = f'{failure}; {then}'
+        self.get_logger().error(f'{failure}: no predicted reading for this prediction (NaN on '
+                                f'{contract.MODEL_DISK_READING}); {then}',
+                                throttle_duration_sec=WARN_THROTTLE_SEC)
+        return math.nan
 
     def _on_reset_history(self, request, response):
         if self._history is None:
@@ -339,13 +397,13 @@ class ModelNode(Node):
             self._superseded += 1
         self._pending = PendingPrediction(rotation, translation, stamp)
         self._accepted += 1
-        if self._history is not None:
+        if self._history is not None and self._history_fault is None:
             try:
                 self._history.push(rotation, translation)
             except Exception as exc:  # validated already; a core failure must not kill the node
-                self._solve_failures += 1
-                self.get_logger().error(f'twist solve for the reading history failed: {exc}',
-                                        throttle_duration_sec=WARN_THROTTLE_SEC)
+                self._history_failed(f'reading history failed at a turning point before '
+                                     f'rotation {rotation!r} rad, translation {translation!r} '
+                                     f'm: {_one_line(exc)}')
 
     def _guarded(self, topic: str, parse, data: bytes) -> None:
         """Decode and validate one command (``parse(data)`` -> (JointCommand, stamp or
@@ -401,13 +459,8 @@ class ModelNode(Node):
         self._solve_time_max = max(self._solve_time_max, sol.solve_time)
         reading = sol.distal_twist
         if self._history is not None:
-            try:
-                reading = self._history.commit(pending.rotation, pending.translation,
-                                               sol.distal_twist).reading
-            except Exception as exc:  # a core failure must not kill the node
-                self._solve_failures += 1
-                self.get_logger().error(f'reading history failed: {exc}',
-                                        throttle_duration_sec=WARN_THROTTLE_SEC)
+            reading = self._predicted_reading(pending.rotation, pending.translation,
+                                              sol.distal_twist)
         self._disk_reading = reading
         sec, nsec = pending.stamp
         frame = self._value('frame_id')
@@ -495,13 +548,18 @@ class ModelNode(Node):
             'solve_failures': self._solve_failures,
             **self._markers.values(),
             **model_diagnostics.reading_values(self._reading, self._history, self._history_resets),
+            **model_diagnostics.history_failure_values(
+                self._history_failures, self._history_last_failure, self._history_self_resets,
+                self._readings_not_predicted),
             **model_diagnostics.rejection_values(self._rejected, self._rejected_kinds),
         }
 
     def _publish_diagnostics(self) -> None:
         try:
             level, message = model_diagnostics.level(self._solution, self._solve_failures,
-                                                     self._rejected.total)
+                                                     self._rejected.total,
+                                                     self._history_failures,
+                                                     self._history_last_failure)
             status = (f'{self.get_name()}: prediction', level, message, NODE_NAME,
                       self.diagnostic_values())
             self._pub_diag.publish(convert.diagnostic_array_msg(self._now(), [status]))
@@ -509,6 +567,24 @@ class ModelNode(Node):
             if self.context.ok():
                 self.get_logger().error(f'diagnostics failed: {exc}',
                                         throttle_duration_sec=WARN_THROTTLE_SEC)
+
+
+def _one_line(exc: Exception) -> str:
+    return str(exc).replace('\n', ' ')
+
+
+def _history_fault_hook() -> float | None:
+    """The test hook's elastic twist (rad) from the environment, or None when unset."""
+    text = os.environ.get(FAULT_ENV, '').strip()
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise ConfigError(FAULT_ENV, f'expected a finite elastic twist in rad, got {text!r}')
+    return value
 
 
 def main(args=None) -> int:

@@ -15,6 +15,11 @@ the state of the whole path.
 Pure Python over the core: the owner supplies ``model_at(translation)`` (the reading model
 at a translation, m) and ``elastic_twist_at(rotation, translation)`` (rad, following the
 branch of the last solve).
+
+Test hook: ``fail_above`` (rad; the model node takes it from the environment variable
+``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE``, :data:`FAULT_ENV`) makes every fold to an elastic
+twist above it raise :class:`HistoryFault`, so the tests can make the history fail on
+purpose in a node running in its own process. Unset, nothing changes.
 """
 from __future__ import annotations
 
@@ -22,7 +27,14 @@ from collections.abc import Callable
 
 from .mechanics import ReadingModel, ReadingState, advance, relaxed_state
 
-__all__ = ['ReadingHistory', 'ReadingModels']
+__all__ = ['ReadingHistory', 'ReadingModels', 'HistoryFault', 'FAULT_ENV']
+
+FAULT_ENV = 'CTR_MODEL_TEST_HISTORY_FAILS_ABOVE'
+"""Environment variable of the test hook: the history fails above this elastic twist (rad)."""
+
+
+class HistoryFault(RuntimeError):
+    """The failure the test hook makes on purpose."""
 
 
 def _sign(value: float) -> int:
@@ -39,9 +51,11 @@ class ReadingHistory:
     """
 
     def __init__(self, model_at: Callable[[float], ReadingModel],
-                 elastic_twist_at: Callable[[float, float], float]):
+                 elastic_twist_at: Callable[[float, float], float],
+                 fail_above: float | None = None):
         self.model_at = model_at
         self.elastic_twist_at = elastic_twist_at
+        self.fail_above = fail_above
         self.state: ReadingState | None = None
         self.anchor: tuple[float, float] | None = None
         self.pending: tuple[float, float] | None = None
@@ -91,6 +105,9 @@ class ReadingHistory:
         return self.state
 
     def _fold(self, joints: tuple[float, float], elastic_twist: float) -> None:
+        if self.fail_above is not None and elastic_twist > self.fail_above:
+            raise HistoryFault(f'elastic twist {elastic_twist:.6g} rad is above '
+                               f'{self.fail_above:g} rad (test hook {FAULT_ENV})')
         self.state = advance(self.model_at(joints[1]), self.state, elastic_twist)
         self.anchor = joints
         self.pending = None

@@ -126,7 +126,10 @@ TOPICS: tuple[Topic, ...] = (
           'tubes), rad'),
     Topic(MODEL_DISK_READING, 'std_msgs/msg/Float64', 'model -> user', 'PREDICTION_QOS',
           'predicted disk reading (the elastic twist through the reading model and its '
-          'history; the elastic twist itself with reading.model none), rad, one per prediction'),
+          'history; the elastic twist itself with reading.model none), rad, one per '
+          'prediction; NaN: no predicted reading for that prediction (the history failed: '
+          'the reason is in /diagnostics, and the history relaxed itself at that elastic '
+          'twist)'),
     Topic(MODEL_CENTERLINE, 'nav_msgs/msg/Path', 'model -> user', 'PREDICTION_QOS',
           f'predicted centerline, base to tip, poses in {DEFAULT_FRAME_ID!r}, m'),
     Topic(MODEL_FRAMES, 'geometry_msgs/msg/PoseArray', 'model -> user', 'PREDICTION_QOS',

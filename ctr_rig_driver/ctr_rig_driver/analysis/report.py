@@ -156,6 +156,11 @@ def headline(summary: dict) -> str:
     if pred.get('rms_deg') is not None:
         lines.append(f'reading prediction (reading - predicted reading): RMS {pred["rms_deg"]:.2f} '
                      f'deg, largest {pred["max_abs_deg"]:.2f} deg over {pred["samples"]} steps')
+        if pred.get('steps_without_a_prediction'):
+            lines.append(f'reading prediction: {pred["steps_without_a_prediction"]} steps with no '
+                         f'predicted reading (NaN on {contract.MODEL_DISK_READING} where the '
+                         "model node's reading history failed, see its log, or no prediction "
+                         'paired with the step)')
     else:
         lines.append(f'reading prediction: none (no {contract.MODEL_DISK_READING} in the bag)')
     cal = summary.get('calibration')
