@@ -26,7 +26,7 @@ from ctr_rig_driver.experiment.protocol import MINOR_LOOP_TURNS, Protocol
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, sweep_readings
 
-from conftest import CONFIG
+from conftest import CONFIG, scaled
 import reading_runs
 
 PNG = b'\x89PNG\r\n\x1a\n'
@@ -105,6 +105,29 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
     assert set(lost) == set(counts) and lost.pop(contract.DIAGNOSTICS) in (0, None)  # several publishers
     assert set(lost.values()) == {0}, lost
     assert record['unsettled_steps'] == []
+
+
+def test_a_publisher_the_recorder_never_matches_stops_the_run_naming_its_topic(
+        start_process, ros_client, tmp_path):
+    """Before the first command the runner waits until the recorder has matched every
+    publisher of what the run needs (the recorder's own count, ~/matched). A second
+    publisher of another type on the rig's disk reading can never be matched (the recorder
+    subscribes with one type): the run stops before its first command, naming the topic."""
+    from std_msgs.msg import String
+
+    ros_client.node.create_publisher(String, contract.RIG_DISK_READING, 10)
+    timeout = scaled(4.0)
+    out = tmp_path / 'run'
+    proc = run_experiment(start_process, '--step', '90', '--repetitions', '1', '--output',
+                          str(out), '--startup-timeout', f'{timeout:g}')
+    assert proc.proc.returncode == 1, proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if 'did not match' in line]
+    assert lines == [
+        f'experiment: the recorder did not match every publisher of {contract.RIG_DISK_READING} '
+        f"(1 of 2 matched) within {timeout:g} s (see ctr_recorder's log): their messages would "
+        'be missing from the bag'], proc.stderr
+    assert 'Traceback' not in proc.stderr
+    assert bagio.topic_counts(out / 'bag').get(contract.ROTATION_COMMAND, 0) == 0   # no command
 
 
 def test_perturbed_rig_loop_width_and_calibration(start_process, tmp_path):

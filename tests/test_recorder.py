@@ -187,6 +187,27 @@ def test_several_topics_and_sigterm(start_process, ros_client, tmp_path):
     assert math.isclose(paths[3].poses[4].pose.position.z, 30.04)
 
 
+def test_the_recorder_says_how_many_publishers_it_has_matched(start_process, ros_client, tmp_path):
+    from std_srvs.srv import Trigger
+
+    recorder = start_recorder(start_process, tmp_path / 'bag')
+    first = ros_client.node.create_publisher(Float64, '/ctr/value', QOS)
+    wait_subscribed(ros_client, first, recorder)
+    ros_client.node.create_publisher(Float64, '/ctr/value', QOS)
+    client = ros_client.node.create_client(Trigger, '/ctr_recorder/matched')
+    assert ros_client.wait_for(client.service_is_ready)
+    answers = []
+
+    def matched_both() -> bool:
+        future = client.call_async(Trigger.Request())
+        assert ros_client.wait_for(future.done), 'the recorder did not answer'
+        answers.append(future.result())
+        return json.loads(answers[-1].message) == {'/ctr/value': 2}
+    assert ros_client.wait_for(matched_both), answers[-1]
+    assert answers[-1].success
+    assert recorder.stop() == 0
+
+
 def test_regex_selects_topics(start_process, ros_client, tmp_path):
     out = tmp_path / 'bag'
     recorder = start_recorder(start_process, out, topic_regex='^/ctr/keep')

@@ -50,7 +50,7 @@ from ..rig import DEGREE
 from .errors import Interrupted, SystemFault, UsageError
 from .manual_session import POLL_S, LineReader, ManualSession, Reading, Refused, Stop
 from .processes import bring_up
-from .rig_link import RigLink
+from .rig_link import RigLink, unmatched_line
 from .run import ExperimentRun
 
 __all__ = ['ManualRig', 'ManualRun', 'check_options']
@@ -184,6 +184,13 @@ class ManualRun(ExperimentRun):
         if not self.wait(ready, timeout):
             raise SystemFault(f'the system did not come up within {timeout:g} s (waiting for '
                               f'{", ".join(missing) or "DDS to match the publishers"})')
+        # and the recorder has matched every publisher of what it records (the model
+        # node's too), as it counts them itself
+        recorded = [row.name for row in contract.TOPICS
+                    if contract.RECORDER_NODE in link.subscribers(row.name)]
+        unmatched = link.recorder_unmatched(recorded, self.wait, timeout)
+        if unmatched:
+            raise SystemFault(unmatched_line(unmatched, timeout))
 
     def reach_translation(self) -> None:
         """Command the protocol's translation (the person sets it before the first step)."""

@@ -1,11 +1,14 @@
 """The runner's link to the rig: a node in the runner's process that commands the rig
 exactly as ``ros2 topic pub`` does, watches its joint states and disk readings (and the
 model's joint states), and calls the reset services of the rig (``~/reset``) and of the
-model node (``~/reset_history``).
+model node (``~/reset_history``), and asks the recorder what it has matched
+(``~/matched``).
 """
 from __future__ import annotations
 
+import json
 import math
+import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -19,12 +22,22 @@ from ctr_msgs_py.node import wait_acknowledged
 
 from ..rig import ROTATION_TOLERANCE, TRANSLATION_TOLERANCE, at_rest, on_target
 
-__all__ = ['RigLink', 'RIG_RESET', 'MODEL_RESET_HISTORY']
+__all__ = ['RigLink', 'RIG_RESET', 'MODEL_RESET_HISTORY', 'RECORDER_MATCHED', 'unmatched_line']
 
 RIG_RESET = f'/{contract.RIG_NODE}/reset'
 """The rig driver's reset: rotation 0 at once, translation kept, hysteresis relaxed."""
 MODEL_RESET_HISTORY = f'/{contract.MODEL_NODE}/reset_history'
 """The model node's reset of its reading history, relaxed at its current input."""
+RECORDER_MATCHED = f'/{contract.RECORDER_NODE}/matched'
+"""The recorder's ``{topic: publishers matched}`` (JSON in a Trigger's message)."""
+
+
+def unmatched_line(unmatched: dict[str, tuple[int, int]], timeout: float) -> str:
+    """One line naming the topics whose publishers the recorder has not all matched."""
+    listing = ', '.join(f'{topic} ({matched} of {publishers} matched)'
+                        for topic, (matched, publishers) in unmatched.items())
+    return (f'the recorder did not match every publisher of {listing} within {timeout:g} s '
+            f"(see {contract.RECORDER_NODE}'s log): their messages would be missing from the bag")
 
 
 class RigLink:
@@ -52,7 +65,7 @@ class RigLink:
         self.node.create_subscription(JointState, contract.MODEL_JOINT_STATES, self._on_model,
                                       contract.PREDICTION_QOS)
         self._services = {name: self.node.create_client(Trigger, name)
-                          for name in (RIG_RESET, MODEL_RESET_HISTORY)}
+                          for name in (RIG_RESET, MODEL_RESET_HISTORY, RECORDER_MATCHED)}
         self.model_rotation = math.nan   # the input of the model's latest prediction, rad
         self.model_translation = math.nan  # m
         self.model_count = 0             # the model's joint states received
@@ -182,6 +195,31 @@ class RigLink:
             return False, f'{service} did not answer'
         result = future.result()
         return bool(result.success), str(result.message)
+
+    def recorder_unmatched(self, topics, wait, timeout: float) -> dict[str, tuple[int, int]]:
+        """Ask the recorder (``~/matched``) until its subscription to each of ``topics`` has
+        matched every publisher the graph shows there, at most ``timeout`` s; returns
+        ``{topic: (matched, publishers)}`` of the topics where it has not. ``wait`` as for
+        :meth:`call_trigger`.
+        """
+        deadline = time.monotonic() + timeout
+        unmatched: dict[str, tuple[int, int]] = {}
+        while True:
+            left = max(deadline - time.monotonic(), 0.1)
+            answer = self.call_trigger(RECORDER_MATCHED, wait, left)
+            try:
+                counts = json.loads(answer[1]) if answer and answer[0] else {}
+            except ValueError:
+                counts = {}
+            unmatched = {}
+            for topic in topics:
+                publishers = len(self.node.get_publishers_info_by_topic(topic))
+                matched = int(counts.get(topic, 0)) if isinstance(counts, dict) else 0
+                if matched < publishers:
+                    unmatched[topic] = (matched, publishers)
+            if not unmatched or time.monotonic() >= deadline:
+                return unmatched
+            wait(lambda: False, 0.05)
 
     def matched(self) -> tuple[int, int]:
         """Subscriptions matched with the (rotation, translation) command publishers: a

@@ -46,7 +46,7 @@ from .progress import Progress
 from .protocol import Protocol
 from .record import RunRecord
 from .resets import HistoryResets
-from .rig_link import RigLink
+from .rig_link import RigLink, unmatched_line
 
 __all__ = ['StepOutcome', 'ExperimentRun', 'FAST_PLANT',
            'DEFAULT_PUBLISH_RATE']
@@ -171,10 +171,16 @@ class ExperimentRun(HistoryResets):
             if any(t in required for t in missing):
                 raise SystemFault(text)
             warnings.append(text + f" (see {contract.RECORDER_NODE}'s log); recording the rest")
-        # the recorder's subscriptions are in the graph; give discovery two rig samples to
-        # match them with the publishers before the first command
-        mark = link.seq
-        self.wait(lambda: sum(1 for j in link.joints if j[0] > mark) >= 2, 2.0)
+        # the recorder's subscriptions are in the graph; before the first command, DDS must
+        # have matched them with every publisher (volatile: what is sent before is not
+        # delivered to the recorder), as the recorder itself counts them
+        recorded = [t for t in wanted if contract.RECORDER_NODE in link.subscribers(t)]
+        unmatched = link.recorder_unmatched(recorded, self.wait, timeout)
+        if unmatched:
+            needed = {t: n for t, n in unmatched.items() if t in required}
+            if needed:
+                raise SystemFault(unmatched_line(needed, timeout))
+            warnings.append(unmatched_line(unmatched, timeout) + '; recording the rest')
         return warnings
 
     def reach_translation(self) -> None:

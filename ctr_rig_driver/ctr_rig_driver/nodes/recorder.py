@@ -28,6 +28,11 @@ append, not a trip through the executor, and the history (``qos_depth``) only ha
 the longest time a message waits to be taken. Batching, not a writer thread: a thread
 shares the GIL, and the cost was in the taking, not in the writing.
 
+Service ``~/matched`` (std_srvs/Trigger): the message is ``{topic: publishers matched}`` as
+JSON, for every recorded topic (its subscription's matched publisher count), so a runner
+can wait until the recorder has matched every publisher before it sends a first command
+(what a volatile publisher sends before it matched a subscriber never reaches it).
+
 Stopping: SIGINT and SIGTERM stop discovery, drain what has already arrived (until no
 message came for ``drain_quiet`` s, at most ``drain_timeout`` s), close the bag (MCAP
 summary and ``metadata.yaml``), print one summary line to stdout and exit 0; a second
@@ -59,6 +64,7 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import get_typestore, Stores
+from std_srvs.srv import Trigger
 
 from ctr_msgs_py import contract
 from ctr_msgs_py.node import StopRequest, declare_parameters, run_node
@@ -177,6 +183,7 @@ class Recorder(Node):
         self._next_flush = 0.0
         self._took = False
         self.config = RecorderConfig.from_values(declare_parameters(self, PARAMETERS))
+        self.create_service(Trigger, '~/matched', self._on_matched)
         self.start()
 
     # -- life cycle ---------------------------------------------------------------------
@@ -323,6 +330,21 @@ class Recorder(Node):
             self.get_logger().warning(
                 'this rosbags version has no McapWriter.close_chunk(); data reaches the file '
                 'only in 1 MiB chunks (a SIGKILL loses up to 1 MiB)')
+
+    def matched(self) -> dict[str, int]:
+        """``{topic: publishers matched}`` of every recorded topic."""
+        counts = {}
+        for topic, recorded in sorted(self.recorded.items()):
+            try:
+                counts[topic] = recorded.subscription.get_publisher_count()
+            except Exception:   # destroyed while shutting down
+                counts[topic] = 0
+        return counts
+
+    def _on_matched(self, request, response):
+        response.success = True
+        response.message = json.dumps(self.matched(), sort_keys=True)
+        return response
 
     def _log_status(self) -> None:
         self.get_logger().info(f'status: {self.summary()}')
