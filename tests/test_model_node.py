@@ -23,6 +23,7 @@ from std_msgs.msg import Float64
 
 from conftest import CONFIG, ROOT, NodeProcess, wait_for
 from ctr_model import tube_parameters
+from ctr_model.command_intake import SEQUENCE_UNSUPPORTED, Overwrites
 from ctr_model.model_node import startup_check
 from ctr_model.mechanics import solve
 from ctr_model.params import load_tube_set, tube_parameter_names
@@ -362,6 +363,11 @@ def test_bad_inputs_are_rejected_counted_and_harmless(model_node):
 
 def test_flood_latest_wins_and_stays_responsive(model_node):
     m = model_node()
+    # a first command answered before the flood: the node has the publisher's numbers from
+    # its message 1 (what DDS overwrote before a first take could not be counted)
+    m.mark()
+    first = m.send_joint_state(contract.JOINT_NAMES, (0.0, -0.05))
+    m.wait_prediction(0.0, -0.05, first)
     m.mark()
     n = 2000
     last = None
@@ -375,15 +381,58 @@ def test_flood_latest_wins_and_stays_responsive(model_node):
     js, path, frames = m.wait_prediction(rotation, translation, stamp, timeout=20.0)
     assert_matches(solve(TUBES, rotation, translation), path, frames)
     # Latest wins: far fewer predictions than commands, and none after the last command's.
-    predicted = len(m.joints) - m._mark['joints']
-    assert predicted < n
-    # Still responsive.
+    flood = [(j.header.stamp.sec, j.header.stamp.nanosec) for j in m.joints[m._mark['joints']:]]
+    assert len(flood) < n and flood[-1] == stamp
+    # Still responsive, no backlog: the next command is answered by the very next
+    # prediction the node publishes (a latency of one prediction, nothing queued before it)
     m.mark()
     stamp = m.send_joint_state(contract.JOINT_NAMES, (0.25, 0.0))
     m.wait_prediction(0.25, 0.0, stamp, timeout=5.0)
-    values = m.wait_status(lambda v: int(v.get('commands_accepted', 0)) > 1)
-    assert int(values['commands_accepted']) <= n + 1   # DDS may overwrite a few in a burst
+    after = [(j.header.stamp.sec, j.header.stamp.nanosec) for j in m.joints[m._mark['joints']:]]
+    assert after[0] == stamp, after
+    # The node's account adds up: every command sent was accepted, rejected or overwritten
+    # by DDS in the subscription's history before the node took it; every accepted one was
+    # predicted or superseded (and one prediction is the start's).
+    sent = 1 + n + 1
+    values = m.wait_status(lambda v: v.get('rotation') == repr(0.25))
+    accepted, superseded = int(values['commands_accepted']), int(values['commands_superseded'])
+    overwritten = int(values['commands_overwritten'])
     assert values['commands_rejected'] == '0'
+    assert accepted + overwritten == sent, values
+    assert int(values['predictions_published']) == accepted - superseded + 1, values  # + start
+    assert superseded > 0
+    print(f'flood of {n}: {accepted} accepted ({superseded} superseded), {overwritten} '
+          f'overwritten by DDS, {len(flood)} predictions')
+
+
+def test_the_intakes_count_of_overwritten_commands_follows_the_sequence_numbers():
+    a, b = (1,) * 16, (2,) * 16
+    graph = [a]
+    count = Overwrites(lambda: graph, depth=10)
+    for seq in (1, 2, 3):
+        count.on_message(seq)
+    count.on_batch(3)
+    count.on_message(9)            # 5 overwritten by DDS while the node solved
+    assert count.value == 5
+    graph = [b]                    # a restarted publisher, matched late: a new count
+    count.on_message(4)
+    count.on_message(5)
+    assert count.value == 5
+    graph = []                     # a jump no publisher in the graph accounts for
+    count.on_message(20)
+    assert count.value is None and 'no publisher in the graph accounts for' in count.unknown
+    several = Overwrites(lambda: [a, b])
+    several.on_message(1)
+    several.on_message(1)
+    assert several.value is None and several.unknown.startswith('several publishers')
+    sentinel = Overwrites(lambda: [a])
+    sentinel.on_message(SEQUENCE_UNSUPPORTED)
+    assert sentinel.value is None
+    late = Overwrites(lambda: [a], depth=10)   # a first take that found the history full
+    for seq in range(30, 40):
+        late.on_message(seq)
+    late.on_batch(10)
+    assert late.value is None and late.unknown.startswith('the first take')
 
 
 # --- process behaviour ----------------------------------------------------------------------

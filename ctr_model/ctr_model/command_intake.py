@@ -16,14 +16,23 @@ falls back to the executor alone (one command per wait).
 
 :class:`PendingPrediction` is the one prediction waiting to be made: the newest joint
 values, the stamp to give it, and whether a newer command may supersede it.
+
+:class:`Overwrites` counts the commands DDS overwrote in a subscription's keep-last
+history before the intake took them (they never reach the node), from the publishers'
+publication sequence numbers, so the node's account adds up: every command sent is
+accepted, rejected or overwritten.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ['CommandIntake', 'PendingPrediction']
+__all__ = ['CommandIntake', 'PendingPrediction', 'Overwrites', 'SEQUENCE_UNSUPPORTED']
+
+SEQUENCE_UNSUPPORTED = 2**64 - 1
+"""rmw's ``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED``: a publication not numbered."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +49,69 @@ class PendingPrediction:
     from_command: bool = True
 
 
+@dataclass
+class Overwrites:
+    """Commands overwritten in one subscription's history before they were taken.
+
+    A jump in the publication sequence numbers (1, 2, 3, ... per publisher) while the graph
+    shows only the publisher being counted (its GID) is that many overwritten; a GID the
+    topic never showed is a new writer (a restarted node), a new count. Anything else (no
+    publisher in the graph, several, only one seen before that is not the one counted, a
+    number going back, a message without a number) cannot be attributed: the count is
+    unknown from then on (:attr:`value` None, :attr:`unknown` says why), never 0. So is a
+    publisher's first take that found the history full (``depth`` waiting) and did not
+    begin at its message 1: what came before it may have been overwritten, uncounted.
+    ``publishers()`` gives the topic's publisher GIDs now; it is asked at the first message
+    and at a jump only.
+    """
+
+    publishers: Callable[[], Iterable]
+    depth: int = 10
+    count: int = 0
+    unknown: str | None = None
+    _last: int | None = None
+    _counted: tuple | None = None
+    _seen: set = field(default_factory=set)
+    _fresh: bool = False         # this batch holds a publisher's first message, not its 1st
+
+    def on_message(self, sequence: int | None) -> None:
+        if self.unknown is not None:
+            return
+        if sequence is None or sequence == SEQUENCE_UNSUPPORTED:
+            self.unknown = 'a command without a publication sequence number'
+            return
+        last, self._last = self._last, sequence
+        if last is not None and sequence == last + 1:
+            return
+        now = {tuple(gid) for gid in self.publishers()}
+        new = now - self._seen
+        self._seen |= now
+        if last is None:
+            self._counted = next(iter(now)) if len(now) == 1 else None
+            self._fresh = sequence > 1
+        elif len(now) > 1:
+            self.unknown = 'several publishers (interleaved sequence numbers)'
+        elif new:
+            (self._counted,) = now      # a new writer: a new count
+            self._fresh = sequence > 1
+        elif self._counted not in now or sequence <= last:
+            self.unknown = (f'publication sequence number {sequence} after {last} that no '
+                            'publisher in the graph accounts for')
+        else:
+            self.count += sequence - last - 1
+
+    def on_batch(self, taken: int) -> None:
+        """One take of ``taken`` messages from the subscription."""
+        if self._fresh and taken >= self.depth and self.unknown is None:
+            self.unknown = ('the first take from a publisher found the history full: what '
+                            'came before it may have been overwritten')
+        self._fresh = False
+
+    @property
+    def value(self) -> int | None:
+        return None if self.unknown is not None else self.count
+
+
 class CommandIntake:
     """Runs the callbacks of every message already queued on ``subscriptions``.
 
@@ -54,6 +126,29 @@ class CommandIntake:
         self.node = node
         self._wait_set = None
         self._counts: tuple = ()
+        self.overwrites = [Overwrites(self._gids(sub.topic_name), _depth(sub))
+                           for sub in self.subscriptions]
+
+    def _gids(self, topic: str):
+        def gids():
+            if self.node is None:
+                return []
+            try:
+                return [info.endpoint_gid for info in self.node.get_publishers_info_by_topic(topic)]
+            except Exception:   # the graph is gone (shutting down): nothing to attribute to
+                return []
+        return gids
+
+    def overwritten(self) -> tuple[int | None, str | None]:
+        """Commands DDS overwrote before they were taken, over every subscription (None when
+        that cannot be known), and why it cannot be (None when it can).
+        """
+        if not self.available:
+            return None, 'the commands are taken by the executor'
+        for overwrites in self.overwrites:
+            if overwrites.unknown is not None:
+                return None, overwrites.unknown
+        return sum(o.count for o in self.overwrites), None
 
     def wait(self, timeout: float) -> bool:
         """Sleep until a command, a service request or a timer of ``node`` is ready, or
@@ -94,7 +189,8 @@ class CommandIntake:
         count = 0
         if not self.available:
             return count
-        for sub in self.subscriptions:
+        for sub, overwrites in zip(self.subscriptions, self.overwrites):
+            taken_here = 0
             for _ in range(self.per_subscription):
                 try:
                     with sub.handle:
@@ -107,5 +203,17 @@ class CommandIntake:
                 if taken is None:
                     break
                 count += 1
+                taken_here += 1
+                info = taken[1] if len(taken) > 1 and isinstance(taken[1], dict) else {}
+                overwrites.on_message(info.get('publication_sequence_number'))
                 sub.callback(taken[0])
+            if taken_here:
+                overwrites.on_batch(taken_here)
         return count
+
+
+def _depth(subscription) -> int:
+    try:
+        return int(subscription.qos_profile.depth) or 10
+    except Exception:
+        return 10

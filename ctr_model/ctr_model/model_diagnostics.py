@@ -9,7 +9,7 @@ reading model's state.
 from __future__ import annotations
 
 __all__ = ['level', 'solution_values', 'reading_values', 'rejection_values',
-           'history_failure_values']
+           'history_failure_values', 'overwritten_values']
 
 
 def level(solution, solve_failures: int, rejected: int, history_failures: int = 0,
@@ -70,6 +70,15 @@ def reading_values(models, history, resets: int) -> dict:
         'reading_failures': models.failures,
     })
     return values
+
+
+def overwritten_values(count: int | None, unknown: str | None) -> dict:
+    """Commands DDS overwrote in the subscriptions' histories before the node took them:
+    every command sent is accepted, rejected or overwritten.
+    """
+    if count is None:
+        return {'commands_overwritten': 'unknown', 'commands_overwritten_unknown': unknown}
+    return {'commands_overwritten': count}
 
 
 def history_failure_values(failures: int, last: str, self_resets: int,

@@ -544,6 +544,7 @@ class ModelNode(Node):
             'commands_accepted': self._accepted,
             'commands_superseded': self._superseded,
             'commands_rejected': self._rejected.total,
+            **model_diagnostics.overwritten_values(*self._intake.overwritten()),
             'predictions_published': self._published,
             'solve_failures': self._solve_failures,
             **self._markers.values(),
