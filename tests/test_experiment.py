@@ -176,8 +176,6 @@ def test_minor_loops_predicted_by_a_calibrated_model(start_process, tmp_path):
     assert summary['protocol']['turning_points_deg'] == pytest.approx(list(MINOR_LOOP_TURNS))
     assert summary['protocol']['legs'] == len(MINOR_LOOP_TURNS) - 1
     assert summary['model_error']['all_steps']['rms_deg'] > 5.0       # the elastic twist
-    if not hasattr(contract, 'MODEL_DISK_READING'):
-        pytest.skip('the model node of this tree publishes no /ctr/model/disk_reading')
     prediction = summary['reading_prediction']
     assert prediction['samples'] >= 0.95 * len(steps)
     assert prediction['rms_deg'] <= 0.5 and prediction['max_abs_deg'] <= 2.0, prediction

@@ -61,8 +61,6 @@ def test_a_restarted_model_node_gets_its_history_back(start_process, ros_client,
     with open(out / 'twist.csv') as f:
         rows = list(csv.DictReader(f))
     assert [rows[at[0] + k]['settled'] for k in range(2)] == ['1', '1']
-    if not hasattr(contract, 'MODEL_DISK_READING'):
-        pytest.skip('the model node of this tree publishes no /ctr/model/disk_reading')
     assert rebuild['model'] is not None                      # ~/reset_history answered
     prediction = summary['reading_prediction']
     # the restarted node predicts as if it had never stopped

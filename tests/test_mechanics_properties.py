@@ -45,29 +45,43 @@ def _one_line(err: Exception) -> bool:
     return '\n' not in text and ': ' in text and len(text) < 300
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(pair=tube_pair(), rotation=st.floats(-20.0, 20.0), fraction=st.floats(0.0, 1.0))
-def test_plausible_tubes_give_finite_predictions(pair, rotation, fraction):
-    outer, inner = pair
-    try:
-        tubes = TubeSet(Tube(**outer), Tube(**inner), (-0.05, 0.05))
-    except TubeError as err:
-        assert _one_line(err)
-        return
-    translation = -0.05 + 0.1 * fraction
-    try:
-        sol = solve(tubes, rotation, translation, samples=21)
-    except TubeError as err:
-        assert _one_line(err)
-        return
-    assert math.isfinite(sol.distal_twist)
-    assert np.all(np.isfinite(sol.positions)) and np.all(np.isfinite(sol.quaternions))
-    assert np.all(np.isfinite(sol.twist_profile))
-    assert len(sol.equilibria) >= 1 and 0 <= sol.branch < len(sol.equilibria)
-    assert any(abs(e.distal_twist - sol.distal_twist) < 1e-9 for e in sol.equilibria)
-    # The centerline is as long as the robot.
-    arc = np.sum(np.linalg.norm(np.diff(sol.positions, axis=0), axis=1))
-    assert arc <= sol.s[-1] * (1 + 1e-9)
+PLAUSIBLE_EXAMPLES = 150
+PLAUSIBLE_VALID_AT_LEAST = 50   # valid draws checked of the 150 (derandomized: 88 today)
+
+
+def test_plausible_tubes_give_finite_predictions():
+    """A tube set the TubeSet accepts, a finite rotation and a translation within its limits
+    are a valid input: solve must answer it, finite, and never raise. Only the TubeSet may
+    refuse a draw (decided before any solve), with one clear line; the test counts the
+    valid draws it checked, so a solve that always raised, or a strategy that never built a
+    valid set, fails."""
+    checked = []
+
+    @settings(max_examples=PLAUSIBLE_EXAMPLES, deadline=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(pair=tube_pair(), rotation=st.floats(-20.0, 20.0), fraction=st.floats(0.0, 1.0))
+    def check(pair, rotation, fraction):
+        outer, inner = pair
+        try:
+            tubes = TubeSet(Tube(**outer), Tube(**inner), (-0.05, 0.05))
+        except TubeError as err:    # truly invalid tubes: refused before any solve
+            assert _one_line(err)
+            return
+        translation = -0.05 + 0.1 * fraction
+        sol = solve(tubes, rotation, translation, samples=21)   # valid: must not raise
+        assert math.isfinite(sol.distal_twist)
+        assert np.all(np.isfinite(sol.positions)) and np.all(np.isfinite(sol.quaternions))
+        assert np.all(np.isfinite(sol.twist_profile))
+        assert len(sol.equilibria) >= 1 and 0 <= sol.branch < len(sol.equilibria)
+        assert any(abs(e.distal_twist - sol.distal_twist) < 1e-9 for e in sol.equilibria)
+        # The centerline is as long as the robot.
+        arc = np.sum(np.linalg.norm(np.diff(sol.positions, axis=0), axis=1))
+        assert arc <= sol.s[-1] * (1 + 1e-9)
+        checked.append(1)
+
+    check()
+    assert len(checked) >= PLAUSIBLE_VALID_AT_LEAST, f'{len(checked)} valid draws checked'
+    print(f'{len(checked)} valid draws of {PLAUSIBLE_EXAMPLES} checked')
 
 
 @settings(max_examples=200, deadline=None)
@@ -83,20 +97,27 @@ def test_wild_tube_values_are_refused_with_a_reason(values):
     assert t.bending_stiffness > 0 and t.torsional_stiffness > 0
 
 
-@settings(max_examples=40, deadline=None)
-@given(pair=tube_pair(), start=st.floats(-7.0, 7.0))
-def test_sweeps_are_finite_and_agree_with_solve(pair, start):
-    outer, inner = pair
-    try:
-        tubes = TubeSet(Tube(**outer), Tube(**inner), (-0.05, 0.05))
-    except TubeError:
-        return
-    inputs = start + np.linspace(0.0, 2 * math.pi, 37)
-    sw = sweep(tubes, inputs)
-    assert np.all(np.isfinite(sw.distal_twist))
-    assert np.all(sw.n_equilibria >= 1)
-    if sw.n_equilibria.max() == 1:
-        assert abs(sw.distal_twist[-1] - solve(tubes, inputs[-1], samples=0).distal_twist) < 1e-9
+def test_sweeps_are_finite_and_agree_with_solve():
+    checked = []
+
+    @settings(max_examples=40, deadline=None)
+    @given(pair=tube_pair(), start=st.floats(-7.0, 7.0))
+    def check(pair, start):
+        outer, inner = pair
+        try:
+            tubes = TubeSet(Tube(**outer), Tube(**inner), (-0.05, 0.05))
+        except TubeError:           # truly invalid tubes: refused before any sweep
+            return
+        inputs = start + np.linspace(0.0, 2 * math.pi, 37)
+        sw = sweep(tubes, inputs)
+        assert np.all(np.isfinite(sw.distal_twist))
+        assert np.all(sw.n_equilibria >= 1)
+        if sw.n_equilibria.max() == 1:
+            assert abs(sw.distal_twist[-1] - solve(tubes, inputs[-1], samples=0).distal_twist) < 1e-9
+        checked.append(1)
+
+    check()
+    assert len(checked) >= 12, f'{len(checked)} valid draws of 40 checked'
 
 
 def test_the_generator_reaches_solves():

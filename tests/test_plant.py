@@ -1,8 +1,8 @@
 """The simulated rig (ctr_rig_driver.sim): actuators, scales, hysteresis, friction noise.
 
 A smooth stand-in twist model (monotone, odd about 180 degrees) is injected so these tests
-do not depend on the mechanics core; one test checks the default (core) model when the
-core is importable.
+do not depend on the mechanics core; the tests of the default (core) model and of moment
+friction use the core.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from ctr_model.params import default_params_file
-from ctr_rig_driver.rig import DEGREE, quantize
+from ctr_rig_driver.rig import DEGREE, REST_SPEED, at_rest, quantize
 from ctr_rig_driver.sim.actuators import BallScrew, Indexer
 from ctr_rig_driver.sim.hysteresis import MomentFriction, PrandtlIshlinskii, StickSlip
 from ctr_rig_driver.sim.parameters import PlantParameters
@@ -30,14 +30,6 @@ def plant(**changes) -> RigPlant:
 
 
 SWEEP = up_down_sweep()  # 0 -> 360 -> 0 degrees in 1 degree steps
-
-
-def core_available() -> bool:
-    try:
-        from ctr_model.mechanics import solve  # noqa: F401
-    except Exception:
-        return False
-    return True
 
 
 # --------------------------------------------------------------------------- actuators and scales
@@ -66,8 +58,14 @@ def test_one_degree_step_settles_well_under_50_ms():
         t += 1e-3
         assert rig.reading().rotation_moving or rig.settled
     assert t < 0.015
-    assert rig.reading().rotation == DEGREE and not rig.reading().moving
-    assert rig.reading().rotation_velocity == pytest.approx(0.0, abs=2.0)
+    arrived = rig.reading()
+    assert arrived.rotation == DEGREE and not arrived.moving
+    # the step that arrived reports its mean speed (the rate at most), not yet rest ...
+    assert 0.0 < arrived.rotation_velocity <= 2.0 and not at_rest(arrived.rotation_velocity)
+    # ... the next one is at rest as the settle rule means it: at most REST_SPEED, exactly 0
+    rest = rig.step(1e-3)
+    assert rest.rotation_velocity == 0.0 <= REST_SPEED and at_rest(rest.rotation_velocity)
+    assert rest.rotation == DEGREE and rig.settled
 
 
 def test_velocity_is_the_mean_speed_of_the_step():
@@ -274,7 +272,6 @@ def test_quantize():
 
 # --------------------------------------------------------------------------- the default (core) model
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_default_model_is_the_mechanics_core():
     rig = RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0, disk_resolution=0.0))
     readings = sweep_readings(rig, np.radians([45.0, 90.0, 170.0, 180.0]), dt=0.05)
@@ -286,7 +283,6 @@ def test_default_model_is_the_mechanics_core():
     assert sweep_readings(softer, [math.radians(90.0)], dt=0.05)[0] < readings[1]
 
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_default_loop_width_with_the_mechanics_core():
     readings = sweep_readings(RigPlant(), SWEEP, dt=0.05)
     assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
@@ -299,7 +295,6 @@ def test_default_loop_width_with_the_mechanics_core():
     assert loop_width(SWEEP, off) == 0.0
 
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_default_tubes_come_from_the_parameter_file():
     from ctr_model.params import load_tube_set
 
@@ -322,7 +317,6 @@ def moment_rig(**changes) -> RigPlant:
                                     **changes))
 
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_moment_friction_gives_the_papers_loop_widest_where_the_tubes_fight():
     readings = sweep_readings(moment_rig(), SWEEP)
     assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
@@ -338,7 +332,6 @@ def test_moment_friction_gives_the_papers_loop_widest_where_the_tubes_fight():
     assert np.degrees(pi[361:][::-1] - pi[:360])[90] == pytest.approx(13.0, abs=1e-9)
 
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_moment_friction_is_rate_independent():
     reference = sweep_readings(RigPlant(PlantParameters(hysteresis_model='moment_friction')),
                                SWEEP, dt=1e-3)
@@ -347,7 +340,6 @@ def test_moment_friction_is_rate_independent():
     assert sweep_readings(slow, SWEEP, dt=0.037).tolist() == reference.tolist()
 
 
-@pytest.mark.skipif(not core_available(), reason='ctr_model.mechanics.solve not importable yet')
 def test_friction_shape_agrees_with_the_reading_models_contact_written_apart():
     """The plant's shape (moment times compliance, integrated here by Runge-Kutta) and the
     core reading model's moment_compliance scaling (transfer matrices on the closed form)

@@ -120,6 +120,10 @@ def calibrated(tmp_path_factory):
             for kind in ('prandtl_ishlinskii', 'moment_friction')}
 
 
+FF_MAX_DEG = 1.3      # README: 1.2 deg (measured 1.18 deg; moment friction 0.95 deg)
+FF_MEDIAN_DEG = 0.5   # README: 0.4 deg (measured 0.40 deg; moment friction 0.32 deg)
+
+
 @pytest.mark.parametrize('mechanism', ['prandtl_ishlinskii', 'moment_friction'])
 def test_calibrated_feedforward_lands_on_every_target_without_feedback(calibrated, mechanism):
     """Targets anywhere in [10, 350] deg in a random order, the rig never reset, on a plant
@@ -137,10 +141,23 @@ def test_calibrated_feedforward_lands_on_every_target_without_feedback(calibrate
             if not feedback:
                 assert loop.state.iterations == 0
         results[feedback] = (np.degrees(errors), corrections)
+    # README: within 1.2 deg, median 0.4 deg (asserted with 0.1 deg of margin; the plant and
+    # the targets are seeded, so these are the same numbers on every machine)
     errors, _ = results[False]
-    assert errors.max() <= 2.0 and np.median(errors) <= 1.0
+    assert errors.max() <= FF_MAX_DEG and np.median(errors) <= FF_MEDIAN_DEG, errors.round(2)
+    # with feedback: every target within one division, median corrections 0
     errors, corrections = results[True]
-    assert errors.max() <= 1.0 + 1e-9 and np.median(corrections) <= 2
+    assert errors.max() <= 1.0 + 1e-9 and np.median(corrections) == 0, corrections
+    if mechanism == 'prandtl_ishlinskii':
+        # the elastic inverse instead (no reading model): 4.1-7.6 deg, median 6.6 deg
+        rig = RigPlant(PlantParameters(seed=3, rotation_rate=50.0, hysteresis_model=mechanism))
+        loop = TwistLoop(FeedForward(rig_tube_set()), feedback=False)
+        elastic = []
+        for target in targets:
+            close_loop(loop, rig, target)
+            elastic.append(abs(target - rig.reading().disk_reading))
+        elastic = np.degrees(elastic)
+        assert 6.0 <= np.median(elastic) <= 7.2 and elastic.max() <= 8.0, elastic.round(2)
 
 
 def test_calibrated_feedforward_follows_the_commands_it_sent(calibrated):
@@ -245,7 +262,8 @@ def test_controller_settles_the_rig_within_one_division(start_process, ros_clien
         assert v['iterations'] == '0' and v['feedback'] == 'False'
         ff_errors.append(abs(disk - target))
         assert (v['_level'] == 1) == (abs(disk - target) > DEG + 1e-9)
-    assert max(ff_errors) >= 4 * DEG and min(ff_errors) >= 2 * DEG
+    # README: the elastic model's feed-forward alone leaves 6-8 deg (measured 6 and 7 deg)
+    assert all(5.5 * DEG <= e <= 8.5 * DEG for e in ff_errors), np.degrees(ff_errors)
     print('feedback:', report, 'feed-forward errors (deg):', np.degrees(ff_errors).round(2))
 
 
@@ -340,7 +358,9 @@ def test_calibrated_controller_without_feedback_across_processes(start_process, 
         errors.append(abs(float(v['reading']) - target))
         assert abs(float(v['predicted']) - target) <= 0.7 * DEG
     errors = np.degrees(errors)
-    assert errors.max() <= 2.0 and np.median(errors) <= 1.0, errors.round(2)
+    # README: within 0.83 deg, median 0.37 deg (asserted 0.9 / 0.45 deg: seeded plant and
+    # targets, the same readings on every run)
+    assert errors.max() <= 0.9 and np.median(errors) <= 0.45, errors.round(2)
     print('calibrated feed-forward errors (deg):', errors.round(2))
     # a reading model that does not hold together is refused at runtime, the node unchanged
     request = SetParameters.Request(parameters=[
