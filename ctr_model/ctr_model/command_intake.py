@@ -128,6 +128,10 @@ class CommandIntake:
         self._counts: tuple = ()
         self.overwrites = [Overwrites(self._gids(sub.topic_name), _depth(sub))
                            for sub in self.subscriptions]
+        # every take, the intake's or the executor's, goes through the count: the callbacks
+        # take the message info too (two arguments: rclpy then hands it on)
+        for sub, overwrites in zip(self.subscriptions, self.overwrites):
+            sub.callback = _counting(sub.callback, overwrites)
 
     def _gids(self, topic: str):
         def gids():
@@ -204,12 +208,19 @@ class CommandIntake:
                     break
                 count += 1
                 taken_here += 1
-                info = taken[1] if len(taken) > 1 and isinstance(taken[1], dict) else {}
-                overwrites.on_message(info.get('publication_sequence_number'))
-                sub.callback(taken[0])
+                sub.callback(taken[0], taken[1] if len(taken) > 1 else None)
             if taken_here:
                 overwrites.on_batch(taken_here)
         return count
+
+
+def _counting(callback, overwrites: Overwrites):
+    """``callback(message)`` as a two-argument callback that counts the message first."""
+    def with_info(message, info):
+        sequence = info.get('publication_sequence_number') if isinstance(info, dict) else None
+        overwrites.on_message(sequence)
+        callback(message)
+    return with_info
 
 
 def _depth(subscription) -> int:
