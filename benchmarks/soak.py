@@ -25,7 +25,11 @@ Phases, each against real node processes over DDS:
    at least 1 s and WARM_PREDICTIONS predictions, enough to fill the core's caches of
    layouts and plans (256 each: random translations make a new layout almost every
    prediction, so a loaded machine that predicts slowly would otherwise count the caches
-   filling as growth). The flood runs its length after the warm-up.
+   filling as growth), and its account adds up: every command sent was accepted or
+   overwritten by DDS before the node took it (``commands_overwritten``; one command is
+   answered before the flood, so the node has the publisher's numbers from 1). The flood
+   runs its length after the warm-up; its row says the rate it reached, which a loaded
+   machine may hold below the 5 kHz asked.
    The long soak also bounds every age by ``--max-age`` (1 s); the short mode, which must
    hold on a loaded machine, does not bound speed.
 2. record: the recorder under 1 kHz on each of 3 topics (long 60 s, short 5 s). Held if
@@ -231,6 +235,7 @@ class Model:
                      'rot': node.create_publisher(Float64, contract.ROTATION_COMMAND, q),
                      'trans': node.create_publisher(Float64, contract.TRANSLATION_COMMAND, q)}
         self._stamp = 500_000
+        self.sent = 0            # commands published by ask()
 
     def values(self) -> dict:
         for array in reversed(self.diagnostics):
@@ -258,6 +263,7 @@ class Model:
             mark = len(self.joints)
             self.pubs['js'].publish(convert.encode_joint_state(
                 *stamp, contract.JOINT_NAMES, (rotation, translation)))
+            self.sent += 1
             end = min(deadline, time.monotonic() + retry)
             while time.monotonic() < end:
                 for js in self.joints[mark:]:
@@ -315,6 +321,7 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
     try:
         model.wait_ready(proc)
         pub = model.pubs['js']
+        model.ask(0.0, 0.0)      # the node takes this publisher's numbers from its message 1
         start = time.monotonic()
         sent = 0
         batch = 10
@@ -348,6 +355,11 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
         wait(lambda: model.values().get('rotation') == '0.4', 5.0, 'diagnostics')
         values = model.values()
         growth_mib = (rss_end - rss_warm) / 1024.0
+        total = sent + model.sent
+        overwritten = values.get('commands_overwritten')
+        adds_up = (overwritten is not None and overwritten.isdigit()
+                   and int(values.get('commands_accepted', -1)) + int(overwritten) == total)
+        achieved = sent / elapsed
         ages_sorted = sorted(ages)
         p99 = ages_sorted[int(0.99 * (len(ages_sorted) - 1))] if ages else math.inf
         worst = ages_sorted[-1] if ages else math.inf
@@ -357,18 +369,20 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
         early, late = _median(ages[:quarter]), _median(ages[-quarter:])
         no_backlog = late <= BACKLOG_FACTOR * early + BACKLOG_SLACK_S
         ok = (no_backlog and (max_age is None or worst <= max_age)
-              and growth_mib <= rss_slack_mib
+              and growth_mib <= rss_slack_mib and adds_up
               and values.get('commands_rejected') == '0' and values.get('solve_failures') == '0')
         exact = solve(TUBES, 0.4, -0.02)
         twist_ok = abs(float(values['distal_twist']) - exact.distal_twist) <= TOL
         return dict(
             phase='flood', ok=bool(ok and twist_ok),
-            load=f'{rate / 1000:g} kHz x {seconds:g} s model node',
+            load=f'{achieved / 1000:.1f} kHz x {elapsed:.0f} s model node',
             faults='-', bad='-', lost='-',
             details=dict(commands=sent, seconds=round(elapsed, 1),
-                         rate_hz=round(sent / elapsed), predictions=len(ages),
+                         rate_hz=round(achieved), asked_rate_hz=round(rate),
+                         predictions=len(ages), commands_sent=total,
                          accepted=values.get('commands_accepted'),
                          superseded=values.get('commands_superseded'),
+                         overwritten=overwritten, account_adds_up=adds_up,
                          age_p99_ms=round(1e3 * p99, 1), age_max_ms=round(1e3 * worst, 1),
                          age_p50_first_quarter_ms=round(1e3 * early, 1),
                          age_p50_last_quarter_ms=round(1e3 * late, 1), no_backlog=no_backlog,

@@ -39,6 +39,16 @@ def test_soak_short_holds(ros_domain, tmp_path):
 
     flood = rows['flood']['details']
     assert flood['commands'] > 0 and flood['predictions'] > 0
+    # the rate it reached, said in its row (not the 5 kHz asked: a loaded machine may hold
+    # it lower; no bound on speed), and a flood it was: the node could not answer every
+    # command, and its account of them adds up (accepted + overwritten = sent)
+    print(f"flood: {flood['rate_hz']} commands/s reached of {flood['asked_rate_hz']} asked")
+    assert rows['flood']['load'] == (f"{flood['rate_hz'] / 1000:.1f} kHz x "
+                                     f"{flood['seconds']:.0f} s model node")
+    assert 0 < flood['rate_hz'] <= 1.05 * flood['asked_rate_hz'] == 5250
+    assert flood['account_adds_up'] and int(flood['accepted']) + int(flood['overwritten']) == \
+        flood['commands_sent']
+    assert int(flood['superseded']) + int(flood['overwritten']) > 0
     assert flood['no_backlog'] and flood['max_age_ms'] is None      # no bound on speed
     assert flood['rss_growth_mib'] <= flood['rss_slack_mib']
     record = rows['record']['details']
