@@ -218,3 +218,43 @@ def test_bad_calibration_requests_are_one_line(tmp_path, capsys):
         fit_reading(runs.tubes(), [])
     with pytest.raises(ValueError, match='^--reading-model: expected one of auto, prandtl_ishlinskii'):
         fit_reading(runs.tubes(), [CalibrationRun(np.zeros(3), np.zeros(3), 0.0)], 'bouc_wen')
+
+
+def test_the_calibration_figure_draws_the_reading_models_residuals_beside_the_old_fit(
+        tubes, tmp_path, monkeypatch):
+    """calibration.png: the elastic model, the model -/+ h fit and the reading model's fit
+    (what calibrate and the demo write) on one pair of axes, each RMS in the legend; the
+    reading model's RMS is that of its residuals drawn, and summary.json carries it."""
+    from ctr_rig_driver.analysis import plots, report
+    from ctr_rig_driver.analysis import steps as analysis_steps
+    from ctr_rig_driver.analysis.reading_calibration import fit_reading, residuals, run_from_steps
+
+    drawn = {}
+    plot = plots.plot_calibration
+
+    def spy(*args, **kwargs):
+        drawn['labels'] = plot(*args, **kwargs)
+        drawn['residuals'] = args[5] if len(args) > 5 else kwargs.get('reading_residuals')
+        return drawn['labels']
+    monkeypatch.setattr(report, 'plot_calibration', spy)
+    bag = write_protocol_bag(tmp_path / 'run' / 'bag', protocol(5.0),
+                             RigPlant(PlantParameters(rotation_rate=50.0, seed=1)))
+    summary = report.analyze(bag, config=CONFIG)
+    assert (tmp_path / 'run' / 'calibration.png').read_bytes().startswith(b'\x89PNG')
+    cal = summary['calibration']
+    steps = analysis_steps.extract_steps(analysis_steps.read_experiment_bag(bag))
+    expected = fit_reading(tubes, [run_from_steps(steps, str(bag))])
+    reading = cal['reading_model']
+    assert reading['kind'] == expected.kind == 'prandtl_ishlinskii'
+    assert reading['rms_deg'] == pytest.approx(math.degrees(expected.fit.rms), abs=1e-9)
+    resid = np.asarray(drawn['residuals'])[steps.settled]
+    assert math.degrees(float(np.sqrt(np.mean(resid ** 2)))) == pytest.approx(
+        reading['rms_deg'], abs=1e-9)
+    assert np.allclose(residuals(expected, tubes), drawn['residuals'], equal_nan=True)
+    assert drawn['labels'] == [
+        f'elastic model, before (RMS {cal["rms_before_deg"]:.2f} deg)',
+        f'model -/+ h (RMS {cal["rms_after_deg"]:.2f} deg)',
+        f'reading model, prandtl_ishlinskii (RMS {reading["rms_deg"]:.2f} deg)']
+    assert reading['rms_deg'] < 0.5 < cal['rms_after_deg']    # the reading model's the better
+    assert (f'calibration: reading model prandtl_ishlinskii: RMS {reading["rms_elastic_deg"]:.2f}'
+            f' -> {reading["rms_deg"]:.2f} deg') in report.headline(summary)

@@ -389,8 +389,13 @@ def plot_tubes(tubes, rotation: float, translation: float, path: Path) -> None:
     plt.close(fig)
 
 
-def plot_calibration(steps: Steps, tubes, result: CalibrationResult, path: Path) -> None:
-    """Residuals against the input, before and after the fit."""
+def plot_calibration(steps: Steps, tubes, result: CalibrationResult, path: Path,
+                     reading=None, reading_residuals=None) -> list[str]:
+    """Residuals against the input on one pair of axes: before the fit (the elastic
+    model), after the ``model -/+ h`` fit and, when given, after the reading model's fit
+    (``reading``: a ReadingCalibration of this run, ``reading_residuals`` its residuals at
+    every step, rad), each RMS in the legend. Returns the legend's labels.
+    """
     plt = _pyplot()
     sel = steps.settled
     x, d, y = steps.input[sel], steps.direction[sel], steps.reading[sel]
@@ -398,21 +403,30 @@ def plot_calibration(steps: Steps, tubes, result: CalibrationResult, path: Path)
     before = y - model_twist(tubes, x, tr)
     after = y - (model_twist(tubes, x, tr, result.shear_modulus_scale)
                  - d * result.hysteresis_half_width)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
     ax.plot(np.degrees(x), np.degrees(before), '.', ms=2, color='0.6',
-            label=f'before (RMS {math.degrees(result.rms_before):.2f} deg)')
+            label=f'elastic model, before (RMS {math.degrees(result.rms_before):.2f} deg)')
     ax.plot(np.degrees(x), np.degrees(after), '.', ms=2, color='C2',
-            label=f'after (RMS {math.degrees(result.rms_after):.2f} deg)')
+            label=f'model -/+ h (RMS {math.degrees(result.rms_after):.2f} deg)')
+    title = (f'Calibration: G scale {result.shear_modulus_scale:.4f} '
+             f'± {result.shear_modulus_scale_uncertainty:.4f}, h '
+             f'{math.degrees(result.hysteresis_half_width):.2f} '
+             f'± {math.degrees(result.hysteresis_half_width_uncertainty):.2f} deg')
+    if reading is not None:
+        ax.plot(np.degrees(x), np.degrees(np.asarray(reading_residuals)[sel]), '.', ms=2,
+                color='C3', label=f'reading model, {reading.kind} (RMS '
+                                  f'{math.degrees(reading.fit.rms):.2f} deg)')
+        title += (f'\nreading model: G scale {reading.shear_modulus_scale:.4f} '
+                  f'± {reading.fit.shear_modulus_scale_uncertainty:.4f}, '
+                  f'{reading.fit.active} weights')
     ax.axhline(0, color='k', lw=0.6)
     ax.set_xlabel('input rotation [deg]')
     ax.set_ylabel('reading - model [deg]')
-    ax.set_title(f'Calibration: G scale {result.shear_modulus_scale:.4f} '
-                 f'± {result.shear_modulus_scale_uncertainty:.4f}, h '
-                 f'{math.degrees(result.hysteresis_half_width):.2f} '
-                 f'± {math.degrees(result.hysteresis_half_width_uncertainty):.2f} deg',
-                 fontsize=9)
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    legend = ax.legend(fontsize=8, markerscale=4)
+    labels = [t.get_text() for t in legend.get_texts()]
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+    return labels

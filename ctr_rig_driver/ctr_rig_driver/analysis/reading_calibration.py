@@ -34,11 +34,11 @@ import numpy as np
 import yaml
 
 from ctr_model.mechanics import (MomentContact, ReadingFit, TubeError, fit_with_shear_modulus_scale,
-                                 sweep)
+                                 readings_along, relaxed_state, sweep)
 from ctr_model.mechanics.reading_fit import DEFAULT_ELEMENTS
 from ctr_msgs_py.param_file import RosYamlLoader, WILDCARDS
 
-__all__ = ['FIT_KINDS', 'CalibrationRun', 'ReadingCalibration', 'fit_reading',
+__all__ = ['FIT_KINDS', 'CalibrationRun', 'ReadingCalibration', 'fit_reading', 'residuals',
            'run_from_steps', 'run_metadata', 'parameter_values', 'write_parameter_file']
 
 FIT_KINDS = ('auto', 'prandtl_ishlinskii', 'moment_friction')
@@ -186,6 +186,21 @@ def fit_reading(tubes, runs: Sequence[CalibrationRun], kind: str = 'auto',
         chosen = 'moment_friction'
 
     return ReadingCalibration(chosen, fits[chosen], runs, candidates, kind)
+
+
+def residuals(calibration: ReadingCalibration, tubes) -> np.ndarray:
+    """Reading - the fitted reading model along each run (rad, in the runs' order; NaN where
+    a step did not settle): each run relaxed at its start on the calibrated elastic path, as
+    the fit has it, so their RMS is the fit's.
+    """
+    scaled = tubes.with_shear_modulus_scale(calibration.shear_modulus_scale)
+    model = calibration.fit.model
+    out = []
+    for run in calibration.runs:
+        path = sweep(scaled, np.asarray(run.inputs, dtype=float), run.translation).distal_twist
+        predicted, _ = readings_along(model, relaxed_state(model, path[0]), path)
+        out.append(np.asarray(run.readings, dtype=float) - predicted)
+    return np.concatenate(out)
 
 
 # --------------------------------------------------------------------------- the parameter file

@@ -5,8 +5,10 @@ overwritten without ``force``): ``twist.csv``, ``summary.json``, ``fig8_twist.pn
 line, forward readings averaged over repetitions as dots), ``fig9_hysteresis.png``
 (forward and reverse readings, the largest difference annotated in degrees and in % of
 full scale), ``centerline_3d.png`` (the core's centerline at several inputs) and
-``calibration.png`` (residuals before and after the fit). Angles in the outputs are in
-degrees (the paper's unit; the bag is in rad).
+``calibration.png`` (residuals before and after the fits, on one pair of axes: the
+``model -/+ h`` fit and the reading model's, each RMS in the legend; summary.json's
+``calibration.reading_model``). Angles in the outputs are in degrees (the paper's unit;
+the bag is in rad).
 
 Two configurations: ``config``, the base (the rig's tubes as configured, which the
 least-squares calibration starts from), and ``model_config``, the model side (the tubes
@@ -31,6 +33,7 @@ from ctr_model.params import default_params_file, load_tube_set
 from ..bag import read as bag_read
 from ..rig import PAPER_LOOP_PERCENT, PAPER_LOOP_WIDTH_DEG
 from .calibration import calibrate_steps
+from .reading_calibration import fit_reading, residuals, run_from_steps
 from .plots import plot_calibration, plot_centerline, plot_fig8, plot_fig9
 from .statistics import recording_total, summarize
 from .steps import AnalysisError, Steps, extract_steps, read_experiment_bag
@@ -94,7 +97,16 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     steps = extract_steps(bag, model_tubes)
     counts = bag_read.topic_counts(bag_path)
     result = calibrate_steps(steps, tubes) if calibrate and steps.settled.sum() >= 3 else None
+    reading, reading_note = _reading_fit(steps, tubes, bag_path) if result is not None else (None, None)
     summary = summarize(steps, counts, result)
+    if summary.get('calibration') is not None:
+        summary['calibration']['reading_model'] = (
+            {'kind': reading.kind, 'rms_deg': math.degrees(reading.fit.rms),
+             'max_abs_deg': math.degrees(reading.fit.max_abs),
+             'rms_elastic_deg': math.degrees(reading.fit.rms_elastic),
+             'shear_modulus_scale': reading.shear_modulus_scale,
+             'shear_modulus_scale_uncertainty': reading.fit.shear_modulus_scale_uncertainty}
+            if reading is not None else {'kind': None, 'why': reading_note})
     summary['recording'] = bag_read.recording(bag_path)
     summary['recording_total'] = recording_total(summary['recording'])
     summary['bag'] = str(bag_path)
@@ -108,12 +120,23 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     plot_centerline(steps, model_tubes, paths['centerline'])
     written = ['csv', 'fig8', 'fig9', 'centerline']
     if result is not None:
-        plot_calibration(steps, tubes, result, paths['calibration'])
+        plot_calibration(steps, tubes, result, paths['calibration'], reading,
+                         residuals(reading, tubes) if reading is not None else None)
         written.append('calibration')
     written.append('summary')
     summary['outputs'] = {kind: OUTPUT_FILES[kind] for kind in written}
     paths['summary'].write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def _reading_fit(steps: Steps, tubes, bag_path: Path):
+    """(the reading model fitted to this run as ``calibrate`` fits it, None) or (None, why
+    it could not be).
+    """
+    try:
+        return fit_reading(tubes, [run_from_steps(steps, str(bag_path))]), None
+    except ValueError as exc:   # TubeError is one: one line either way
+        return None, str(exc)
 
 
 def recording_line(total: dict | None) -> str:
@@ -170,6 +193,11 @@ def headline(summary: dict) -> str:
                      f'{cal["hysteresis_half_width_deg"]:.2f} +/- '
                      f'{cal["hysteresis_half_width_uncertainty_deg"]:.2f} deg; RMS '
                      f'{cal["rms_before_deg"]:.2f} -> {cal["rms_after_deg"]:.2f} deg')
+        reading = cal.get('reading_model') or {}
+        if reading.get('kind'):
+            lines.append(f'calibration: reading model {reading["kind"]}: RMS '
+                         f'{reading["rms_elastic_deg"]:.2f} -> {reading["rms_deg"]:.2f} deg '
+                         '(calibration.png draws both fits)')
     if 'recording_total' in summary:
         lines.append(recording_line(summary['recording_total']))
     return '\n'.join(lines)
