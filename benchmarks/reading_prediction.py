@@ -42,25 +42,19 @@ def readings(x, seed, mechanism):
     return sweep_readings(plant, x)
 
 
-def errors(prediction, measured) -> str:
+def errors(prediction, measured) -> tuple[float, float]:
+    """(RMS, largest) of reading - prediction, deg."""
     e = np.degrees(measured - prediction)
-    return f'{np.sqrt(np.mean(e ** 2)):5.2f} / {np.max(np.abs(e)):5.2f}'
+    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--random-seed', type=int, default=7)
-    parser.add_argument('--plant-seed', type=int, default=1)
-    ns = parser.parse_args()
+def table(plant_seed: int = 1, random_seed: int = 7) -> list[dict]:
+    """One row per plant mechanism and protocol: (RMS, largest) in deg of each model's
+    prediction, ``auto_kind`` the form the reading model's auto fit chose."""
     tubes = load_tube_set(ROOT / 'config' / 'rig.yaml')
     protocols = {'paper': inputs(), 'minor-loops': inputs(kind='minor-loops'),
-                 'random': inputs(kind='random', seed=ns.random_seed)}
-    print('reading - prediction, RMS / largest (deg); calibrated on a paper run, plant seed 0; '
-          f'predicted on plant seed {ns.plant_seed}')
-    print('| plant | protocol | elastic model | model -/+ h | reading model (auto) | '
-          'Prandtl-Ishlinskii alone |')
-    print('|---|---|---|---|---|---|')
-    started = time.perf_counter()
+                 'random': inputs(kind='random', seed=random_seed)}
+    rows = []
     for mechanism in ('prandtl_ishlinskii', 'moment_friction'):
         paper = protocols['paper']
         calibration = readings(paper, 0, mechanism)
@@ -69,18 +63,41 @@ def main() -> int:
         fits = {'auto': fit_reading(tubes, [run]),
                 'pi': fit_reading(tubes, [run], 'prandtl_ishlinskii')}
         for name, x in protocols.items():
-            measured = readings(x, ns.plant_seed, mechanism)
-            row = [mechanism, name, errors(model_twist(tubes, x), measured),
-                   errors(model_twist(tubes, x, 0.0, half.shear_modulus_scale)
-                          - _directions(x)[0] * half.hysteresis_half_width, measured)]
+            measured = readings(x, plant_seed, mechanism)
+            row = {'plant': mechanism, 'protocol': name,
+                   'elastic': errors(model_twist(tubes, x), measured),
+                   'half_width': errors(model_twist(tubes, x, 0.0, half.shear_modulus_scale)
+                                        - _directions(x)[0] * half.hysteresis_half_width,
+                                        measured),
+                   'auto_kind': fits['auto'].kind}
             for key in ('auto', 'pi'):
                 cal = fits[key]
                 path = model_twist(tubes, x, 0.0, cal.shear_modulus_scale)
                 model = cal.fit.model
                 predicted = readings_along(model, relaxed_state(model, path[0]), path)[0]
-                text = errors(predicted, measured)
-                row.append(f'{text} ({cal.kind})' if key == 'auto' else text)
-            print('| ' + ' | '.join(row) + ' |')
+                row[key] = errors(predicted, measured)
+            rows.append(row)
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--random-seed', type=int, default=7)
+    parser.add_argument('--plant-seed', type=int, default=1)
+    ns = parser.parse_args()
+    print('reading - prediction, RMS / largest (deg); calibrated on a paper run, plant seed 0; '
+          f'predicted on plant seed {ns.plant_seed}')
+    print('| plant | protocol | elastic model | model -/+ h | reading model (auto) | '
+          'Prandtl-Ishlinskii alone |')
+    print('|---|---|---|---|---|---|')
+    started = time.perf_counter()
+
+    def cell(pair):
+        return f'{pair[0]:5.2f} / {pair[1]:5.2f}'
+    for row in table(ns.plant_seed, ns.random_seed):
+        print(f"| {row['plant']} | {row['protocol']} | {cell(row['elastic'])} | "
+              f"{cell(row['half_width'])} | {cell(row['auto'])} ({row['auto_kind']}) | "
+              f"{cell(row['pi'])} |")
     print(f'{time.perf_counter() - started:.1f} s on this machine')
     return 0
 
