@@ -143,6 +143,7 @@ def test_in_plane_model_is_planar():
 def test_against_independent_solver(name):
     tubes, translation = CASES[name]
     ref = Reference(tubes, translation)
+    worst = {'twist': 0.0, 'tip': 0.0, 'frame': 0.0}   # printed: the README's "measured"
     for degrees in (37.0, 170.0, 251.0):
         psi = degrees * DEG
         sol = solve(tubes, psi, translation, samples=101)
@@ -154,12 +155,19 @@ def test_against_independent_solver(name):
         assert sol.distal_twist == pytest.approx(twist, abs=1e-9)
         tip, rot = ref.tip_pose(psi, p0)
         assert np.max(np.abs(sol.tip_position - tip)) < 1e-9, (name, degrees)
+        worst['twist'] = max(worst['twist'], abs(sol.distal_twist - twist),
+                             *(abs(m.distal_twist - t) for m, (_, t) in
+                               zip(sol.equilibria, sorted(found, key=lambda e: e[1]))))
+        worst['tip'] = max(worst['tip'], float(np.max(np.abs(sol.tip_position - tip))))
         # Tip frame: compare the rotation matrices through the quaternion.
         x, y, z, w = sol.tip_orientation
         mine = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         assert np.max(np.abs(mine - rot)) < 1e-9
+        worst['frame'] = max(worst['frame'], float(np.max(np.abs(mine - rot))))
+    print(f'{name}: largest deviation from the slow solver: twist {worst["twist"]:.1e} rad, '
+          f'tip {worst["tip"]:.1e} m, frame {worst["frame"]:.1e}')
 
 
 def test_twist_profile_meets_the_boundary_conditions():

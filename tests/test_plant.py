@@ -285,7 +285,9 @@ def test_default_model_is_the_mechanics_core():
 
 def test_default_loop_width_with_the_mechanics_core():
     readings = sweep_readings(RigPlant(), SWEEP, dt=0.05)
-    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
+    # README: 13 deg of hysteresis measure 14 deg with the default noise and disk (asserted
+    # 14 +/- 0.5 deg: the noise is seeded, this is 14.0 on every run)
+    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=0.5)
     exact = sweep_readings(RigPlant(PlantParameters(friction_noise=0.0, disk_resolution=0.0)),
                            SWEEP, dt=0.05)
     assert loop_width(SWEEP, exact) == pytest.approx(math.radians(13.0), abs=1e-9)
@@ -319,14 +321,15 @@ def moment_rig(**changes) -> RigPlant:
 
 def test_moment_friction_gives_the_papers_loop_widest_where_the_tubes_fight():
     readings = sweep_readings(moment_rig(), SWEEP)
-    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=1.0)
+    assert math.degrees(loop_width(SWEEP, readings)) == pytest.approx(14.0, abs=0.5)
     exact = sweep_readings(moment_rig(friction_noise=0.0, disk_resolution=0.0), SWEEP)
     assert loop_width(SWEEP, exact) == pytest.approx(math.radians(13.0), abs=1e-9)
     difference = np.degrees(exact[361:][::-1] - exact[:360])
     # 13 deg where the precurvature planes are opposed (input 180: the tubes fight most),
     # a few tenths of that where they align, whereas Prandtl-Ishlinskii is 13 deg everywhere
     assert int(np.argmax(difference)) == 180 and difference[180] == pytest.approx(13.0, abs=1e-9)
-    assert difference[10] < 1.5 and difference[350] < 1.5 and 3.0 < difference[90] < 6.0
+    # README: under 1 deg near 0 and 360 deg (0.87 deg at 10 and 350)
+    assert difference[10] < 1.0 and difference[350] < 1.0 and 3.0 < difference[90] < 6.0
     pi = sweep_readings(RigPlant(PlantParameters(friction_noise=0.0, disk_resolution=0.0,
                                                  rotation_rate=1000.0)), SWEEP)
     assert np.degrees(pi[361:][::-1] - pi[:360])[90] == pytest.approx(13.0, abs=1e-9)
