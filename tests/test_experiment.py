@@ -116,7 +116,7 @@ def test_a_publisher_the_recorder_never_matches_stops_the_run_naming_its_topic(
     from std_msgs.msg import String
 
     ros_client.node.create_publisher(String, contract.RIG_DISK_READING, 10)
-    timeout = scaled(4.0)
+    timeout = scaled(3.0)
     out = tmp_path / 'run'
     proc = run_experiment(start_process, '--step', '90', '--repetitions', '1', '--output',
                           str(out), '--startup-timeout', f'{timeout:g}')
