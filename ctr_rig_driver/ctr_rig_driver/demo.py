@@ -38,7 +38,7 @@ DESCRIPTIONS = {
     'fig8': 'model twist vs input (line), forward readings averaged (dots)  [Fig. 8]',
     'fig9': 'forward vs reverse readings, largest difference annotated    [Fig. 9]',
     'centerline': 'the predicted shape at 4 inputs, true to scale, tube diameters',
-    'calibration': 'residuals before/after the least-squares calibration',
+    'calibration': 'residuals: elastic model, model -/+ h fit, reading model fit',
     'csv': 'one row per step: input, direction, leg, reading, model, predicted reading',
     'summary': 'loop width, model errors per repetition and leg, reading prediction, ...',
 }
