@@ -296,17 +296,18 @@ class Recorder(Node):
             self._warn_lost(recorded, f'{missing} messages missing before publication '
                                       f'sequence number {info.get("publication_sequence_number")}')
         elif known and tally.unattributed is not None:
-            self._warn_lost(recorded, f'{tally.unattributed}: the loss is unknown')
+            self._warn_lost(recorded, f'{tally.unattributed}: how many messages it lost is '
+                                      'unknown', ' (the reason is in the summary)')
 
     def _on_lost(self, recorded: _Recorded, event: QoSMessageLostInfo) -> None:
         recorded.tally.on_lost_event(event.total_count_change)
         self._warn_lost(recorded, f'DDS reported {event.total_count_change} messages lost')
 
-    def _warn_lost(self, recorded: _Recorded, what: str) -> None:
+    def _warn_lost(self, recorded: _Recorded, what: str,
+                   then: str = '; the bag is incomplete (the count is in the summary)') -> None:
         if not recorded.warned:
             recorded.warned = True
-            self.get_logger().warning(f'{recorded.topic}: {what}; the bag is incomplete '
-                                      '(the count is in the summary)')
+            self.get_logger().warning(f'{recorded.topic}: {what}{then}')
 
     def _publisher_gids(self, topic: str) -> list[tuple]:
         try:
