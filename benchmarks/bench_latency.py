@@ -7,10 +7,10 @@ One script of about 460 lines: the echo node it starts is this file (``--echo``)
 floor and the measurement of it can never drift apart.
 
 Starts two processes in one ROS domain of their own (localhost discovery): the model node
-(``python -m ctr_model.model_node`` with config/rig.yaml, default markers and diagnostics)
+(``python -m ctr_model.node.model_node`` with config/rig.yaml, default markers and diagnostics)
 and an echo node (this script with ``--echo``): a trivial node that answers each command
 on its own topics with a Path of the same size, taking commands the way the model node
-does (:class:`ctr_model.command_intake.CommandIntake`), so it is the floor any Python node
+does (:class:`ctr_model.node.command_intake.CommandIntake`), so it is the floor any Python node
 of this stack pays: DDS both ways, the wake-up, the take and one publish. From this
 process, JointState commands go out at each rate for ``--duration`` seconds to each of
 three cases: the echo node, the model node with markers off (``marker_rate`` 0) and the
@@ -83,7 +83,7 @@ def _env(domain: int) -> dict:
 
 
 def start_node(domain: int, samples: int, extra=()) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', 'ctr_model.model_node', '--ros-args',
+    return subprocess.Popen([sys.executable, '-m', 'ctr_model.node.model_node', '--ros-args',
                              '--params-file', str(CONFIG), '-p', f'samples:={samples}', *extra],
                             env=_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
@@ -101,7 +101,7 @@ def start_echo(domain: int, samples: int) -> subprocess.Popen:
 def echo_main(samples: int) -> int:
     """Answer each JointState on ECHO_COMMANDS with a Path of ``samples`` poses carrying its
     stamp, on ECHO_CENTERLINE, until SIGINT."""
-    from ctr_model.command_intake import CommandIntake
+    from ctr_model.node.command_intake import CommandIntake
 
     rclpy.init()
     node = rclpy.create_node('bench_echo')
@@ -302,7 +302,7 @@ def summarize(rate, blocks) -> dict:
 def intake_cost(domain: int, count: int = 2000) -> tuple[float, float]:
     """Mean s to wake for and take one queued command, in one process: the model node's way
     (CommandIntake: its kept wait set, then a take) and rclpy's ``executor.spin_once``."""
-    from ctr_model.command_intake import CommandIntake
+    from ctr_model.node.command_intake import CommandIntake
     from std_msgs.msg import Float64
 
     context = rclpy.Context()

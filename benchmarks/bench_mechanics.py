@@ -26,9 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 for sub in ('ctr_model', 'tests'):
     sys.path.insert(0, str(ROOT / sub))
 
-from ctr_model.mechanics import solve, sweep  # noqa: E402
-from ctr_model.mechanics.centerline import clear_caches  # noqa: E402
-from ctr_model.mechanics.se3 import quaternions_from_matrices  # noqa: E402
+from ctr_model.mechanics import clear_caches, quaternions_from_matrices, solve, sweep  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 
 import reference  # noqa: E402

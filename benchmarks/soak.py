@@ -150,7 +150,7 @@ class Proc:
         return self.log.read_text(errors='replace')
 
 
-MODEL = ['-m', 'ctr_model.model_node', '--ros-args', '--params-file', str(CONFIG),
+MODEL = ['-m', 'ctr_model.node.model_node', '--ros-args', '--params-file', str(CONFIG),
          '-p', 'diagnostics_period:=0.05']
 RIG = ['-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(CONFIG),
        '-p', 'diagnostics_period:=0.2']

@@ -29,7 +29,7 @@ setup(
     extras_require={'test': ['pytest']},  # colcon picks pytest from here
     entry_points={
         'console_scripts': [
-            'model_node = ctr_model.model_node:main',
+            'model_node = ctr_model.node.model_node:main',
             'ctr_model = ctr_model.__main__:main',
         ],
     },

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 for sub in ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver'):
     sys.path.insert(0, str(ROOT / sub))
 
-from ctr_model.mechanics import readings_along, relaxed_state  # noqa: E402
+from ctr_model.reading import readings_along, relaxed_state  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 from ctr_rig_driver.analysis.calibration import fit, model_twist  # noqa: E402
 from ctr_rig_driver.analysis.reading_calibration import CalibrationRun, fit_reading  # noqa: E402

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import worktree  # noqa: F401  (the working tree's packages first)
-from ctr_model.mechanics import readings_along, relaxed_state
+from ctr_model.reading import readings_along, relaxed_state
 from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis.calibration import model_twist
 from ctr_rig_driver.analysis.reading_calibration import (CalibrationRun, fit_reading,

@@ -20,7 +20,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ctr_msgs_py import contract
-from ctr_model.mechanics import ReadingModel, readings_along, relaxed_state
+from ctr_model.reading import ReadingModel, readings_along, relaxed_state
 from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis import cli, report, statistics
 from ctr_rig_driver.analysis import steps as analysis_steps

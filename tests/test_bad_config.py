@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 
 from conftest import CONFIG
 from ctr_model.mechanics import solve
-from ctr_model.model_node import startup_check as model_startup_check
+from ctr_model.node.model_node import startup_check as model_startup_check
 from ctr_msgs_py import contract
 from ctr_msgs_py.node import startup_problem
 from ctr_rig_driver.nodes.rig_driver import startup_check as rig_startup_check

@@ -91,7 +91,7 @@ def test_calibrate_command_on_a_bag(tmp_path, capsys):
 import json  # noqa: E402
 
 import reading_runs as runs  # noqa: E402
-from ctr_model.mechanics import ReadingModel  # noqa: E402
+from ctr_model.reading import ReadingModel  # noqa: E402
 from ctr_msgs_py.param_file import load_parameters  # noqa: E402
 from ctr_rig_driver.analysis.calibration import fit as fit_half_width  # noqa: E402
 from ctr_rig_driver.analysis.reading_calibration import CalibrationRun, fit_reading  # noqa: E402
@@ -144,7 +144,7 @@ def _experiment_record(folder, seed):
 
 
 def test_write_config_is_a_complete_parameter_file_for_both_nodes(tmp_path, capsys):
-    from ctr_model import model_node
+    from ctr_model.node import model_node
     from ctr_rig_driver.nodes import twist_controller
 
     _experiment_record(tmp_path / 'run', 5)

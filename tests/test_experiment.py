@@ -21,7 +21,7 @@ from ctr_msgs_py import contract
 from ctr_rig_driver.analysis import statistics
 from ctr_rig_driver.analysis import steps as analysis_steps
 from ctr_rig_driver.bag import read as bagio
-from ctr_rig_driver.experiment.history import InputPath
+from ctr_rig_driver.experiment.input_path import InputPath
 from ctr_rig_driver.experiment.protocol import MINOR_LOOP_TURNS, Protocol
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, sweep_readings
@@ -162,7 +162,7 @@ def test_minor_loops_predicted_by_a_calibrated_model(start_process, tmp_path):
 
 
 def test_against_running_nodes_with_joint_commands(start_process, tmp_path):
-    model = start_process('-m', 'ctr_model.model_node', '--ros-args', '--params-file', str(CONFIG))
+    model = start_process('-m', 'ctr_model.node.model_node', '--ros-args', '--params-file', str(CONFIG))
     rig = start_process('-m', 'ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file',
                         str(CONFIG), '-p', 'publish_rate:=400.0', '-p', 'plant.rotation_rate:=20.0')
     out = tmp_path / 'run'

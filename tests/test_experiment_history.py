@@ -30,7 +30,7 @@ def test_a_restarted_model_node_gets_its_history_back(start_process, ros_client,
                          '--progress', 'off', '--step', '10', '--repetitions', '2',
                          '--model-config', str(calibrated), '--plant-param', 'seed=1',
                          '--on-fault', 'resume', '--output', str(out))
-    model_pid = child_pid(proc.proc.pid, 'ctr_model.model_node')
+    model_pid = child_pid(proc.proc.pid, 'ctr_model.node.model_node')
     # past the reversal at 360 deg, on the way back down
     assert ros_client.wait_for(lambda: len(commands) >= 45 or not proc.alive(), 60.0)
     assert proc.alive(), proc.stop()

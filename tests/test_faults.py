@@ -325,7 +325,8 @@ def test_runner_killed_takes_its_nodes_with_it(start_process, ros_client, tmp_pa
                          '--progress', 'off', '--no-analyze', '--step', '10',
                          '--output', str(tmp_path / 'run'))
     children = [child_pid(proc.proc.pid, m) for m in
-                ('ctr_model.model_node', 'ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver.nodes.recorder')]
+                ('ctr_model.node.model_node', 'ctr_rig_driver.nodes.rig_driver',
+                 'ctr_rig_driver.nodes.recorder')]
     assert ros_client.wait_for(lambda: len(commands) >= 3 or not proc.alive(), 60.0)   # running
     proc.stop(signal.SIGKILL)
     def running():

@@ -69,7 +69,7 @@ def reaches(start: str, goal: str) -> bool:
 
 
 def test_every_module_is_seen():
-    assert {'ctr_msgs_py.contract', 'ctr_model.mechanics.torsion', 'ctr_rig_driver.sim.plant',
+    assert {'ctr_msgs_py.contract', 'ctr_model.mechanics.two_tube.torsion', 'ctr_rig_driver.sim.plant',
             'ctr_rig_driver.experiment.run', 'ctr_rig_driver.analysis.steps'} <= set(MODULES)
 
 

@@ -16,7 +16,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
 from conftest import CONFIG, NodeProcess, RosClient
-from ctr_model import markers
+from ctr_model.node import markers
 from ctr_model.mechanics import solve
 from ctr_model.params import load_tube_set
 from ctr_msgs_py import contract, convert

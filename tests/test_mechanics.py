@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 from conftest import CONFIG
 from ctr_model.mechanics import (Jacobian, Tube, TubeError, TubeSet, in_plane_curvature, rigid_curvature,
                                  solve, sweep)
-from ctr_model.mechanics.torsion import overlap
+from ctr_model.mechanics import overlap
 from ctr_model.params import load_tube_set
 from reference import Reference
 
@@ -336,7 +336,8 @@ def test_stability_agrees_with_the_second_variation():
     """Discretise E'' = int g_e w'^2 + K cos(alpha) w^2 and check its smallest eigenvalue."""
     ov = overlap(BISTABLE, 0.0)
     sol = solve(BISTABLE, math.pi, samples=2)
-    from ctr_model.mechanics.torsion import twist_state, branches
+    from ctr_model.mechanics import branches
+    from ctr_model.mechanics.two_tube.twist import twist_state
     br = branches(BISTABLE, 0.0)
     roots, _ = br.roots(math.pi)
     n = 400
@@ -365,7 +366,7 @@ def test_a_long_stiff_curved_overlap_stays_finite_and_bounded():
     tubes = TubeSet(tube(3.2e-3, 0.64e-3), tube(0.5e-3, 0.05e-3), (-0.05, 0.05))
     ov = overlap(tubes, 0.009)
     assert ov.stability_number > 45
-    from ctr_model.mechanics.torsion import branches
+    from ctr_model.mechanics import branches
     assert branches(tubes, 0.009).amplitude <= 2 * math.pi + 2 * ov.sqrt_c * ov.tau_effective
     sol = solve(tubes, 0.0, 0.009, samples=21)
     assert np.all(np.isfinite(sol.positions)) and len(sol.equilibria) > 10
@@ -599,7 +600,7 @@ def test_tip_tolerance_errors():
 
 def test_long_curved_overlaps_take_the_magnus_chain_and_agree():
     """Past SPECTRAL_MAX_NODES nodes the frame is integrated by the Magnus chain instead."""
-    from ctr_model.mechanics import accuracy
+    from ctr_model.mechanics.two_tube import accuracy
     spectral = solve(BISTABLE, 0.7, samples=21)
     saved = accuracy.SPECTRAL_MAX_NODES
     accuracy.SPECTRAL_MAX_NODES = 0

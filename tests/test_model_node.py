@@ -1,6 +1,6 @@
 """The model node ``ctr_model`` across processes over Fast DDS, plus its parameter helpers.
 
-Every node test starts ``python -m ctr_model.model_node`` in its own process and ROS
+Every node test starts ``python -m ctr_model.node.model_node`` in its own process and ROS
 domain (conftest), talks to it from the test process and waits on messages with
 timeouts, never fixed sleeps. Predictions are compared with ``solve(...)`` run here.
 """
@@ -22,8 +22,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from conftest import CONFIG, ROOT, NodeProcess, wait_for
-from ctr_model import tube_parameters
-from ctr_model.model_node import startup_check
+from ctr_model.node import tube_parameters
+from ctr_model.node.model_node import startup_check
 from ctr_model.mechanics import solve
 from ctr_model.params import load_tube_set, tube_parameter_names
 from ctr_msgs_py.node import accept_integers_for_doubles, startup_problem
@@ -31,7 +31,7 @@ from ctr_msgs_py.param_file import load_parameters
 from ctr_msgs_py.parameters import ConfigError
 from ctr_msgs_py import contract, convert
 
-NODE = ('-m', 'ctr_model.model_node')
+NODE = ('-m', 'ctr_model.node.model_node')
 TUBES = load_tube_set(CONFIG, 'ctr_model')
 TOL = 1e-9
 STATUS = 'ctr_model: prediction'
@@ -432,7 +432,7 @@ def test_launch_file_names_existing_executable_and_config():
                  if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)}
     assert constants['PACKAGE'] == 'ctr_model' and constants['NODE_NAME'] == 'ctr_model'
     setup = (ROOT / 'ctr_model' / 'setup.py').read_text()
-    assert f"'{constants['EXECUTABLE']} = ctr_model.model_node:main'" in setup
+    assert f"'{constants['EXECUTABLE']} = ctr_model.node.model_node:main'" in setup
     assert "'share/' + package_name + '/launch', glob('launch/*.launch.py')" in setup
     assert "'share/' + package_name + '/config'" in setup
     assert (ROOT / 'config' / 'rig.yaml').is_file()   # installed as share/ctr_model/config/
@@ -542,7 +542,7 @@ def test_params_file_problem(argv, problem, tmp_path):
 
 
 def test_command_intake_takes_every_queued_command_in_order(ros_client):
-    from ctr_model.command_intake import CommandIntake
+    from ctr_model.node.command_intake import CommandIntake
 
     node = ros_client.node
     got = []

@@ -17,11 +17,12 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from conftest import CONFIG, NodeProcess, RosClient
-from ctr_model.mechanics import ReadingModel, advance, relaxed_state, solve
-from ctr_model.model_node import startup_check
+from ctr_model.mechanics import solve
+from ctr_model.reading import ReadingModel, advance, relaxed_state
+from ctr_model.node.model_node import startup_check
 from ctr_model.params import load_tube_set
-from ctr_model.reading_history import ReadingHistory
-from ctr_model.reading_parameters import reading_model
+from ctr_model.reading import ReadingHistory
+from ctr_model.node.reading_parameters import reading_model
 from ctr_msgs_py import contract, convert
 from ctr_msgs_py.node import startup_problem
 from ctr_msgs_py.parameters import ConfigError

@@ -352,7 +352,7 @@ def test_friction_shape_agrees_with_the_reading_models_contact_written_apart():
     """The plant's shape (moment times compliance, integrated here by Runge-Kutta) and the
     core reading model's moment_compliance scaling (transfer matrices on the closed form)
     are two implementations of the same physics."""
-    from ctr_model.mechanics import MomentContact
+    from ctr_model.reading import MomentContact
 
     tubes = rig_tube_set()
     rig = moment_rig()

@@ -1,4 +1,4 @@
-"""The reading model (ctr_model.mechanics.reading, reading_fit): what the disk reads, from the
+"""The reading model (ctr_model.reading: model, fit): what the disk reads, from the
 elastic twist and its history. Properties of the operators, the exact inverses, fitting, and
 predictions of the simulated rig on protocols the fit did not see."""
 from __future__ import annotations
@@ -10,11 +10,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import CONFIG
-from ctr_model.mechanics import (SCALINGS, MomentContact, ReadingModel, ReadingState, TubeError,
-                                 advance, elastic_for_reading, fit_moment_friction,
-                                 fit_prandtl_ishlinskii, fit_with_shear_modulus_scale,
-                                 reading_slope, readings_along, relaxed_state, sweep)
-from ctr_model.mechanics.torsion import overlap, twist_state
+from ctr_model.mechanics import TubeError, overlap, sweep
+from ctr_model.mechanics.two_tube.twist import twist_state
+from ctr_model.reading import (SCALINGS, MomentContact, ReadingModel, ReadingState, advance,
+                               elastic_for_reading, fit_moment_friction, fit_prandtl_ishlinskii,
+                               fit_with_shear_modulus_scale, reading_slope, readings_along,
+                               relaxed_state)
 from ctr_model.params import load_tube_set
 from ctr_rig_driver.sim.actuators import Disk
 from ctr_rig_driver.sim.hysteresis import PrandtlIshlinskii, StickSlip

@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
 from conftest import CONFIG, ROOT, node_env, scaled
-from ctr_model.model_node import startup_check
+from ctr_model.node.model_node import startup_check
 from ctr_msgs_py.node import startup_problem
 from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 from ctr_msgs_py import validate
@@ -174,7 +174,7 @@ def test_params_loader_refuses_python_tags_in_one_line(tmp_path):
     assert not marker.exists()
 
 
-@pytest.mark.parametrize('module, name', [('ctr_model.model_node', 'ctr_model'),
+@pytest.mark.parametrize('module, name', [('ctr_model.node.model_node', 'ctr_model'),
                                           ('ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver')])
 def test_nodes_refuse_python_tags_exit_2_one_line(module, name, start_process, tmp_path):
     marker = tmp_path / 'pwned'

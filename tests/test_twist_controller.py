@@ -17,7 +17,7 @@ from ctr_msgs_py import contract
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, rig_tube_set, sweep_readings
 from ctr_rig_driver.control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop, twist_slope
-from ctr_model.mechanics import ReadingModel
+from ctr_model.reading import ReadingModel
 from ctr_model.params import load_tube_set
 from ctr_msgs_py.param_file import load_parameters
 import reading_runs

@@ -1,7 +1,7 @@
 """Parameter files and node parameters -> TubeSet; no rclpy (the core stays ROS-free).
 
 Tube parameters are ``tubes.outer.<field>`` and ``tubes.inner.<field>`` for every field of
-:class:`~ctr_model.mechanics.tubes.Tube`, and ``translation_limits`` (m), as every node
+:class:`~ctr_model.mechanics.Tube`, and ``translation_limits`` (m), as every node
 declares them and as ``config/rig.yaml`` writes them.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 
-from .mechanics.tubes import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet, finite_number
+from .mechanics import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet, finite_number
 
 __all__ = ['ParameterFileError', 'TUBE_PREFIXES', 'tube_parameter_names',
            'tube_set_from_parameters', 'load_tube_set', 'default_params_file',

@@ -1,24 +1,43 @@
-"""The mechanics of a two-tube concentric-tube robot: plain numpy/scipy, no ROS.
+"""The elastic model of the concentric-tube robot: plain numpy/scipy, no ROS.
 
-docs/model.md holds the equations and conventions (cited as docs/model.md §N); README.md
-(Python API) shows the calls.
+The public API (what code outside ``ctr_model.mechanics`` imports, by these names only):
+``solve`` and ``Solution``; ``sweep`` and ``Sweep``; ``TubeSet``, ``Tube``, ``TubeError``,
+``TUBE_FIELDS``, ``DEFAULT_TRANSLATION_LIMITS``; ``Jacobian``; ``MODELS`` and the constants
+``TIP_TOLERANCE`` and ``FLOAT_ROTATION_LIMIT``; the overlap and twist quantities the
+simulated rig's contact model and the reading model use (``overlap``, ``Overlap``,
+``branches``, ``Equilibrium``, ``jacobi_transfer``); ``in_plane_curvature`` and
+``rigid_curvature``; ``rotation_of`` (a quaternion's rotation matrix) and
+``quaternions_from_matrices``; the input checks ``finite_number``, ``finite_numbers`` and
+``listed`` (the reading model checks its own inputs by the same rule); ``clear_caches``.
+
+Modules. Shared by every model family:
+
+* ``tubes``: Tube, TubeSet, TubeError and the one rule for a number (docs/model.md §1, §2);
+* ``checks``: the one-line checks of the inputs (rotations, tolerance, lists of numbers);
+* ``se3``: SE(3) and quaternion primitives (docs/model.md §2, §8.5);
+* ``chebyshev``: Chebyshev-Lobatto nodes, interpolation, differentiation, integration;
+* ``solution``: Solution, what a solve returns;
+* ``solver``: ``solve()``, which checks an input and hands it to its family.
+
+The exact two-tube family (two tubes, torsion in closed form, no load) is the subpackage
+``two_tube`` (its docstring lists its modules). docs/model.md holds the equations and
+conventions (cited as docs/model.md §N); README.md (Python API) shows the calls.
 """
-from .accuracy import TIP_TOLERANCE
-from .jacobian import Jacobian
-from .models import MODELS, Solution, in_plane_curvature, rigid_curvature, solve
-from .reading import (READING_KINDS, SCALINGS, MomentContact, ReadingModel, ReadingState, advance,
-                      readings_along, relaxed_state)
-from .reading_inverse import elastic_for_reading, reading_slope
-from .reading_fit import (ReadingFit, default_thresholds, fit_moment_friction,
-                          fit_prandtl_ishlinskii, fit_with_shear_modulus_scale)
-from .sweep import Sweep, sweep
-from .torsion import Equilibrium, Overlap, branches, overlap
-from .tubes import TUBE_FIELDS, Tube, TubeError, TubeSet
+from .checks import FLOAT_ROTATION_LIMIT, TIP_TOLERANCE, finite_numbers, listed
+from .se3 import quaternions_from_matrices, rotation_of
+from .solution import Solution
+from .solver import solve
+from .tubes import DEFAULT_TRANSLATION_LIMITS, TUBE_FIELDS, Tube, TubeError, TubeSet, finite_number
+from .two_tube.caches import clear_caches
+from .two_tube.jacobian import Jacobian
+from .two_tube.models import MODELS, in_plane_curvature, rigid_curvature
+from .two_tube.sweeps import Sweep, sweep
+from .two_tube.torsion import Equilibrium, branches
+from .two_tube.twist import Overlap, jacobi_transfer, overlap
 
-__all__ = ['MODELS', 'Solution', 'solve', 'Sweep', 'sweep', 'Equilibrium', 'Overlap', 'overlap',
-           'branches', 'Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS', 'in_plane_curvature',
-           'rigid_curvature', 'Jacobian', 'TIP_TOLERANCE', 'READING_KINDS', 'SCALINGS',
-           'MomentContact', 'ReadingModel', 'ReadingState', 'relaxed_state', 'advance',
-           'readings_along', 'elastic_for_reading', 'reading_slope', 'ReadingFit',
-           'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
-           'fit_with_shear_modulus_scale']
+__all__ = ['solve', 'Solution', 'sweep', 'Sweep', 'Tube', 'TubeSet', 'TubeError', 'TUBE_FIELDS',
+           'DEFAULT_TRANSLATION_LIMITS', 'finite_number', 'finite_numbers', 'listed', 'Jacobian', 'MODELS',
+           'TIP_TOLERANCE',
+           'FLOAT_ROTATION_LIMIT', 'Overlap', 'overlap', 'branches', 'Equilibrium', 'jacobi_transfer',
+           'in_plane_curvature', 'rigid_curvature', 'rotation_of', 'quaternions_from_matrices',
+           'clear_caches']

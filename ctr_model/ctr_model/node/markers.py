@@ -28,7 +28,7 @@ import numpy as np
 
 from ctr_msgs_py.convert import MarkerSpec
 
-from .mechanics.se3 import rotation_of
+from ..mechanics import rotation_of
 
 __all__ = ['MarkerSchedule', 'TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID',
            'MAX_BODY_POINTS', 'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL',

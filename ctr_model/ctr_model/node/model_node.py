@@ -8,7 +8,7 @@ A thin shell over the core: raw command bytes -> ``ctr_msgs_py.convert`` decoder
 
 Latest wins: callbacks only validate and keep the newest command; the spin loop waits on
 its own wait set, takes every command already queued
-(:class:`~ctr_model.command_intake.CommandIntake`) and then solves once, for the newest,
+(:class:`~ctr_model.node.command_intake.CommandIntake`) and then solves once, for the newest,
 so a flood never builds a backlog; services and timers go to the executor only when one
 is ready. Commands superseded before they were solved are counted
 (``commands_superseded``). One thread: parameter changes, commands and solves never race.
@@ -21,7 +21,7 @@ goes first after start and whenever the tubes or the frame change.
 
 Disk reading: with ``reading.model: none`` it is the elastic twist. Otherwise the reading
 model's history advances through every accepted command, superseded ones included
-(:class:`~ctr_model.reading_history.ReadingHistory`: twist-only solves at the turning
+(:class:`~ctr_model.reading.ReadingHistory`: twist-only solves at the turning
 points, the newest command's twist from its prediction). ``~/reset_history``
 (std_srvs/Trigger) relaxes it at the current elastic twist and publishes a new
 prediction; a change of the tubes, the model or ``reading.*`` relaxes it too.
@@ -66,11 +66,12 @@ from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
-from . import markers, model_diagnostics, reading_parameters, tube_parameters
+from ..mechanics import MODELS, Solution, TubeError, solve
+from ..params import tube_set_from_parameters
+from ..reading import ReadingHistory, ReadingModels
+from . import diagnostics as model_diagnostics
+from . import markers, reading_parameters, tube_parameters
 from .command_intake import CommandIntake, PendingPrediction
-from .mechanics import MODELS, Solution, TubeError, solve
-from .params import tube_set_from_parameters
-from .reading_history import ReadingHistory, ReadingModels
 
 NODE_NAME = contract.MODEL_NODE
 WARN_THROTTLE_SEC = 1.0

@@ -20,7 +20,8 @@ from typing import Any
 from ctr_msgs_py.node import declare_parameters, proposed_values
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
-from .mechanics import READING_KINDS, ReadingModel, TubeError
+from ..mechanics import TubeError
+from ..reading import READING_KINDS, ReadingModel
 
 __all__ = ['READING_PARAMETERS', 'declare_reading_parameters', 'reading_values', 'touches_reading',
            'reading_model']

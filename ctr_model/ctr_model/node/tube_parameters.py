@@ -20,8 +20,8 @@ from rclpy.parameter import Parameter
 from ctr_msgs_py.node import declare_parameters, proposed_values, refuse_bad_changes
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
-from .mechanics.tubes import TUBE_FIELDS, TubeError, TubeSet
-from .params import TUBE_PREFIXES, default_tube_parameters, tube_parameter_names, tube_set_from_parameters
+from ..mechanics import TUBE_FIELDS, TubeError, TubeSet
+from ..params import TUBE_PREFIXES, default_tube_parameters, tube_parameter_names, tube_set_from_parameters
 
 __all__ = ['tube_specs', 'declare_tube_parameters', 'tube_set_from_node', 'check_tube_change',
            'touches_tubes', 'check_tube_values']

@@ -15,9 +15,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from .checks import number, numbers
-from .tubes import TubeError
-from .twist import TWO_PI, jacobi_transfer
+from ..mechanics import TubeError, finite_number, finite_numbers, jacobi_transfer, overlap
+
+TWO_PI = 2.0 * math.pi
 
 __all__ = ['SCALINGS', 'MomentContact', 'check_scalings']
 
@@ -47,7 +47,7 @@ class MomentContact:
     transmission_number: float = 0.0
 
     def __post_init__(self):
-        k = numbers('reading.contact.curvatures', self.curvatures)
+        k = finite_numbers('reading.contact.curvatures', self.curvatures)
         if len(k) != 2:
             raise TubeError('reading.contact.curvatures', f'expected [outer, inner] (1/m), got {list(k)}')
         for v in k:
@@ -56,14 +56,14 @@ class MomentContact:
         if k[0] + k[1] <= 0.0:
             raise TubeError('reading.contact.curvatures', 'both 0: no bending moment at the '
                             'contact, so no moment friction (use prandtl_ishlinskii)')
-        lam = number('reading.contact.stability_number', self.stability_number)
-        tau = number('reading.contact.transmission_number', self.transmission_number)
+        lam = finite_number('reading.contact.stability_number', self.stability_number)
+        tau = finite_number('reading.contact.transmission_number', self.transmission_number)
         if lam < 0.0:
             raise TubeError('reading.contact.stability_number', f'must not be negative, got {lam}')
         if tau < 0.0:
             raise TubeError('reading.contact.transmission_number', f'must not be negative, got {tau}')
         object.__setattr__(self, 'curvatures', k)
-        object.__setattr__(self, 'phase', number('reading.contact.phase', self.phase))
+        object.__setattr__(self, 'phase', finite_number('reading.contact.phase', self.phase))
         object.__setattr__(self, 'stability_number', lam)
         object.__setattr__(self, 'transmission_number', tau)
 
@@ -72,8 +72,6 @@ class MomentContact:
         """The contact at the distal end of the overlap of ``tubes`` (a TubeSet) at
         ``translation`` (m), from the elastic model.
         """
-        from .twist import overlap
-
         ov = overlap(tubes, translation)
         end = ov.overlap_length
         k1 = ov.kappa1 if end >= ov.outer_curved_start else 0.0

@@ -26,8 +26,9 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize_scalar, nnls
 
-from .reading import SCALINGS, MomentContact, ReadingModel, plays_along, relaxed_state
-from .tubes import TubeError
+from ..mechanics import TubeError
+from .contact import SCALINGS, MomentContact
+from .model import ReadingModel, plays_along, relaxed_state
 
 __all__ = ['ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
            'fit_with_shear_modulus_scale']

@@ -10,9 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from .checks import number
-from .reading import ReadingModel, ReadingState, check_state, play_bounds, reading_of
-from .tubes import TubeError
+from ..mechanics import TubeError, finite_number
+from .model import ReadingModel, ReadingState, check_state, play_bounds, reading_of
 
 __all__ = ['reading_slope', 'elastic_for_reading']
 
@@ -28,7 +27,7 @@ def reading_slope(model: ReadingModel, state: ReadingState, direction: float) ->
     the linear weight is 0.
     """
     check_state(model, state)
-    s = number('direction', direction)
+    s = finite_number('direction', direction)
     if s == 0.0:
         raise TubeError('direction', 'must be positive or negative, got 0')
     s = 1.0 if s > 0.0 else -1.0
@@ -54,7 +53,7 @@ def elastic_for_reading(model: ReadingModel, state: ReadingState, target_reading
     current one for the current reading, otherwise the first one that reaches the target.
     """
     check_state(model, state)
-    target = number('target_reading', target_reading)
+    target = finite_number('target_reading', target_reading)
     if model.kind == 'none':
         return target
     if target == state.reading:

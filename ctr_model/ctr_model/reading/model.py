@@ -38,9 +38,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .checks import number, numbers, sequence
-from .reading_contact import SCALINGS, MomentContact, check_scalings
-from .tubes import TubeError
+from ..mechanics import TubeError, finite_number, finite_numbers, listed
+from .contact import SCALINGS, MomentContact, check_scalings
 
 __all__ = ['READING_KINDS', 'SCALINGS', 'MomentContact', 'ReadingModel', 'ReadingState',
            'relaxed_state', 'advance', 'readings_along']
@@ -85,10 +84,10 @@ class ReadingModel:
         if self.kind not in READING_KINDS:
             raise TubeError('reading.model', f'unknown model {self.kind!r} (expected one of '
                             f'{", ".join(READING_KINDS)})')
-        thresholds = numbers('reading.thresholds', self.thresholds)
-        weights = numbers('reading.weights', self.weights)
-        w0 = number('reading.linear_weight', self.linear_weight)
-        scalings = tuple(sequence('reading.scalings', self.scalings, 'names'))
+        thresholds = finite_numbers('reading.thresholds', self.thresholds)
+        weights = finite_numbers('reading.weights', self.weights)
+        w0 = finite_number('reading.linear_weight', self.linear_weight)
+        scalings = tuple(listed('reading.scalings', self.scalings, 'names'))
         for r in thresholds:
             if r < 0.0:
                 raise TubeError('reading.thresholds', f'must not be negative, got {r}')
@@ -205,7 +204,7 @@ class ReadingModel:
                             f'{", ".join(READING_KINDS)})')
         if kind != 'none' and 'thresholds' not in ours and 'linear_weight' not in ours:
             raise TubeError('reading.thresholds', f'missing (reading.model is {kind})')
-        scalings = tuple(sequence('reading.scalings', ours.get('scalings', ()), 'names'))
+        scalings = tuple(listed('reading.scalings', ours.get('scalings', ()), 'names'))
         check_scalings(scalings)
         contact = None
         given = {n: ours['contact.' + n] for n in _CONTACT if 'contact.' + n in ours}
@@ -234,9 +233,9 @@ class ReadingState:
     plays: tuple = ()
 
     def __post_init__(self):
-        object.__setattr__(self, 'elastic_twist', number('state.elastic_twist', self.elastic_twist))
-        object.__setattr__(self, 'reading', number('state.reading', self.reading))
-        object.__setattr__(self, 'plays', numbers('state.plays', self.plays))
+        object.__setattr__(self, 'elastic_twist', finite_number('state.elastic_twist', self.elastic_twist))
+        object.__setattr__(self, 'reading', finite_number('state.reading', self.reading))
+        object.__setattr__(self, 'plays', finite_numbers('state.plays', self.plays))
 
     @property
     def offset(self) -> float:
@@ -272,7 +271,7 @@ def play_bounds(model: ReadingModel, x):
 def _elastic(value, name: str = 'elastic_twist') -> float:
     if isinstance(value, np.ndarray) and value.size == 1:
         value = value.item()
-    return number(name, value)
+    return finite_number(name, value)
 
 
 def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:

@@ -1,7 +1,7 @@
 """The history of the disk reading through every accepted command, at the cost of its
 turning points.
 
-The reading model (``ctr_model.mechanics.reading``) is rate-independent: after a monotone
+The reading model (``ctr_model.reading.model``) is rate-independent: after a monotone
 move of the elastic twist its state depends only on where the move ends. Along a
 monotone move of the rotation at one translation the elastic twist is monotone too (a
 continued equilibrium moves with the input, and a snap jumps in the direction of travel),
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .mechanics import ReadingModel, ReadingState, advance, relaxed_state
+from .model import ReadingModel, ReadingState, advance, relaxed_state
 
 __all__ = ['ReadingHistory', 'ReadingModels']
 

@@ -1,7 +1,7 @@
 """Calibration of what the disk reads: the elastic scale and a reading model, fitted to one
 or more recorded runs, and the parameter file the nodes read it from.
 
-The fit itself is the core's (``ctr_model.mechanics.reading_fit``): the shear-modulus scale
+The fit itself is the core's (``ctr_model.reading.fit``): the shear-modulus scale
 of both tubes by a 1-D search, the reading model's weights by non-negative least squares
 on the play basis along each run's elastic path, every run starting relaxed (the runner
 resets the rig at the start of a run). Runs at several translations are laid end to end,
@@ -33,9 +33,8 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from ctr_model.mechanics import (MomentContact, ReadingFit, TubeError, fit_with_shear_modulus_scale,
-                                 sweep)
-from ctr_model.mechanics.reading_fit import DEFAULT_ELEMENTS
+from ctr_model.mechanics import TubeError, sweep
+from ctr_model.reading import DEFAULT_ELEMENTS, MomentContact, ReadingFit, fit_with_shear_modulus_scale
 from ctr_msgs_py.param_file import RosYamlLoader, WILDCARDS
 
 __all__ = ['FIT_KINDS', 'CalibrationRun', 'ReadingCalibration', 'fit_reading',

@@ -1,7 +1,7 @@
 """Control of the distal twist without ROS: the model's inverse and the feedback loop.
 
 :class:`FeedForward` inverts the model's elastic twist map psi -> alpha(psi).
-:class:`ReadingFeedForward` adds a calibrated reading model (``ctr_model.mechanics.reading``):
+:class:`ReadingFeedForward` adds a calibrated reading model (``ctr_model.reading``):
 it keeps its own history of what the disk will read along the commands it sent (relaxed
 where the rig was reset) and inverts that, so the feed-forward aims at the reading, not at
 the elastic twist. :class:`TwistLoop` commands the feed-forward, then corrects on the disk
@@ -19,8 +19,8 @@ from typing import Callable
 
 import numpy as np
 
-from ctr_model.mechanics import (ReadingModel, advance, elastic_for_reading, relaxed_state,
-                                 solve, sweep)
+from ctr_model.mechanics import solve, sweep
+from ctr_model.reading import ReadingModel, advance, elastic_for_reading, relaxed_state
 
 from ..rig import DEGREE, quantize
 

@@ -42,7 +42,7 @@ import time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ctr_model.mechanics.tubes import TubeError
+from ctr_model.mechanics import TubeError
 from ctr_model.params import default_params_file, load_tube_set
 from ctr_msgs_py import contract, convert
 

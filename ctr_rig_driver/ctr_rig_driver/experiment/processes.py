@@ -113,7 +113,7 @@ def bring_up(out: Path, config: Path, bringup: bool, publish_rate: float,
     logs.mkdir()
     procs = []
     if bringup:
-        procs.append(Process('model node', ['ctr_model.model_node', '--ros-args',
+        procs.append(Process('model node', ['ctr_model.node.model_node', '--ros-args',
                                             '--params-file', str(model_config or config)],
                              logs / 'model_node.log'))
     if bringup and rig_driver:

@@ -40,7 +40,7 @@ from ..analysis.statistics import recording_total
 from ..bag import read as bag_read
 from .errors import Interrupted, SystemFault
 from .faults import Fault, FaultPolicy
-from .history import InputPath
+from .input_path import InputPath
 from .processes import Process, bring_up, take_down
 from .progress import Progress
 from .protocol import Protocol

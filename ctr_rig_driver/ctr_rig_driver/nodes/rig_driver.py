@@ -36,7 +36,7 @@ as the real screw would do; the rotation of the same JointState is applied.
 
 Parameters (ranges in the descriptors; ``ros2 param describe`` shows them):
     tubes.outer.*, tubes.inner.*, translation_limits: the rig's tubes and end stops
-        (ctr_model.tube_parameters, the same parameters as the model node);
+        (ctr_model.node.tube_parameters, the same parameters as the model node);
     plant.*: ``ctr_rig_driver.sim.parameters.PLANT_PARAMETERS`` (rates, resolutions,
         hysteresis, friction noise, seed, shear_modulus_scale for a "true" rig that differs
         from the model, model);
@@ -66,7 +66,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ctr_model import tube_parameters
+from ctr_model.node import tube_parameters
 from ctr_msgs_py import contract, convert, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               proposed_values, refuse_bad_changes, run_node)

@@ -54,7 +54,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ctr_model import tube_parameters
+from ctr_model.node import tube_parameters
 from ctr_model.mechanics import MODELS
 from ctr_model.params import default_tube_parameters, tube_set_from_parameters
 from ctr_msgs_py import contract, convert
@@ -64,7 +64,7 @@ from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 
 from ..control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop
 from ..rig import DEGREE, at_rest, on_target
-from ctr_model import reading_parameters
+from ctr_model.node import reading_parameters
 
 NODE_NAME = contract.CONTROLLER_NODE
 

@@ -17,7 +17,7 @@ seen there. Both follow from the elastic equilibrium at the frictionless distal 
   transmission twist linearly). It is integrated here, along the twist profile integrated
   here too (a'' = c sin a backwards from a(L), a'(L) = 0), by classical Runge-Kutta over
   a grid of distal values, vectorised: the plant uses the elastic model's coefficients
-  (``ctr_model.mechanics.torsion.overlap``) and nothing of the core's reading model, so the
+  (``ctr_model.mechanics.overlap``) and nothing of the core's reading model, so the
   check of that model against this rig is not circular.
 
 The friction shape is s(x) = M C / max(M C) in [0, 1], tabulated once per translation over
@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from ctr_model.mechanics.torsion import overlap
+from ctr_model.mechanics import overlap
 
 __all__ = ['DistalContact', 'TABLE_POINTS']
 

@@ -11,8 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ctr_model.mechanics import MODELS
-from ctr_model.mechanics.tubes import DEFAULT_TRANSLATION_LIMITS
+from ctr_model.mechanics import DEFAULT_TRANSLATION_LIMITS, MODELS
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
 from ..rig import DEGREE

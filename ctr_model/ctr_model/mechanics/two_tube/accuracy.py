@@ -11,13 +11,8 @@ from __future__ import annotations
 
 import math
 
-from .tubes import TubeError
+__all__ = ['SPECTRAL_MAX_NODES', 'uses_chain', 'chebyshev_count', 'curved_steps']
 
-__all__ = ['TIP_TOLERANCE', 'MIN_TOLERANCE', 'SPECTRAL_MAX_NODES', 'check_tolerance', 'uses_chain',
-           'chebyshev_count', 'curved_steps']
-
-TIP_TOLERANCE = 1e-9   # m: default bound on the tip position's integration error
-MIN_TOLERANCE = 1e-13  # m: below this rounding, not the steps, limits the tip
 MAX_STEPS = 1 << 14    # Magnus steps on the curved overlap at most
 MAX_NODES = 512        # Chebyshev nodes at most
 MIN_NODES = 6          # and at least
@@ -25,17 +20,6 @@ MAGNUS_SHARE = 0.5     # of the tolerance, for the Magnus truncation (bound with
 SAFETY = 1.0           # on the leading-order Magnus bound
 NODE_SHARE = 0.5       # of the tolerance, for the Chebyshev nodes (interpolation, collocation)
 SPECTRAL_MAX_NODES = 40   # beyond this the Magnus chain is cheaper than one dense solve
-
-
-def check_tolerance(tolerance) -> float:
-    try:
-        value = float(tolerance)
-    except (TypeError, ValueError):
-        raise TubeError('tip_tolerance', f'expected a number, got {tolerance!r}') from None
-    if isinstance(tolerance, bool) or not (math.isfinite(value) and value >= MIN_TOLERANCE):
-        raise TubeError('tip_tolerance', f'expected a length >= {MIN_TOLERANCE:g} m, got {tolerance!r}')
-    return value
-
 
 
 def uses_chain(m: int) -> bool:

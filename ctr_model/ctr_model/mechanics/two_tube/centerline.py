@@ -23,13 +23,13 @@ from functools import lru_cache
 import numpy as np
 
 from .accuracy import uses_chain
-from .chebyshev import cheb_nodes, interp_matrix
-from .magnus import centerline_chain, plan
-from .pieces import CURVED, DISTAL, STRAIGHT, Layout, exact_piece_u, layout
-from .se3 import ONES4, exact_local, pose_map
+from ..chebyshev import cheb_nodes, interp_matrix
+from .magnus import centerline_chain
+from .pieces import CURVED, DISTAL, STRAIGHT, Layout, exact_piece_u
+from ..se3 import ONES4, exact_local, pose_map
 from .spectral import collocate, collocation, node_twist
 
-__all__ = ['SamplePlan', 'sample_plan', 'centerline', 'clear_caches']
+__all__ = ['SamplePlan', 'sample_plan', 'centerline']
 
 def _template(deltas, length):
     """(k + 1, 6) rows [., ., ., ., delta, 1] for the sample distances and the piece's end."""
@@ -104,14 +104,6 @@ class SamplePlan:
 @lru_cache(maxsize=256)
 def sample_plan(lay: Layout, samples: int, model_kind: int, m: int) -> SamplePlan:
     return SamplePlan(lay, samples, model_kind, m)
-
-
-def clear_caches():
-    """Forget every cached layout and plan (and the twist branches): a cold start."""
-    from .chebyshev import cheb_nodes as nodes
-    from .torsion import branches
-    for cached in (layout, plan, sample_plan, collocation, nodes, branches):
-        cached.cache_clear()
 
 
 def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,

@@ -47,7 +47,7 @@ from scipy.linalg.lapack import dgesv
 
 from .jacobian_plan import BASE, EPS, Nodes, Plan, plan
 from .pieces import Layout
-from .se3 import exact_end_of, rotation_of
+from ..se3 import exact_end_of, rotation_of
 
 __all__ = ['Jacobian', 'jacobian']
 

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from .chebyshev import cheb_nodes, diff_matrix
+from ..chebyshev import cheb_nodes, diff_matrix
 from .pieces import CURVED, STRAIGHT, Layout, layout
-from .se3 import LEVI_CIVITA
+from ..se3 import LEVI_CIVITA
 from .spectral import collocation
 
 __all__ = ['Plan', 'Nodes', 'plan']

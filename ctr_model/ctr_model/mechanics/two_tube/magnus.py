@@ -15,9 +15,9 @@ from functools import lru_cache
 import numpy as np
 
 from .accuracy import curved_steps
-from .chebyshev import cheb_nodes, interp_matrix
+from ..chebyshev import cheb_nodes, interp_matrix
 from .pieces import DISTAL, STRAIGHT, Layout, exact_piece_u
-from .se3 import exp_se3, prefix_products_inplace, quaternions_from_flat, rz_matrix
+from ..se3 import exp_se3, prefix_products_inplace, quaternions_from_flat, rz_matrix
 from .spectral import node_twist
 
 __all__ = ['Plan', 'plan', 'centerline_chain']

@@ -18,8 +18,8 @@ from functools import lru_cache
 import numpy as np
 
 from .accuracy import chebyshev_count
-from .chebyshev import cheb_nodes
-from .tubes import TubeSet
+from ..chebyshev import cheb_nodes
+from ..tubes import TubeSet
 from .twist import effective_precurvature
 
 __all__ = ['STRAIGHT', 'CURVED', 'DISTAL', 'SNAP', 'Piece', 'Layout', 'layout', 'exact_piece_u']

@@ -18,9 +18,9 @@ import numpy as np
 from scipy.linalg.lapack import zgesv
 from scipy.special import ellipj
 
-from .chebyshev import cheb_nodes, diff_matrix, integration_matrix
+from ..chebyshev import cheb_nodes, diff_matrix, integration_matrix
 from .pieces import Layout
-from .se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
+from ..se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
 from .twist import TWO_PI
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']

@@ -10,12 +10,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .accuracy import TIP_TOLERANCE, check_tolerance
-from .models import FLOAT_ROTATION_LIMIT, MODEL_KINDS, Solution, _check_model
+from .. import checks
+from ..checks import TIP_TOLERANCE
+from ..solution import Solution
+from .models import MODEL_KINDS, check_model
 from .pieces import layout
 from .tips import tip_poses
 from .torsion import branches
-from .tubes import TubeError, TubeSet
+from ..tubes import TubeSet
 
 __all__ = ['Sweep', 'sweep']
 
@@ -43,25 +45,49 @@ class Sweep:
 
 
 def sweep(tubes: TubeSet, rotations, translation: float = 0.0, *, model: str = 'torsion',
-          with_tips: bool = False, tip_steps: int | None = None, start: Solution | None = None,
+          with_tips: bool = False, start: Solution | None = None,
           tip_tolerance: float = TIP_TOLERANCE) -> Sweep:
-    """Solve for every input in ``rotations`` (rad), in order, following the branch.
+    """Solve for every input in ``rotations``, in order, following the branch.
 
-    The first input is reached from rotation 0 (or from ``start``, a Solution), each
-    next input from the previous one. with_tips adds the tip positions (m), integrated
-    like solve's to within tip_tolerance (m). tip_steps is accepted for compatibility and
-    ignored: the discretisation follows tip_tolerance.
+    Parameters
+    ----------
+    tubes : TubeSet
+        The two tubes.
+    rotations : array_like
+        The inner tube's base rotations psi (rad), in the order the rig moves through them;
+        at least one, each within +-1e9 rad.
+    translation : float, optional
+        The inner tube's translation d (m), the same for every input; default 0.
+    model : {'torsion', 'rigid', 'in_plane'}, optional
+        As ``solve``; default ``'torsion'``.
+    with_tips : bool, optional
+        Also the tip positions (m), integrated like ``solve``'s; default False.
+    start : Solution, optional
+        The first input is reached from this solve of the same tubes (default: from
+        rotation 0); each next input from the previous one.
+    tip_tolerance : float, optional
+        Bound (m) on the tips' integration error; default 1e-9.
+
+    Returns
+    -------
+    Sweep
+        Per input: distal twist (rad), number of equilibria, stability, whether the tubes
+        snapped on the way to it, and the tip position (m) with ``with_tips``.
+
+    Raises
+    ------
+    TubeError
+        On any bad input (one line ``parameter: reason``).
+
+    Examples
+    --------
+    >>> sw = sweep(tubes, np.radians(np.arange(0, 361)), with_tips=True)
+    >>> sw.distal_twist, sw.snapped, sw.tip_position      # (361,) rad, (361,) bool, (361, 3) m
     """
-    _check_model(model)
-    tolerance = check_tolerance(tip_tolerance)
+    check_model(model)
+    tolerance = checks.tip_tolerance(tip_tolerance)
     d = tubes.check_translation(translation)
-    psi = np.asarray(rotations, dtype=float).ravel()
-    if psi.size == 0:
-        raise TubeError('rotations', 'no inputs to sweep')
-    if not np.all(np.isfinite(psi)):
-        raise TubeError('rotations', 'must be finite')
-    if np.max(np.abs(psi)) > FLOAT_ROTATION_LIMIT:
-        raise TubeError('rotations', f'beyond +-{FLOAT_ROTATION_LIMIT:g} rad')
+    psi = checks.rotations(rotations)
     br = branches(tubes, d)
     ov = br.ov
     count = psi.size

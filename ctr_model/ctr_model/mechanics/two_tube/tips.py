@@ -13,7 +13,7 @@ import numpy as np
 from .accuracy import uses_chain
 from .magnus import centerline_chain
 from .pieces import STRAIGHT, Layout
-from .se3 import exact_end, qmul, qrot
+from ..se3 import exact_end, qmul, qrot
 from .spectral import collocate_batch, node_twist_batch
 
 __all__ = ['tip_poses']

@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .tubes import TubeSet
+from ..tubes import TubeSet
 from .twist import TWO_PI, Overlap, input_for, input_for_scalar, jacobi_positive, overlap, twist_state
 
 __all__ = ['Overlap', 'overlap', 'twist_state', 'Branches', 'branches', 'Equilibrium']

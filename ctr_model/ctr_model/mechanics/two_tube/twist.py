@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipj
 
-from .tubes import Tube, TubeSet
+from ..tubes import Tube, TubeSet
 
 __all__ = ['TWO_PI', 'Overlap', 'overlap', 'effective_precurvature', 'elliptic', 'jacobi_elliptic',
            'twist_state', 'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
