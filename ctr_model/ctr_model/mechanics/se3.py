@@ -1,4 +1,4 @@
-"""Rigid motions for the centerline: SE(3) exponentials, quaternions and pose rows.
+"""Rigid motions: SE(3) exponentials, quaternions and pose rows (shared by every model family).
 
 Conventions (docs/model.md §2, §8.5): quaternions are (x, y, z, w) with w >= 0 for output; a
 pose is (q, p), the frame's rotation and its origin in the base frame; a body twist is
@@ -6,7 +6,8 @@ pose is (q, p), the frame's rotation and its origin in the base frame; a body tw
 [q, p, 1] (8 values) multiplied by 8 x 8 maps (pose_map), few numpy calls for few pieces;
 the Magnus chain uses 4 x 4 homogeneous matrices; batches (sweeps) use quaternion arrays
 (qmul, qrot, exact_end); the Jacobian's complex step runs the same closed form for one piece
-on Python numbers (exact_end_of).
+on Python numbers (exact_end_of) and turns its rows with rotation_of. The quaternion rule
+R(q) is written once (ROTATION_RULE, and rotation_of on Python numbers).
 """
 from __future__ import annotations
 
@@ -15,9 +16,10 @@ import math
 
 import numpy as np
 
-__all__ = ['LEVI_CIVITA', 'SKEW', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS', 'ROTATION_OF_MONOMIALS_T',
-           'TANGENT_OF_MONOMIALS', 'exp_se3', 'quaternions_from_flat', 'quaternions_from_matrices',
-           'prefix_products_inplace', 'rz_matrix', 'pose_map', 'exact_local', 'qmul', 'qrot', 'exact_end']
+__all__ = ['LEVI_CIVITA', 'SKEW', 'ROTATION_RULE', 'QUAT_MONOMIALS', 'ROTATION_OF_MONOMIALS',
+           'TANGENT_OF_MONOMIALS', 'rotation_of', 'exp_se3', 'quaternions_from_flat',
+           'quaternions_from_matrices', 'prefix_products_inplace', 'rz_matrix', 'pose_map', 'exact_local',
+           'qmul', 'qrot', 'exact_end', 'exact_end_of']
 
 # The Levi-Civita symbol as (o, i, j, sign): (a x b)_o = sum sign a_i b_j
 LEVI_CIVITA = ((0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 2, 0, 1.0), (1, 0, 2, -1.0), (2, 0, 1, 1.0),
@@ -29,24 +31,30 @@ for _o, _i, _j, _sign in LEVI_CIVITA:
 SKEW.flags.writeable = False
 ONES4 = np.ones(4)
 
-# Rotation matrices from quaternions (x, y, z, w) by monomials: with mono = q @ QUAT_MONOMIALS,
-# (mono[:, :10] * mono[:, 10:]) @ ROTATION_OF_MONOMIALS is R row-major (|q|^2 R for q not unit):
-# R = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x.
-_QI = (0, 0, 0, 0, 1, 1, 1, 2, 2, 3)
+# The quaternion rule, written once: R(q) for q = (x, y, z, w) = (v, w),
+#   R = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x   (|q|^2 R for q not unit),
+# as the monomials q_i q_j (i <= j) of each entry of R (row-major). rotation_of is the same
+# rule on Python numbers for unit q (w^2 - |v|^2 = 1 - 2 (|v|^2 - v_e^2) on the diagonal);
+# every matrix form below is built from ROTATION_RULE.
+_QI = (0, 0, 0, 0, 1, 1, 1, 2, 2, 3)     # the monomial n is q_QI[n] q_QJ[n]
 _QJ = (0, 1, 2, 3, 1, 2, 3, 2, 3, 3)
+ROTATION_RULE = (((0, 1), (4, -1), (8, -1)), ((1, 2), (3, 2)), ((2, 2), (6, 2)),
+                 ((5, -2), (7, 2)), ((0, -1), (4, 1), (8, -1)), ((5, 2), (7, 2)),
+                 ((2, 2), (6, -2)), ((0, -1), (4, -1), (8, 1)), ((1, -2), (3, 2)),
+                 ((0, 1), (4, 1), (8, 1)))
+"""Per monomial n (q_QI[n] q_QJ[n]): the entries e of R (row-major) it enters, with its coefficient."""
+
+# Rotation matrices from quaternion arrays by monomials: with mono = q @ QUAT_MONOMIALS,
+# (mono[:, :10] * mono[:, 10:]) @ ROTATION_OF_MONOMIALS is R row-major.
 QUAT_MONOMIALS = np.zeros((4, 20))
 QUAT_MONOMIALS[_QI, np.arange(10)] = 1.0
 QUAT_MONOMIALS[_QJ, 10 + np.arange(10)] = 1.0
 ROTATION_OF_MONOMIALS = np.zeros((10, 9))
-for _n, _terms in enumerate(([(0, 1), (4, -1), (8, -1)], [(1, 2), (3, 2)], [(2, 2), (6, 2)],
-                             [(5, -2), (7, 2)], [(0, -1), (4, 1), (8, -1)], [(5, 2), (7, 2)],
-                             [(2, 2), (6, -2)], [(0, -1), (4, -1), (8, 1)], [(1, -2), (3, 2)],
-                             [(0, 1), (4, 1), (8, 1)])):
-    for _e, _c in _terms:   # monomial q_i q_j (i <= j) -> entry e of R
+for _n, _terms in enumerate(ROTATION_RULE):
+    for _e, _c in _terms:
         ROTATION_OF_MONOMIALS[_n, _e] = _c
-ROTATION_OF_MONOMIALS_T = ROTATION_OF_MONOMIALS.reshape(10, 3, 3).transpose(0, 2, 1).reshape(10, 9).copy()
 TANGENT_OF_MONOMIALS = ROTATION_OF_MONOMIALS[:, 2::3].copy()   # R e_z
-for _a in (QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, ROTATION_OF_MONOMIALS_T, TANGENT_OF_MONOMIALS):
+for _a in (QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS):
     _a.flags.writeable = False
 
 
@@ -55,24 +63,24 @@ for _a in (QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, ROTATION_OF_MONOMIALS_T, TANGE
 def _quat_to_matrix_map():
     """C (16, 16): the 4 x 4 homogeneous matrix (translation 0) = (q q^T).ravel() @ C.
 
-    R = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x for q = (v, w); the corner 1 is |q|^2.
+    ROTATION_RULE on the products q_i q_j of q q^T: a monomial with w (q_k w) is split
+    evenly between q_k w and w q_k, any other off the diagonal (q_r q_s of entry (r, s))
+    stands at q_r q_s; the corner 1 is |q|^2.
     """
     c = np.zeros((4, 4, 4, 4))
-    x, y, z, w = range(4)
-    for i, j in ((x, x), (y, y), (z, z), (w, w)):
-        c[i, j, 3, 3] = 1.0
-    for r in range(3):
-        c[w, w, r, r] += 1.0
-        for k in range(3):
-            c[k, k, r, r] -= 1.0
-    for r in range(3):
-        for s in range(3):
-            c[r, s, r, s] += 2.0
-    # 2 w [v]x: (0, -z, y; z, 0, -x; -y, x, 0)
-    for (r, s, k, sign) in ((0, 1, z, -1), (0, 2, y, 1), (1, 0, z, 1), (1, 2, x, -1), (2, 0, y, -1),
-                            (2, 1, x, 1)):
-        c[w, k, r, s] += sign
-        c[k, w, r, s] += sign
+    for i in range(4):
+        c[i, i, 3, 3] = 1.0
+    for n, terms in enumerate(ROTATION_RULE):
+        i, j = _QI[n], _QJ[n]
+        for e, coef in terms:
+            r, s = divmod(e, 3)
+            if i == j:
+                c[i, i, r, s] += coef
+            elif j == 3:
+                c[i, j, r, s] += 0.5 * coef
+                c[j, i, r, s] += 0.5 * coef
+            else:
+                c[r, s, r, s] += coef
     return c.reshape(16, 16)
 
 
@@ -85,8 +93,8 @@ def exp_se3(omega, v):
     The rotation comes from the unit quaternion (sin(theta/2) w/theta, cos(theta/2)) as
     one product of its monomials with a constant matrix; the translation is
     t = v + B w x v + C w x (w x v), B = (1 - cos theta)/theta^2 from half angles (no
-    cancellation) and C = (theta - sin theta)/theta^3 = (1 - A)/theta^2, which multiplies a
-    term of order theta^2 |v|. Complex arithmetic is analytic throughout (the Jacobian's
+    cancellation) and C = (theta - sin theta)/theta^3 = (1 - A)/theta^2 with A = sin(theta)/theta,
+    which multiplies a term of order theta^2 |v|. Complex arithmetic is analytic throughout (the Jacobian's
     tangents ride on it).
     """
     p = omega.shape[0]
@@ -199,12 +207,10 @@ def pose_map(q, p) -> np.ndarray:
     of the pose (q, p) (x) local: q (x) q_local and p + R(q) p_local.
     """
     x, y, z, w = q
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_of(x, y, z, w)
     out = _POSE_ZERO.copy()
     out.flat[_POSE_IDX] = (w, z, -y, -x, -z, w, x, -y, y, -x, w, -z, x, y, z, w,
-                           1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w),
-                           2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w),
-                           2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y),
-                           p[0], p[1], p[2])
+                           r00, r10, r20, r01, r11, r21, r02, r12, r22, p[0], p[1], p[2])
     return out
 
 
@@ -259,7 +265,7 @@ def exact_local(u, turn_rate, template):
     return out
 
 
-# --- quaternion arrays (batches: sweeps, the Jacobian's complex step) ---------------------
+# --- quaternion arrays (batches: sweeps' tips) --------------------------------------------
 
 def qmul(q1, q2):
     """Hamilton products of quaternion arrays (..., 4), (x, y, z, w)."""

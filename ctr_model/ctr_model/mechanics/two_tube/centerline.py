@@ -73,7 +73,7 @@ class SamplePlan:
                 dense.flags.writeable = False
                 pieces.append((CURVED, sel, dense, None))
             else:
-                wk = p.w[0 if model_kind != 2 else 1]
+                wk = p.w_of(model_kind)
                 pieces.append((DISTAL if p.kind == CURVED else int(p.kind), sel,
                                _template(s_out[sel] - p.s0, p.length),
                                (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
@@ -110,7 +110,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
                tolerance: float, keep: dict | None = None):
     """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
 
-    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
+    model_kind: a ModelKind. alpha: the relative twist where it is
     constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
@@ -118,7 +118,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes
     (rotations: (9, m), R_j[b, c] at [3 b + c, j]).
     """
-    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    magnus = lay.twist_varies(model_kind)
     rate0 = 0.0
     alpha0 = alpha_end = alpha
     s_c = 0.0

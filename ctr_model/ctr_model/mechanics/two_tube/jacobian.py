@@ -46,7 +46,7 @@ import numpy as np
 from scipy.linalg.lapack import dgesv
 
 from .jacobian_plan import BASE, EPS, Nodes, Plan, plan
-from .pieces import Layout
+from .pieces import TORSION, Layout
 from ..se3 import exact_end_of, rotation_of
 
 __all__ = ['Jacobian', 'jacobian']
@@ -227,7 +227,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
             tip += np.outer((-py, px, 0.0, 0.0, 0.0, 1.0), drate0) * pl.base_turn
     else:
         dal = [1.0, 0.0, 0.0]
-        if model_kind == 0:
+        if model_kind == TORSION:
             for side in (1, 2):
                 if pl.curved_in[side] is not None and pl.curved_in[side][0] > 0.0:
                     # A curved overlap of zero length starts here: with w = 1 the input moves

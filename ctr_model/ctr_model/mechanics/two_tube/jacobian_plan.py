@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ..chebyshev import cheb_nodes, diff_matrix
-from .pieces import CURVED, STRAIGHT, Layout, layout
+from .pieces import CURVED, SNAP, STRAIGHT, Layout, layout
 from ..se3 import LEVI_CIVITA
 from .spectral import collocation
 
@@ -44,9 +44,8 @@ class Plan:
     """
 
     def __init__(self, lay0: Layout, plus: Layout, minus: Layout, model_kind: int):
-        self.magnus = model_kind == 0 and lay0.curved is not None and lay0.c > 0.0
+        self.magnus = lay0.twist_varies(model_kind)
         self.model_kind = model_kind
-        wi = 1 if model_kind == 2 else 0
         lenq, scq, taueff_d = np.zeros(3), np.zeros(3), np.zeros(3)
         self.curved_in = [None, None, None]
         for side, lay_s in ((1, plus), (2, minus)):
@@ -89,10 +88,10 @@ class Plan:
             self.kc_identity = self.kc == 0 and lay0.outer_transmission == 0.0
             rest = []
             for k0, piece, d_len in zero:
-                if piece.kind == STRAIGHT and k0 == self.kc and abs(piece.s0 - cp.s0) <= 1e-12:
-                    self.node_zero.append((0, piece.w[wi], d_len))
-                elif piece.kind != STRAIGHT and k0 == self.kc + 1 and abs(piece.s0 - cp.s1) <= 1e-12:
-                    self.node_zero.append((1, piece.w[wi], d_len))
+                if piece.kind == STRAIGHT and k0 == self.kc and abs(piece.s0 - cp.s0) <= SNAP:
+                    self.node_zero.append((0, piece.w_of(model_kind), d_len))
+                elif piece.kind != STRAIGHT and k0 == self.kc + 1 and abs(piece.s0 - cp.s1) <= SNAP:
+                    self.node_zero.append((1, piece.w_of(model_kind), d_len))
                 else:
                     rest.append((k0, piece, d_len))
         # The rows outside the curved piece are few (one per zero-length piece, three per exact
@@ -106,7 +105,7 @@ class Plan:
         self.zero_rows_map = []
         for k0, piece, d_len in rest:
             zmap = np.zeros((6, 4))
-            zmap[:3] = piece.w[wi]
+            zmap[:3] = piece.w_of(model_kind)
             zmap[5, 0] = 1.0
             self.zero_rows_map.append(tuple(map(tuple, zmap.tolist())))
             self.rows_at.append((k0, tuple(d_len.tolist())))
@@ -125,7 +124,7 @@ class Plan:
             # evaluations per piece, the second's row for both
             dirs = (0, 1, 2) if self.one_sided else (0, 1)
             for k0, piece, d_len, d_s0 in exact:
-                w = piece.w[wi].T.copy()                        # (4, 3)
+                w = piece.w_of(model_kind).T.copy()             # (4, 3)
                 straight = piece.kind == STRAIGHT
                 turning = bool(piece.turns and straight)
                 if turning:

@@ -95,7 +95,7 @@ class Plan:
         self.exact_piece_of_row = np.array([exact.index(k) for k in ex_piece], dtype=int)
         self.exact_len = np.array(ex_len)
         self.exact_rows = len(ex_len)
-        w_exact = np.array([pieces[k].w[0 if model_kind != 2 else 1] for k in exact]).reshape(-1, 3, 4)
+        w_exact = np.array([pieces[k].w_of(model_kind) for k in exact]).reshape(-1, 3, 4)
         turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact], dtype=bool)
         self.v_exact = np.zeros((len(ex_len), 3))
         self.v_exact[:, 2] = ex_len

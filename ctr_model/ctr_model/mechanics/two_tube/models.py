@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import time
-from enum import IntEnum
 
 import numpy as np
 
@@ -23,19 +22,11 @@ from ..solution import Solution
 from ..tubes import TubeError, TubeSet
 from .centerline import centerline
 from .jacobian import jacobian as _jacobian
-from .pieces import layout
+from .pieces import ModelKind, layout
 from .torsion import Equilibrium, branches
 
 __all__ = ['MODELS', 'ModelKind', 'MODEL_KINDS', 'check_model', 'in_plane_curvature', 'rigid_curvature',
            'torsion_equilibria', 'solve_exact']
-
-
-class ModelKind(IntEnum):
-    """The model inside the family, as the pieces, the centerline and the Jacobian take it."""
-
-    TORSION = 0     # the twist varies along the overlap (the elliptic closed form)
-    RIGID = 1       # the twist is the base rotation everywhere
-    IN_PLANE = 2    # the inner precurvature projected into the outer tube's plane
 
 
 MODELS = ('torsion', 'rigid', 'in_plane')

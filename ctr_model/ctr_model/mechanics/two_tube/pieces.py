@@ -13,6 +13,7 @@ d - 0, where pieces of zero length are kept.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from functools import lru_cache
 
 import numpy as np
@@ -20,13 +21,29 @@ import numpy as np
 from .accuracy import chebyshev_count
 from ..chebyshev import cheb_nodes
 from ..tubes import TubeSet
-from .twist import effective_precurvature
+from .twist import twist_coefficients
 
-__all__ = ['STRAIGHT', 'CURVED', 'DISTAL', 'SNAP', 'Piece', 'Layout', 'layout', 'exact_piece_u']
+__all__ = ['ModelKind', 'TORSION', 'RIGID', 'IN_PLANE', 'STRAIGHT', 'CURVED', 'DISTAL', 'SNAP', 'Piece',
+           'Layout', 'layout', 'exact_piece_u']
 
 SNAP = 1e-12           # m: piece ends closer than this are the same point
 
 STRAIGHT, CURVED, DISTAL = 0, 1, 2  # overlap with c = 0, overlap with c > 0, beyond the overlap
+
+
+class ModelKind(IntEnum):
+    """The model inside the family, as the pieces, the centerline and the Jacobian take it (the
+    public API takes the names, models.MODELS). Two rules depend on it: which curvature map W a
+    piece has (Piece.w_of: the in-plane model has its own) and whether the twist varies along
+    the curved overlap (Layout.twist_varies: the torsion model's, with c > 0).
+    """
+
+    TORSION = 0     # the twist varies along the overlap (the elliptic closed form)
+    RIGID = 1       # the twist is the base rotation everywhere
+    IN_PLANE = 2    # the inner precurvature projected into the outer tube's plane
+
+
+TORSION, RIGID, IN_PLANE = ModelKind
 
 
 class Piece:
@@ -43,6 +60,10 @@ class Piece:
     def length(self) -> float:
         return self.s1 - self.s0
 
+    def w_of(self, kind: ModelKind) -> np.ndarray:
+        """(3, 4): this piece's W for the model ``kind`` (u = W [1, cos alpha, sin alpha, alpha'])."""
+        return self.w[1 if kind == IN_PLANE else 0]
+
 
 class Layout:
     """The pieces of one tube set at one translation.
@@ -57,24 +78,19 @@ class Layout:
         l2 = l1 + d
         st1 = o.straight_length
         st2 = l2 - i.curved_length
-        kappa1, phi1 = effective_precurvature(o)
-        kappa2, phi2 = effective_precurvature(i)
-        k1, k2 = o.bending_stiffness, i.bending_stiffness
-        g1, g2 = o.torsional_stiffness, i.torsional_stiffness
-        share = g2 / (g1 + g2)
+        co = twist_coefficients(tubes, d)
+        kappa1, phi1, kappa2, phi2 = co.kappa1, co.phi1, co.kappa2, co.phi2
+        k1, k2 = co.k1, co.k2
+        share = co.share
         phase = phi2 - phi1
         self.d, self.side = d, side
         self.share, self.phase = share, phase
         self.outer_length = l1
         self.outer_transmission = o.transmission_length
-        if kappa1 > 0.0 and kappa2 > 0.0:
-            self.c = k1 * k2 * kappa1 * kappa2 / (k1 + k2) * (g1 + g2) / (g1 * g2)
-        else:
-            self.c = 0.0
+        self.c = co.c
         self.sqrt_c = math.sqrt(self.c)
-        lt2 = i.transmission_length - d if i.transmission_length > 0.0 else 0.0
-        self.tau = (lt2 * g1 + o.transmission_length * g2) / (g1 + g2)
-        self.tau_slope = -g1 / (g1 + g2) if i.transmission_length > 0.0 else 0.0
+        self.tau = co.tau
+        self.tau_slope = co.tau_slope
 
         def key(mark):
             return (mark[0], side * mark[1])
@@ -140,11 +156,11 @@ class Layout:
             p = pieces[self.curved]
             self.curved_start, self.overlap_end = p.s0, p.s1
 
-    def curved_map(self, model_kind: int) -> np.ndarray:
+    def curved_map(self, model_kind: ModelKind) -> np.ndarray:
         """(4, 12): [1, cos b, sin b, alpha'] (b = a - pi, the elliptic variable) to
         [u, u permuted (1, 2, 0), u permuted (2, 0, 1), (-u_y, u_x, 0)] on the curved piece.
         """
-        w = self.curved_piece.w[0 if model_kind != 2 else 1]
+        w = self.curved_piece.w_of(model_kind)
         cp, sp = math.cos(self.phase), math.sin(self.phase)
         # alpha = b + pi - phase: cos alpha = -(cos b cp + sin b sp), sin alpha = cos b sp - sin b cp
         wb = np.stack([w[:, 0], -cp * w[:, 1] + sp * w[:, 2], -sp * w[:, 1] - cp * w[:, 2], w[:, 3]], 1)
@@ -157,6 +173,14 @@ class Layout:
         out = wb.T @ perm
         out.flags.writeable = False
         return out
+
+    def twist_varies(self, kind: ModelKind) -> bool:
+        """Whether the twist varies along the curved overlap for the model ``kind`` (torsion,
+        with c > 0): the one rule for where the frame is collocated on Chebyshev nodes (or
+        chained, magnus.py) and the Jacobian solves the Jacobi field; elsewhere every piece
+        is exact.
+        """
+        return kind == TORSION and self.curved is not None and self.c > 0.0
 
     def nodes(self, tolerance: float) -> int:
         """Chebyshev node count for this tolerance (cached)."""

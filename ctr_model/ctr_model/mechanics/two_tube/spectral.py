@@ -16,12 +16,11 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import zgesv
-from scipy.special import ellipj
 
 from ..chebyshev import cheb_nodes, diff_matrix, integration_matrix
-from .pieces import Layout
+from .pieces import Layout, ModelKind
 from ..se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
-from .twist import TWO_PI
+from .twist import TWO_PI, closed_form_batch, closed_form_nodes
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
 
@@ -39,50 +38,19 @@ def node_twist(lay: Layout, m: int, a_distal: float):
 
     Returns f = [1, cos b, sin b, alpha'] (m, 4; a transposed C-ordered (4, m): the Jacobian
     reads it by rows), half = atan2(k cn, k') (m,) and the offset with alpha = 2 half + offset
-    at the nodes (b = a - pi, docs/model.md §6.1):
-    tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn / dn. Written for few numpy calls.
+    at the nodes (b = a - pi: the closed form, twist.closed_form_nodes).
     """
-    b_distal = a_distal - math.pi
-    turns = math.floor(b_distal / TWO_PI + 0.5)
-    wrapped = b_distal - TWO_PI * turns
-    k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
-    sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
-    np.maximum(dn, abs(kp), out=dn)     # as twist.jacobi_elliptic
     rows = np.empty((4, m))     # f is its transpose
     rows[0] = 1.0
-    kcn = cn * k
-    inv = kcn * kcn
-    inv += kp * kp
-    np.reciprocal(inv, out=inv)
-    cos_b, sin_b, rate = rows[1], rows[2], rows[3]
-    np.multiply(kcn, kcn, out=cos_b)
-    np.subtract(kp * kp, cos_b, out=cos_b)
-    cos_b *= inv
-    np.multiply(kcn, inv, out=sin_b)
-    sin_b *= 2.0 * kp
-    np.divide(sn, dn, out=rate)
-    rate *= 2.0 * k * kp * lay.sqrt_c
-    return rows.T, np.arctan2(kcn, kp), TWO_PI * turns + math.pi - lay.phase
+    half, turns = closed_form_nodes(a_distal - math.pi, lay.nodes_x(m), lay.sqrt_c, rows)
+    return rows.T, half, TWO_PI * turns + math.pi - lay.phase
 
 
 def node_twist_batch(lay: Layout, m: int, a_distal):
     """node_twist for a batch of distal values (B,): f (B, m, 4) and alpha (B, m) at the nodes."""
     a_distal = np.asarray(a_distal, dtype=float)
-    b_distal = a_distal - math.pi
-    turns = np.round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    k = np.sin(0.5 * wrapped)[:, None]
-    kp = np.cos(0.5 * wrapped)[:, None]
-    sn, cn, dn, _ = ellipj(lay.nodes_x(m)[None, :], np.minimum(k * k, 1.0))
-    dn = np.maximum(dn, np.abs(kp))     # as twist.jacobi_elliptic
-    kcn = k * cn
-    inv = 1.0 / (kp * kp + kcn * kcn)
-    f = np.empty(sn.shape + (4,))
-    f[..., 0] = 1.0
-    f[..., 1] = (kp * kp - kcn * kcn) * inv
-    f[..., 2] = 2.0 * kp * kcn * inv
-    f[..., 3] = lay.sqrt_c * 2.0 * k * kp * sn / dn
-    alpha = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns + math.pi - lay.phase)[:, None]
+    f, half, turns = closed_form_batch(a_distal - math.pi, lay.nodes_x(m), lay.sqrt_c)
+    alpha = 2.0 * half + (TWO_PI * turns + math.pi - lay.phase)
     return f, alpha
 
 
@@ -117,7 +85,7 @@ class Collocation:
         self.rhs = np.zeros(n2, dtype=complex)
         self.rhs[0] = 1.0
         self.integ = length * integration_matrix(m)   # p(t_j) = integ @ (R e_z at the nodes)
-        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in (0, 1, 2)}   # u = f @ w_u
+        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in ModelKind}   # u = f @ w_u
         for arr in (self.idx, self.idx_t, self.base, self.a0, self.a0t, self.gmap, self.rhs, self.integ,
                     *self.w_u.values()):
             arr.flags.writeable = False

@@ -25,7 +25,7 @@ def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
     """
     alpha = np.asarray(alpha, dtype=float)
     b = alpha.shape[0]
-    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    magnus = lay.twist_varies(model_kind)
     rate0 = np.zeros(b)
     alpha0 = alpha_end = alpha
     s_c = 0.0
@@ -51,7 +51,7 @@ def tip_poses(lay: Layout, model_kind: int, alpha, a_distal, tolerance: float):
         if magnus and n_piece == lay.curved:
             ql, pl_ = curved
         else:
-            w = piece.w[0 if model_kind != 2 else 1]
+            w = piece.w_of(model_kind)
             if piece.kind == STRAIGHT:
                 a0, r = alpha0 + rate0 * (piece.s0 - s_c), rate0
             else:

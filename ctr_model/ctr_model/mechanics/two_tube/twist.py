@@ -29,14 +29,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.special import ellipj
 
 from ..tubes import Tube, TubeSet
 
-__all__ = ['TWO_PI', 'Overlap', 'overlap', 'effective_precurvature', 'elliptic', 'jacobi_elliptic',
-           'twist_state', 'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
+__all__ = ['TWO_PI', 'TwistCoefficients', 'twist_coefficients', 'Overlap', 'overlap',
+           'effective_precurvature', 'elliptic_modulus', 'elliptic_modulus_scalar', 'jacobi_elliptic',
+           'elliptic', 'elliptic_scalar', 'closed_form_nodes', 'closed_form_batch', 'twist_state',
+           'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
 
 TWO_PI = 2.0 * math.pi
 
@@ -72,6 +75,7 @@ class Overlap:
     phi2: float
     c: float                   # c on [s_c, L]; 0 where either tube is straight
     tau: float                 # transmission compliance length, m (docs/model.md §5)
+    torque_share_outer: float  # g2 / (g1 + g2): theta1' = -torque_share_outer * alpha' (zero total torque)
 
     @property
     def sqrt_c(self) -> float:
@@ -102,14 +106,60 @@ class Overlap:
         """phi2 - phi1: a = alpha + phase."""
         return self.phi2 - self.phi1
 
-    @property
-    def torque_share_outer(self) -> float:
-        """theta1' = -torque_share_outer * alpha' (zero total torque)."""
-        return self.g2 / (self.g1 + self.g2)
+
+
+class TwistCoefficients(NamedTuple):
+    """The material coefficients of the twist problem at one translation (docs/model.md §3.3, §5).
+
+    kappa, phi: the tubes' effective precurvatures (1/m, >= 0) and their directions (rad);
+    k = E I and g = G J (N m^2); c (1/m^2) where both curved sections overlap (0 if either
+    tube is straight); tau (m) the transmission compliance length and tau_slope its rate
+    d tau / d d; share = g2 / (g1 + g2), with theta1' = -share alpha' (zero total torque).
+    """
+
+    kappa1: float
+    phi1: float
+    kappa2: float
+    phi2: float
+    k1: float
+    k2: float
+    g1: float
+    g2: float
+    c: float
+    tau: float
+    tau_slope: float
+    share: float
+
+
+def twist_coefficients(tubes: TubeSet, d: float) -> TwistCoefficients:
+    """The coefficients of the twist problem at translation ``d`` (m, already checked): the one
+    place c and tau are computed (Overlap and the pieces' Layout both take them from here).
+
+    c = k1 k2 kappa1 kappa2 / (k1 + k2) (g1 + g2) / (g1 g2) (docs/model.md §3.3);
+    tau = (Lt2 g1 + Lt1 g2) / (g1 + g2), Lt2 = the inner transmission less d (§5).
+    """
+    outer, inner = tubes.outer, tubes.inner
+    kappa1, phi1 = effective_precurvature(outer)
+    kappa2, phi2 = effective_precurvature(inner)
+    k1, k2 = outer.bending_stiffness, inner.bending_stiffness
+    g1, g2 = outer.torsional_stiffness, inner.torsional_stiffness
+    c = 0.0
+    if kappa1 > 0.0 and kappa2 > 0.0:
+        c = k1 * k2 * kappa1 * kappa2 / (k1 + k2) * (g1 + g2) / (g1 * g2)
+    # The inner carriage holds the inner tube's base: advancing it by d shortens its
+    # transmission by d (0 stays rigid); TubeSet has checked it stays positive.
+    lt2 = inner.transmission_length - d if inner.transmission_length > 0.0 else 0.0
+    tau = (lt2 * g1 + outer.transmission_length * g2) / (g1 + g2)
+    tau_slope = -g1 / (g1 + g2) if inner.transmission_length > 0.0 else 0.0
+    return TwistCoefficients(kappa1, phi1, kappa2, phi2, k1, k2, g1, g2, c, tau, tau_slope, g2 / (g1 + g2))
 
 
 def overlap(tubes: TubeSet, translation: float) -> Overlap:
-    """The coefficients of the twist problem at ``translation`` (m), checked against the limits."""
+    """The coefficients of the twist problem at ``translation`` (m), checked against the limits.
+
+    The curved overlap's start is not snapped to the other piece ends (pieces.Layout does
+    that, for the pieces): c is 0 where the curved overlap is empty.
+    """
     d = tubes.check_translation(translation)
     outer, inner = tubes.outer, tubes.inner
     l1 = outer.length
@@ -117,33 +167,61 @@ def overlap(tubes: TubeSet, translation: float) -> Overlap:
     tip = max(l1, l1 + d)
     outer_start = outer.straight_length
     inner_start = l1 + d - inner.curved_length
-    kappa1, phi1 = effective_precurvature(outer)
-    kappa2, phi2 = effective_precurvature(inner)
-    k1, k2 = outer.bending_stiffness, inner.bending_stiffness
-    g1, g2 = outer.torsional_stiffness, inner.torsional_stiffness
+    co = twist_coefficients(tubes, d)
     curved_start = min(max(0.0, outer_start, inner_start), length)
-    if curved_start >= length or kappa1 == 0.0 or kappa2 == 0.0:
+    c = co.c
+    if curved_start >= length or co.kappa1 == 0.0 or co.kappa2 == 0.0:
         c = 0.0
         curved_start = length
-    else:
-        big_k = k1 * k2 * kappa1 * kappa2 / (k1 + k2)
-        c = big_k * (g1 + g2) / (g1 * g2)
-    # The inner carriage holds the inner tube's base: advancing it by d shortens its
-    # transmission by d (0 stays rigid); TubeSet has checked it stays positive.
-    lt2 = inner.transmission_length - d if inner.transmission_length > 0.0 else 0.0
-    lt1 = outer.transmission_length
-    tau = (lt2 * g1 + lt1 * g2) / (g1 + g2)
     return Overlap(d, l1, length, tip, curved_start, outer_start, inner_start,
-                   k1, k2, g1, g2, kappa1, kappa2, phi1, phi2, c, tau)
+                   co.k1, co.k2, co.g1, co.g2, co.kappa1, co.kappa2, co.phi1, co.phi2, c, co.tau, co.share)
+
+
+# --- the closed form (docs/model.md §6.1), the one place it is written ----------------------
+#
+# Every face evaluates, for distal value(s) b_L and x = sqrt(c) (L - s):
+#   turns = the nearest integer to b_L / (2 pi), wrapped = b_L - 2 pi turns in [-pi, pi],
+#   k = sin(wrapped / 2), k' = cos(wrapped / 2), sn, cn, dn = jacobi_elliptic(x, k, k'),
+#   b = 2 atan2(k cn, k') + 2 pi turns, b' / sqrt(c) = 2 k k' sn / dn,
+#   cos b = (k'^2 - (k cn)^2) / (k'^2 + (k cn)^2), sin b = 2 k' k cn / (k'^2 + (k cn)^2).
+# The faces differ in what they are given (one b_L or many, one x or many) and so in how
+# they spend numpy calls, never in the formula. The nearest integer is taken half to even
+# (np.round, round) everywhere but in closed_form_nodes, which rounds half up
+# (floor(x + 1/2)): at the exact half-integers b_L / (2 pi) = n + 1/2 (a_L = 2 pi (n + 1),
+# n != -1) the two turns give the same b to rounding, but not the same bits, and a solve's
+# values there have always been the half-up ones.
+
+def elliptic_modulus(b_distal):
+    """(turns, k, k') for distal values b_L (arrays), turns rounded half to even."""
+    turns = np.round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    return turns, np.sin(0.5 * wrapped), np.cos(0.5 * wrapped)
+
+
+def elliptic_modulus_scalar(b_distal: float, half_up: bool = False) -> tuple:
+    """(turns, k, k') for one distal value b_L on Python numbers (rounded half to even, or half
+    up for the node face: see above).
+    """
+    turns = math.floor(b_distal / TWO_PI + 0.5) if half_up else round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    return turns, math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
 
 
 def jacobi_elliptic(x, k, kp):
-    """sn, cn, dn of x for m = k^2 (k = sin(b_L/2), kp = k' = cos(b_L/2); arrays broadcast).
+    """sn, cn, dn of x for m = k^2 (k = sin(b_L/2), kp = k' = cos(b_L/2)): the one call of
+    scipy's ellipj. k and kp: Python floats (one distal value; x one value or an array) or
+    arrays that broadcast with x.
 
     dn >= |k'| holds exactly; near the separatrix m rounds to 1 and scipy returns the
     hyperbolic limit, whose dn falls below |k'| once x passes K(m) (long curved overlaps).
     The bound keeps b'/sqrt(c) = 2 k k' sn/dn within its true range [-2, 2] there.
     """
+    if isinstance(k, float):     # one distal value: no numpy call for the modulus
+        sn, cn, dn, _ = ellipj(x, min(k * k, 1.0))
+        if isinstance(dn, np.ndarray):
+            np.maximum(dn, abs(kp), out=dn)
+            return sn, cn, dn
+        return sn, cn, max(dn, abs(kp))
     sn, cn, dn, _ = ellipj(x, np.minimum(k * k, 1.0))
     return sn, cn, np.maximum(dn, np.abs(kp))
 
@@ -151,10 +229,7 @@ def jacobi_elliptic(x, k, kp):
 def elliptic(b_distal, x, with_cos=True):
     """(b, b'/sqrt(c), cos b) at x = sqrt(c)(L - s), for distal values b_distal (arrays broadcast)."""
     b_distal = np.asarray(b_distal, dtype=float)
-    turns = np.round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    k = np.sin(0.5 * wrapped)
-    kp = np.cos(0.5 * wrapped)
+    turns, k, kp = elliptic_modulus(b_distal)
     sn, cn, dn = jacobi_elliptic(x, k, kp)
     kcn = k * cn
     half = np.arctan2(kcn, kp)
@@ -165,6 +240,54 @@ def elliptic(b_distal, x, with_cos=True):
     dn2 = kp * kp + kcn * kcn
     cos_b = (kp * kp - kcn * kcn) / dn2
     return b, slope, cos_b
+
+
+def elliptic_scalar(b_distal: float, x: float) -> tuple[float, float]:
+    """(b, b'/sqrt(c)) for one distal value at one x, on Python numbers (the hot path of a
+    single solve's root refinement).
+    """
+    turns, k, kp = elliptic_modulus_scalar(b_distal)
+    sn, cn, dn = jacobi_elliptic(x, k, kp)
+    return 2.0 * math.atan2(k * cn, kp) + TWO_PI * turns, 2.0 * k * kp * sn / dn
+
+
+def closed_form_nodes(b_distal: float, x: np.ndarray, sqrt_c: float, rows: np.ndarray):
+    """One distal value at many x (the curved piece's Chebyshev nodes): fills rows[1:4] with
+    cos b, sin b and b' = alpha' (rad/m) and returns (half = atan2(k cn, k') per node, turns);
+    b = 2 half + 2 pi turns. In place, for few numpy calls (the spectral frame's per-solve part).
+    """
+    turns, k, kp = elliptic_modulus_scalar(b_distal, half_up=True)
+    sn, cn, dn = jacobi_elliptic(x, k, kp)
+    kcn = cn * k
+    inv = kcn * kcn
+    inv += kp * kp
+    np.reciprocal(inv, out=inv)
+    cos_b, sin_b, rate = rows[1], rows[2], rows[3]
+    np.multiply(kcn, kcn, out=cos_b)
+    np.subtract(kp * kp, cos_b, out=cos_b)
+    cos_b *= inv
+    np.multiply(kcn, inv, out=sin_b)
+    sin_b *= 2.0 * kp
+    np.divide(sn, dn, out=rate)
+    rate *= 2.0 * k * kp * sqrt_c
+    return np.arctan2(kcn, kp), turns
+
+
+def closed_form_batch(b_distal: np.ndarray, x: np.ndarray, sqrt_c: float):
+    """Many distal values (B,) at many x (m,): f = [1, cos b, sin b, alpha'] (B, m, 4),
+    half = atan2(k cn, k') (B, m) and turns (B, 1).
+    """
+    turns, k, kp = elliptic_modulus(b_distal)
+    k, kp = k[:, None], kp[:, None]
+    sn, cn, dn = jacobi_elliptic(x[None, :], k, kp)
+    kcn = k * cn
+    inv = 1.0 / (kp * kp + kcn * kcn)
+    f = np.empty(sn.shape + (4,))
+    f[..., 0] = 1.0
+    f[..., 1] = (kp * kp - kcn * kcn) * inv
+    f[..., 2] = 2.0 * kp * kcn * inv
+    f[..., 3] = sqrt_c * 2.0 * k * kp * sn / dn
+    return f, np.arctan2(kcn, kp), turns[:, None]
 
 
 def twist_state(ov: Overlap, a_distal, s):
@@ -199,18 +322,11 @@ def input_for(ov: Overlap, a_distal):
 
 
 def input_for_scalar(ov: Overlap, a_distal: float) -> float:
-    """input_for for one float, with the math module (the hot path of a single solve)."""
+    """input_for for one float, on Python numbers (the hot path of a single solve)."""
     if ov.c == 0.0:
         return a_distal
-    b_distal = a_distal - math.pi
-    turns = round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    k = math.sin(0.5 * wrapped)
-    kp = math.cos(0.5 * wrapped)
-    sn, cn, dn, _ = ellipj(ov.stability_number, min(k * k, 1.0))
-    dn = max(dn, abs(kp))    # as jacobi_elliptic
-    b = 2.0 * math.atan2(k * cn, kp) + TWO_PI * turns
-    return b + math.pi - ov.sqrt_c * (2.0 * k * kp * sn / dn) * ov.tau_effective
+    b, slope = elliptic_scalar(a_distal - math.pi, ov.stability_number)
+    return b + math.pi - ov.sqrt_c * slope * ov.tau_effective
 
 
 def jacobi_transfer(lam: float, tau_number: float, a_distal, steps: int):
