@@ -1,5 +1,5 @@
 """The pictures with true proportions: the tubes' bodies along the predicted centerline
-(analysis/plots.py), the centerline figure and the render (analysis/render.py). Pure,
+(ctr_model/tube_geometry.py), the centerline figure and the render (analysis/render.py). Pure,
 no ROS.
 """
 from __future__ import annotations
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ctr_model.mechanics import solve
+from ctr_model import tube_geometry
 from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis import plots, render
 from ctr_rig_driver.analysis.steps import Steps
@@ -24,7 +25,7 @@ L1 = TUBES.outer.length
 @pytest.mark.parametrize('translation', [0.02, 0.0, -0.02])
 def test_each_tube_is_a_body_of_its_diameter_to_its_own_end(translation):
     sol = solve(TUBES, rotation=math.radians(90), translation=translation, samples=101)
-    outer, inner = plots.tube_bodies(sol)
+    outer, inner = tube_geometry.tube_bodies(sol)
     assert (outer.diameter, inner.diameter) == (TUBES.outer.outer_diameter,
                                                 TUBES.inner.outer_diameter)
     assert outer.s[-1] == pytest.approx(L1) and inner.s[-1] == pytest.approx(L1 + translation)
@@ -40,8 +41,8 @@ def test_each_tube_is_a_body_of_its_diameter_to_its_own_end(translation):
 
 def test_the_surface_is_a_circle_of_the_radius_about_the_centerline():
     sol = solve(TUBES, rotation=1.0, translation=0.02, samples=61)
-    for body in plots.tube_bodies(sol):
-        x, y, z = plots.tube_surface(body, sides=12)
+    for body in tube_geometry.tube_bodies(sol):
+        x, y, z = tube_geometry.tube_surface(body, sides=12)
         ring = np.stack([x, y, z], axis=-1) - body.positions[:, None, :]
         np.testing.assert_allclose(np.linalg.norm(ring, axis=-1), body.diameter / 2, rtol=1e-12)
         along = np.einsum('nkj,nj->nk', ring, body.rotations[:, :, 2])
@@ -51,10 +52,10 @@ def test_the_surface_is_a_circle_of_the_radius_about_the_centerline():
 def test_a_side_view_is_a_band_of_the_diameter():
     t = np.linspace(0.0, 1.0, 50)
     arc = np.column_stack([np.cos(t), np.sin(t)])   # unit circle: the band is [1 - r, 1 + r]
-    outline = plots.silhouette(arc, 0.2)
+    outline = tube_geometry.silhouette(arc, 0.2)
     radii = np.linalg.norm(outline, axis=1)
     np.testing.assert_allclose(np.sort(radii)[[0, -1]], [0.9, 1.1], atol=1e-3)
-    straight = plots.silhouette(np.column_stack([np.zeros(5), np.arange(5.0)]), 0.5)
+    straight = tube_geometry.silhouette(np.column_stack([np.zeros(5), np.arange(5.0)]), 0.5)
     np.testing.assert_allclose(np.abs(straight[:, 0]), 0.25)
 
 

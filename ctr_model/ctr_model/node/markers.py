@@ -1,8 +1,8 @@
 """The predicted robot as RViz markers: tube bodies, the tip frame and the predicted twist.
 
 Built from a :class:`~ctr_model.mechanics.Solution` (its centerline positions, arc lengths
-and tip frame) and the tube set, as :class:`ctr_msgs_py.convert.MarkerSpec` for
-``convert.encode_marker_array``; no ROS here.
+and tip frame) and the tube set (the bodies' ranges and colours: ``ctr_model.tube_geometry``),
+as :class:`ctr_msgs_py.convert.MarkerSpec` for ``convert.encode_marker_array``; no ROS here.
 
 Namespaces and ids are stable, so every message replaces the previous one in a viewer:
 
@@ -29,10 +29,11 @@ import numpy as np
 from ctr_msgs_py.convert import MarkerSpec
 
 from ..mechanics import rotation_of
+from ..tube_geometry import INNER_COLOUR, OUTER_COLOUR, body_range, colour_rgba
 
 __all__ = ['MarkerSchedule', 'TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID',
            'MAX_BODY_POINTS', 'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL',
-           'body_range', 'marker_specs']
+           'marker_specs']
 
 # visualization_msgs/Marker constants
 ARROW = 0
@@ -48,20 +49,12 @@ OUTER_ID = 0
 INNER_ID = 1
 MAX_BODY_POINTS = 64
 
-OUTER_COLOR = (0.55, 0.62, 0.72, 0.45)   # translucent steel
-INNER_COLOR = (1.0, 0.55, 0.1, 1.0)      # opaque orange
-AXIS_COLORS = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.8, 0.1, 1.0), (0.15, 0.3, 1.0, 1.0))
-TEXT_COLOR = (1.0, 1.0, 1.0, 1.0)
+OUTER_RGBA = colour_rgba(OUTER_COLOUR, 0.45)   # translucent, so the inner tube shows inside it
+INNER_RGBA = colour_rgba(INNER_COLOUR, 1.0)
+AXIS_COLOURS = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.8, 0.1, 1.0), (0.15, 0.3, 1.0, 1.0))
+TEXT_COLOUR = (1.0, 1.0, 1.0, 1.0)
 AXIS_FRACTION = 0.08     # arrow length as a fraction of the robot's length
 TEXT_FRACTION = 0.05     # text height as a fraction of the robot's length
-
-
-def body_range(tubes, translation: float, tip_length: float) -> dict[int, tuple[float, float]]:
-    """Arc-length range (m, from the base plate) of each tube's body, by marker id."""
-    outer_end = min(tubes.outer.length, tip_length)
-    inner_end = min(tubes.outer.length + translation, tip_length)
-    inner_start = max(0.0, inner_end - tubes.inner.length)
-    return {OUTER_ID: (0.0, outer_end), INNER_ID: (inner_start, inner_end)}
 
 
 @lru_cache(maxsize=64)
@@ -110,9 +103,9 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
         return markers
     length = float(s[-1])
     ranges = body_range(tubes, solution.translation, length)
-    for marker_id, diameter, color in ((OUTER_ID, tubes.outer.outer_diameter, OUTER_COLOR),
-                                       (INNER_ID, tubes.inner.outer_diameter, INNER_COLOR)):
-        start, end = ranges[marker_id]
+    for marker_id, diameter, color, (start, end) in (
+            (OUTER_ID, tubes.outer.outer_diameter, OUTER_RGBA, ranges[0]),
+            (INNER_ID, tubes.inner.outer_diameter, INNER_RGBA, ranges[1])):
         points = _along(s, positions, start, end) if end > start else np.empty((0, 3))
         markers.append(MarkerSpec(TUBES_NS, marker_id, LINE_STRIP, ADD, scale=(diameter, 0.0, 0.0),
                                   color=color, points=points))
@@ -122,7 +115,7 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
     shaft = max(tubes.outer.outer_diameter, 0.1 * arrow) * 0.5
     for k in range(3):
         markers.append(MarkerSpec(TIP_FRAME_NS, k, ARROW, ADD, scale=(shaft, 2.0 * shaft, 3.0 * shaft),
-                                  color=AXIS_COLORS[k], points=np.vstack([tip, tip + arrow * axes[:, k]])))
+                                  color=AXIS_COLOURS[k], points=np.vstack([tip, tip + arrow * axes[:, k]])))
     text = f'twist {math.degrees(solution.distal_twist):.1f} deg'
     if disk_reading is not None:
         text += f', disk {math.degrees(disk_reading):.1f} deg'
@@ -130,7 +123,7 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
     at = tip + 1.5 * arrow * axes[:, 0] + height * axes[:, 2]
     markers.append(MarkerSpec(TWIST_NS, 0, TEXT_VIEW_FACING, ADD,
                               pose=(*at, 0.0, 0.0, 0.0, 1.0), scale=(0.0, 0.0, height),
-                              color=TEXT_COLOR, text=text))
+                              color=TEXT_COLOUR, text=text))
     return markers
 
 

@@ -7,7 +7,8 @@ The public API (what code outside ``ctr_model.reading`` imports, by these names 
 ``relaxed_state``, ``advance``, ``readings_along``, ``elastic_for_reading``,
 ``reading_slope``, the fits (``ReadingFit``, ``fit_prandtl_ishlinskii``,
 ``fit_moment_friction``, ``fit_with_shear_modulus_scale``, ``default_thresholds``,
-``DEFAULT_ELEMENTS``) and ``ReadingHistory``, ``ReadingModels``.
+``DEFAULT_ELEMENTS``), ``serial_inflation`` (the AR(1) factor of every fit's uncertainties)
+and ``ReadingHistory``, ``ReadingModels``.
 
 Modules:
 
@@ -21,7 +22,7 @@ Modules:
 """
 from .contact import SCALINGS, MomentContact
 from .fit import (DEFAULT_ELEMENTS, ReadingFit, default_thresholds, fit_moment_friction,
-                  fit_prandtl_ishlinskii, fit_with_shear_modulus_scale)
+                  fit_prandtl_ishlinskii, fit_with_shear_modulus_scale, serial_inflation)
 from .inverse import elastic_for_reading, reading_slope
 from .model import READING_KINDS, ReadingModel, ReadingState, advance, readings_along, relaxed_state
 from .tracking import ReadingHistory, ReadingModels
@@ -29,4 +30,5 @@ from .tracking import ReadingHistory, ReadingModels
 __all__ = ['READING_KINDS', 'SCALINGS', 'MomentContact', 'ReadingModel', 'ReadingState',
            'relaxed_state', 'advance', 'readings_along', 'elastic_for_reading', 'reading_slope',
            'ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
-           'fit_with_shear_modulus_scale', 'DEFAULT_ELEMENTS', 'ReadingHistory', 'ReadingModels']
+           'fit_with_shear_modulus_scale', 'DEFAULT_ELEMENTS', 'serial_inflation', 'ReadingHistory',
+           'ReadingModels']

@@ -31,7 +31,7 @@ from .contact import SCALINGS, MomentContact
 from .model import ReadingModel, plays_along, relaxed_state
 
 __all__ = ['ReadingFit', 'default_thresholds', 'fit_prandtl_ishlinskii', 'fit_moment_friction',
-           'fit_with_shear_modulus_scale']
+           'fit_with_shear_modulus_scale', 'serial_inflation', 'DEFAULT_ELEMENTS']
 
 DEFAULT_ELEMENTS = 14
 # The default thresholds reach this many times the largest |reading - elastic twist|. A
@@ -128,7 +128,13 @@ def _design(model: ReadingModel, x: np.ndarray, runs: tuple) -> np.ndarray:
     return np.column_stack([x, plays])
 
 
-def _serial(r: np.ndarray) -> tuple[float, float]:
+def serial_inflation(r: np.ndarray) -> tuple[float, float]:
+    """(rho, f) for residuals r in recorded order: rho their lag-1 serial correlation, clipped
+    to [0, 0.99], and f = sqrt((1 + rho) / (1 - rho)) >= 1, the AR(1) factor by which the
+    uncertainties of a least-squares fit grow when neighbouring residuals are alike (n
+    readings then carry fewer than n independent errors). The one rule for every fit here
+    and in the rig's calibration.
+    """
     rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if r.size > 3 and np.std(r) > 0 else 0.0
     rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
     return rho, math.sqrt((1.0 + rho) / (1.0 - rho))
@@ -152,7 +158,7 @@ def _result(template: ReadingModel, x, y, keep, coef, a, extra_column=None,
         columns = np.column_stack([extra_column[keep], columns])
     p = columns.shape[1]
     s2 = float(residual @ residual) / max(n - p, 1)
-    rho, inflation = _serial(residual)
+    rho, inflation = serial_inflation(residual)
     cov = np.linalg.pinv(columns.T @ columns) * s2 * inflation ** 2
     offset = 1 if extra_column is not None else 0
     full = np.full((coef.size, coef.size), np.nan)  # covariance of all coefficients, NaN off the active set

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ctr_model.mechanics import sweep
+from ctr_model.reading import serial_inflation
 
 from ..rig import DEGREE
 
@@ -141,11 +142,8 @@ def fit(tubes, inputs, directions, readings, translation: float = 0.0,
     s2 = float(r @ r) / dof
     jac = jacobian(result.x)
     # Serial correlation: friction noise and the hysteresis loop's rounded corners make
-    # neighbouring residuals alike, so n readings carry fewer than n independent errors.
-    # Inflate by the AR(1) factor sqrt((1 + rho) / (1 - rho)), never below 1.
-    rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if n > 3 and np.std(r) > 0 else 0.0
-    rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
-    inflation = math.sqrt((1.0 + rho) / (1.0 - rho))
+    # neighbouring residuals alike: the AR(1) inflation of every fit (ctr_model.reading).
+    rho, inflation = serial_inflation(r)
     try:
         cov = np.linalg.inv(jac.T @ jac) * s2 * inflation ** 2
         u = np.sqrt(np.maximum(np.diag(cov), 0.0))

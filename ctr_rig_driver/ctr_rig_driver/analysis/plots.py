@@ -6,19 +6,19 @@ display needed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ctr_model.mechanics import solve
+from ctr_model.tube_geometry import (INNER_COLOUR, OUTER_COLOUR, TubeBody, silhouette, tube_bodies,
+                                     tube_surface)
 
 from .calibration import CalibrationResult, model_twist
 from .statistics import leg_groups, leg_means
 from .steps import Steps
 
 __all__ = ['plot_fig8', 'plot_fig9', 'centerline_inputs', 'plot_centerline', 'plot_calibration',
-           'OUTER_COLOUR', 'INNER_COLOUR', 'TubeBody', 'tube_bodies', 'tube_surface', 'silhouette',
            'plot_tubes']
 
 
@@ -152,80 +152,8 @@ def centerline_inputs(steps: Steps) -> np.ndarray:
     return points
 
 
-OUTER_COLOUR = '#8496b0'
-"""The outer tube's body in the figures (grey-blue, drawn translucent over the inner)."""
-INNER_COLOUR = '#e0851b'
-"""The inner tube's body in the figures (amber)."""
 CURVE_COLOURS = ('#1f77b4', '#2ca02c', '#d62728', '#9467bd', '#8c564b', '#e377c2')
 """The centerline of each input (matplotlib's tab10 without its orange)."""
-
-
-@dataclass(frozen=True)
-class TubeBody:
-    """One tube's body along the predicted centerline, base to its distal end.
-
-    diameter: the tube's outer diameter, m; s (N,): arc length from the base plate, m;
-    positions (N, 3): m, in the base frame; rotations (N, 3, 3): the material frames
-    (columns x, y, z; z along the centerline).
-    """
-
-    name: str
-    diameter: float
-    s: np.ndarray
-    positions: np.ndarray
-    rotations: np.ndarray
-
-
-def _cut(s: np.ndarray, positions: np.ndarray, rotations: np.ndarray, end: float):
-    """The samples at s < end, closed by a point interpolated at ``end``."""
-    keep = s < end - 1e-12
-    if end >= s[-1] - 1e-12:
-        return s, positions, rotations
-    j = int(np.searchsorted(s, end))
-    w = (end - s[j - 1]) / (s[j] - s[j - 1])
-    point = (1.0 - w) * positions[j - 1] + w * positions[j]
-    frame = rotations[j - 1] if w < 0.5 else rotations[j]
-    return (np.append(s[keep], end), np.vstack([positions[keep], point]),
-            np.concatenate([rotations[keep], frame[None]]))
-
-
-def tube_bodies(sol) -> tuple[TubeBody, TubeBody]:
-    """The outer and the inner tube of a solve (``ctr_model.mechanics.solve`` with samples):
-    the outer over [0, L1], the inner over [0, L1 + d] (its distal end: past the outer's
-    end when translated forward, inside it when retracted), each of its outer diameter.
-    """
-    from scipy.spatial.transform import Rotation
-
-    s = np.asarray(sol.s, dtype=float)
-    positions = np.asarray(sol.positions, dtype=float)
-    rotations = Rotation.from_quat(np.asarray(sol.quaternions, dtype=float)).as_matrix()
-    outer, inner = sol.tubes.outer, sol.tubes.inner
-    bodies = []
-    for name, tube, end in (('outer', outer, outer.length),
-                            ('inner', inner, outer.length + sol.translation)):
-        bodies.append(TubeBody(name, tube.outer_diameter, *_cut(s, positions, rotations, end)))
-    return bodies[0], bodies[1]
-
-
-def tube_surface(body: TubeBody, sides: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The body's surface as X, Y, Z grids (N, sides + 1), m: a circle of the tube's radius
-    about each sample, in the plane of the material frame's x and y.
-    """
-    theta = np.linspace(0.0, 2.0 * np.pi, sides + 1)
-    ring = (np.cos(theta)[None, :, None] * body.rotations[:, None, :, 0]
-            + np.sin(theta)[None, :, None] * body.rotations[:, None, :, 1])
-    points = body.positions[:, None, :] + 0.5 * body.diameter * ring
-    return points[..., 0], points[..., 1], points[..., 2]
-
-
-def silhouette(points: np.ndarray, diameter: float) -> np.ndarray:
-    """The outline (2N, 2) of a tube whose axis projects to ``points`` (N, 2): a cylinder
-    seen side-on is a band of its diameter about its projected axis.
-    """
-    tangent = np.gradient(points, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-15)
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * 0.5 * diameter
-    return np.vstack([points + normal, (points - normal)[::-1]])
 
 
 def _equal_3d(ax, points: np.ndarray, pad: float) -> None:
