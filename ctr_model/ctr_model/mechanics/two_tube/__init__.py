@@ -5,7 +5,8 @@ checked input (``models.solve_exact``).
 Modules, in the order a solve uses them:
 
 * ``twist``: the twist problem's coefficients (``twist_coefficients``, ``overlap``) and the
-  one elliptic closed form (``elliptic``, ``elliptic_scalar``), the shooting function and
+  one elliptic closed form (its faces ``elliptic``, ``input_for_scalar``, ``closed_form_nodes``,
+  ``closed_form_batch``), the shooting function and
   the Jacobi field;
 * ``torsion``: every equilibrium (the roots of the shooting function), their stability and
   the branch a continuous input follows (``branches``);

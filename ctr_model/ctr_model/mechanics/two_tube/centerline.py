@@ -129,7 +129,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sp = sample_plan(lay, samples, model_kind, m)
         f, half, offset = node_twist(lay, m, a_distal)
         u_nodes = f @ sp.w_u
-        frames, rot, *_ = collocate(sp.colloc, u_nodes, keep is not None)
+        frames, rot = collocate(sp.colloc, u_nodes, keep is not None)
         prof_in = np.empty(m + 2)
         prof_in[:m] = half
         prof_in[m] = offset

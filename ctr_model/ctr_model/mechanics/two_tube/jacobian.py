@@ -29,13 +29,16 @@ times a coefficient per direction:
 
 and each row goes to the tip's rows through the pose at its piece's start (from the
 solve's cumulative poses); the curved piece's rows and those of the zero-length pieces at
-its ends are summed in its start frame relative to the tip, which on a single curved piece
-leaves no frame change. The solve-independent parts (which rows, in which frame, and the
-constant matrices that do the node sums and the frame changes in one product each) are
-built once per layout and cached with it (jacobian_plan.py): the work per call is about
-twenty numpy operations, whose fixed cost (5-25 thousand instructions each, on arrays of a
-few hundred numbers), not the arithmetic, is what a Jacobian costs; the constant maps are
-chosen so that most of them are matrix products.
+its ends are summed in its start frame relative to its last node, which on a single curved
+piece (the tip is its last node and its start the base frame) leaves no frame change. The
+solve-independent parts (which rows, in which frame, and the constant matrices that do the
+node sums and the frame changes in one product each) are built once per layout and cached
+with it (jacobian_plan.py: Plan, Nodes, and the named rows and evaluations): the work per
+call is about twenty numpy operations, whose fixed cost (5-25 thousand instructions each, on
+arrays of a few hundred numbers), not the arithmetic, is what a Jacobian costs; the constant
+maps are chosen so that most of them are matrix products, and what is left (a few rows, the
+d a_L per direction) runs on Python numbers, which counted cheaper than numpy there
+(benchmarks/count_instructions.py).
 """
 from __future__ import annotations
 
@@ -45,7 +48,9 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-from .jacobian_plan import BASE, EPS, Nodes, Plan, plan
+from ..tubes import TubeError
+from .jacobian_plan import (A_RATE, A_W, BASE, EPS, EXTENDING, F_COS, F_RATE, F_SIN, RETRACTING, Nodes, Plan,
+                            StraightEvaluation, plan)
 from .pieces import TORSION, Layout
 from ..se3 import exact_end_of, rotation_of
 
@@ -55,32 +60,54 @@ ROWS = ('x', 'y', 'z', 'wx', 'wy', 'wz')
 COLUMNS = ('rotation', 'translation')
 
 
-class Jacobian(tuple):
-    """d (tip pose, distal twist) / d (rotation, translation); see the module docstring.
+class Jacobian:
+    """d (tip pose, distal twist) / d (rotation, translation) at one solve (docs/model.md §13).
 
-    tip_extending, tip_retracting: (6, 2), rows x y z (m per rad, m per m) and wx wy wz
-    (rad per rad, rad per m), columns rotation, translation; the rotation columns are
-    equal, the translation ones are the one-sided derivatives for increasing (extending)
-    and decreasing (retracting) translation. distal_twist_extending, _retracting: (2,),
-    d alpha_L / d rotation (rad/rad) and / d translation (rad/m). one_sided: whether the
-    two sides differ here (the translation sits where two piece ends meet, e.g. d = 0).
-    Immutable: the arrays are read-only and no attribute can be set. It holds the three
-    directions (rotation, extending, retracting), the tip's as one (6, 3) and the distal
-    twist's as one (3,) array, and gives the sides as views of them: a solve with a
-    Jacobian pays no more than it must for building it (a tuple, made in C).
+    Read-only: the arrays cannot be written and no attribute can be set. Compared and hashed
+    by identity. The translation column is one-sided where two piece ends meet (e.g. d = 0):
+    ``tip`` and ``distal_twist`` are the derivatives for increasing translation (extending),
+    the ``*_retracting`` ones for decreasing translation; elsewhere they are equal.
+
+    Parameters
+    ----------
+    tip : array_like
+        (6, 3): the tip's rows x, y, z (m per input unit), wx, wy, wz (rad per input unit: the
+        tip frame's spatial angular velocity, dR R^T = [w]x), columns rotation, extending,
+        retracting.
+    distal_twist : array_like
+        (3,): d alpha_L (rad per input unit), the same columns.
+    one_sided : bool
+        Whether the two translation columns differ here.
+
+    Attributes
+    ----------
+    tip_extending, tip_retracting : numpy.ndarray
+        (6, 2), columns rotation (per rad) and translation (per m).
+    distal_twist_extending, distal_twist_retracting : numpy.ndarray
+        (2,): d alpha_L / d rotation (rad/rad) and / d translation (rad/m).
+    tip, distal_twist : numpy.ndarray
+        The extending ones (the convention).
+    one_sided : bool
+
+    Examples
+    --------
+    >>> jac = solve(tubes, 1.5708, 0.0, jacobian=True).jacobian
+    >>> jac.tip[:3, 0]            # d tip position / d rotation, m/rad
+    >>> jac.tip_retracting[:, 1]  # d tip pose / d translation for decreasing d, at d = 0
     """
 
-    __slots__ = ()
+    __slots__ = ('_tip', '_distal_twist', '_one_sided')
 
-    def __new__(cls, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool):
-        """tip (6, 3) and distal_twist (3,), columns rotation, extending, retracting; made read-only."""
-        return _new_jacobian(np.array(tip, dtype=float), np.array(distal_twist, dtype=float), bool(one_sided))
+    def __init__(self, tip, distal_twist, one_sided: bool):
+        tip = np.array(tip, dtype=float)
+        distal_twist = np.array(distal_twist, dtype=float)
+        if tip.shape != (6, 3) or distal_twist.shape != (3,):
+            raise ValueError(f'Jacobian: expected tip (6, 3) and distal_twist (3,), got {tip.shape} '
+                             f'and {distal_twist.shape}')
+        _fill(self, tip, distal_twist, bool(one_sided))
 
     def __setattr__(self, name, value):
         raise AttributeError(f'Jacobian is immutable: cannot set {name}')
-
-    # a value, not a pair: compared and hashed by identity, as before it was a tuple
-    __eq__, __ne__, __hash__ = object.__eq__, object.__ne__, object.__hash__
 
     def __repr__(self) -> str:
         return (f'Jacobian(tip_extending={self.tip_extending!r}, tip_retracting={self.tip_retracting!r}, '
@@ -89,34 +116,35 @@ class Jacobian(tuple):
 
     @property
     def one_sided(self) -> bool:
-        return tuple.__getitem__(self, 2)
+        return self._one_sided
 
     @property
     def tip_extending(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[:, :2]
+        return self._tip[:, :2]
 
     @property
     def tip_retracting(self) -> np.ndarray:
-        return tuple.__getitem__(self, 0)[:, ::2]
+        return self._tip[:, ::2]
 
     @property
     def distal_twist_extending(self) -> np.ndarray:
-        return tuple.__getitem__(self, 1)[:2]
+        return self._distal_twist[:2]
 
     @property
     def distal_twist_retracting(self) -> np.ndarray:
-        return tuple.__getitem__(self, 1)[::2]
+        return self._distal_twist[::2]
 
     @property
     def tip(self) -> np.ndarray:
         """The convention: the derivative for increasing translation (extending)."""
-        return self.tip_extending
+        return self._tip[:, :2]
 
     @property
     def distal_twist(self) -> np.ndarray:
-        return self.distal_twist_extending
+        return self._distal_twist[:2]
 
     def as_dict(self) -> dict:
+        """Plain JSON-ready values (the CLI's ``jacobian`` key)."""
         return {
             'rows': list(ROWS), 'columns': list(COLUMNS),
             'tip': self.tip_extending.tolist(),
@@ -131,14 +159,25 @@ class Jacobian(tuple):
         }
 
 
-def _new_jacobian(tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
-    """The Jacobian of these arrays (made read-only) without a Python-level constructor (the hot path)."""
+_SET_TIP = Jacobian._tip.__set__
+_SET_DISTAL = Jacobian._distal_twist.__set__
+_SET_SIDED = Jacobian._one_sided.__set__
+_NEW = object.__new__
+
+
+def _fill(jac: Jacobian, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
+    """Set a Jacobian's slots (the arrays made read-only), past its __setattr__."""
     tip.setflags(write=False)
     distal_twist.setflags(write=False)
-    return _make(Jacobian, (tip, distal_twist, one_sided))
+    _SET_TIP(jac, tip)
+    _SET_DISTAL(jac, distal_twist)
+    _SET_SIDED(jac, one_sided)
+    return jac
 
 
-_make = tuple.__new__
+def _new_jacobian(tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
+    """The Jacobian of these fresh arrays without its checking constructor (the hot path)."""
+    return _fill(_NEW(Jacobian), tip, distal_twist, one_sided)
 
 
 def _to_base(starts, pl: Plan, p_last) -> np.ndarray:
@@ -188,35 +227,45 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         nd = pl.nodes.get(m)
         if nd is None:
             nd = pl.nodes[m] = Nodes(lay0, m, pl)
-        # the Jacobi field w (d a / d a_L) at the nodes, w(t=1) = 1, w_t(t=1) = 0, scaled (Nodes)
-        at = np.multiply(nd.jacobi_diag, f[1])
+        # §13.2: the Jacobi field w = d a / d a_L at the nodes, w_tt = -lambda^2 cos(b) w,
+        # w(t=1) = 1, w_t(t=1) = 0, solved for v = qw w (Nodes: the columns divided by qw)
+        at = np.multiply(nd.jacobi_diag, f[F_COS])
         at += nd.jacobi_t
-        v = dgesv(at.T, nd.jacobi_rhs, 1, 0)[2]      # (positional: keywords cost a fifth more)
-        a = nd.a_tmpl.copy()
-        np.dot(nd.weighted_d, v, out=a[5 * m:])      # [qw w, qw w', w(0), w'(0)]
-        jw0, jt0 = a[7 * m:].tolist()
-        sin_b0 = float(f[2, 0])
+        _, _, v, info = dgesv(at.T, nd.jacobi_rhs, 1, 0)   # (positional: keywords cost a fifth more)
+        if info:
+            raise TubeError('jacobian', "the Jacobi field's collocation is singular "
+                            f'(LAPACK dgesv info {info})')
+        a = nd.a_tmpl.copy()                          # a: rows A_RATE .. A_DW of m, then w(0), w'(0)
+        np.dot(nd.weighted_d, v, out=a[A_W * m:])     # [qw w, qw w', w(t=0), w'(t=0) (per m)]
+        jw0, jt0 = a[7 * m:].tolist()                 # w(s_c), w'(s_c)
+        sin_b0 = float(f[F_SIN, 0])                   # sin b(lambda), at s_c
         # d input / d a_L = w(s_c) - tau_eff w'(s_c); input = a(s_c) - tau_eff a'(s_c) with
         # a(s_c) = b(lambda) + pi, a'(s_c) = sqrt(c) slope(lambda): at fixed a_L it moves with
         # lambda and tau_eff.
+        # (JacobiScalars: len_d and len_d + tau_eff_d of the extending and retracting sides)
         tau_eff, c, len1, len2, k1, k2 = pl.magnus_scalars
+        # d input / d a_L = w(s_c) - tau_eff w'(s_c); at fixed a_L,
+        # d input / d d = -a'(s_c) (len_d + tau_eff_d) - tau_eff c sin b(lambda) len_d, and
+        # d a_L = (d input - (d input / d d) d d) / (d input / d a_L) per direction:
         d_input = jw0 - tau_eff * jt0
         k_in = c * tau_eff * sin_b0
         dal = [1.0 / d_input, (rate0 * k1 + k_in * len1) / d_input, (rate0 * k2 + k_in * len2) / d_input]
+        # at s_c (t = 0): d alpha = w d a_L - alpha' len_d, d alpha' = w' d a_L + c sin b len_d
         c_sin = c * sin_b0
         dalpha0 = [dal[0] * jw0, dal[1] * jw0 - len1 * rate0, dal[2] * jw0 - len2 * rate0]
         drate0 = [dal[0] * jt0, dal[1] * jt0 + len1 * c_sin, dal[2] * jt0 + len2 * c_sin]
         a = a[:7 * m].reshape(7, m)
-        np.multiply(f[3], nd.one_t_qw, out=a[0])
-        # The sums over the curved piece's nodes (see Nodes), in its start frame relative to the tip
-        g = (a[:, None, :] * f[None, :, :]).reshape(28, m)                   # a (x) f per node
-        per_node = nd.xi_map.dot(g).reshape(7, 3 * m)                         # xi, tau at node j, (c, j)
-        p_rel = nd.to_last.dot(frames.ravel()).reshape(4, m)                  # [p_j - p_last, 1]
-        pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # P_j (x) R_j per node
-        x = pr.dot(per_node.T)                                                # sum_j P_ja (R_j x)_b
-        per_direction = nd.per_direction.copy()
+        np.multiply(f[F_RATE], nd.one_t_qw, out=a[A_RATE])   # qw (1 - t) alpha'
+        # §13.3: Gamma = sum_j qw_j Ad_T_j (xi_j, tau_j), (xi_j, tau_j) linear in a_j (x) f_j; in
+        # the curved piece's start frame, positions relative to its last node (Nodes)
+        g = (a[:, None, :] * f[None, :, :]).reshape(28, m)                   # g[(A, F), j] = a_Aj f_Fj
+        per_node = nd.xi_map.dot(g).reshape(7, 3 * m)                         # [group, (c, j)]: xi_j, tau_j
+        p_rel = nd.to_last.dot(frames.ravel()).reshape(4, m)                  # P_j = [p_j - p_last, 1]
+        pr = (p_rel[:, None, :] * keep['rotations']).reshape(12, 3 * m)     # [(a, b), (c, j)]: P_ja R_j[b, c]
+        x = pr.dot(per_node.T)                              # X[(a, b), group] = sum_j P_ja (R_j x_j)_b
+        per_direction = nd.per_direction.copy()                               # [[d a_L per direction], I3]
         per_direction[0] = dal
-        tip = nd.tip_map.dot(x.reshape(84)).reshape(6, 4).dot(per_direction)  # (6, 3)
+        tip = nd.tip_map.dot(x.reshape(84)).reshape(6, 4).dot(per_direction)  # (6 rows, 3 directions)
         distal_twist = per_direction[0]
         if not pl.curved_last or not pl.kc_identity:
             # the tip is not the last node (o = p_last - rho: the sums took p_j - p_last for
@@ -228,8 +277,8 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
     else:
         dal = [1.0, 0.0, 0.0]
         if model_kind == TORSION:
-            for side in (1, 2):
-                if pl.curved_in[side] is not None and pl.curved_in[side][0] > 0.0:
+            for side in (EXTENDING, RETRACTING):
+                if pl.curved_in[side] is not None and pl.curved_in[side].c > 0.0:
                     # A curved overlap of zero length starts here: with w = 1 the input moves
                     # by -tau_eff sqrt(c) sin(b_L) d lambda (the slope is 0 at the turning point).
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]
@@ -238,8 +287,10 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         distal_twist = np.array(dal)
     if pl.general:
         rows = []
-        for (straight, s0), zmap in zip(pl.zero, pl.zero_rows_map):
-            # beyond the overlap, or a curved piece of zero length at its end: alpha_end
+        for (straight, s0), zmap in zip(pl.zero, pl.zero_rows_map):   # ZeroPiece, its (6 x 4) map
+            # a zero-length piece grows along (u, e_z), u = W [1, cos a, sin a, r]: on the
+            # straight overlap its twist there; beyond the overlap (or a curved piece of zero
+            # length at its end) alpha_end
             a_z, r = (alpha0 + rate0 * (s0 - pl.s_c), rate0) if straight else (alpha_end, 0.0)
             feats = (1.0, math.cos(a_z), math.sin(a_z), r)
             rows.append([sum(weight * feat for weight, feat in zip(line, feats)) for line in zmap])
@@ -260,13 +311,13 @@ def _exact_rows(pl: Plan, inputs: list) -> list:
     dalpha0, drate0, dal = inputs[3:6], inputs[6:9], inputs[9:12]
     out = []
     for evaluation in pl.exact_evaluations:
-        if evaluation[0]:      # a straight piece along one direction
-            _, w, length, turn, off, d_off, q = evaluation
+        if type(evaluation) is StraightEvaluation:      # one direction q: one row
+            w, length, turn, off, d_off, q = evaluation
             a = complex(alpha0 + rate0 * off, EPS * (dalpha0[q] + drate0[q] * off + rate0 * d_off))
             r = complex(rate0, EPS * drate0[q])
             out.append(_exact_tangent(w, a, r, length, None if turn is None else r * turn)[0])
-        else:                  # per unit d alpha_end, and the length's (u, e_z)
-            _, w, length, d_lengths, dirs = evaluation
+        else:                  # DistalEvaluation: per unit d alpha_end, and the length's (u, e_z)
+            w, length, d_lengths, dirs = evaluation
             tangent, (ux, uy, uz) = _exact_tangent(w, complex(alpha_end, EPS), 0j, length, None)
             ox, oy, oz, vx, vy, vz = tangent
             for q, dl in zip(dirs, d_lengths):

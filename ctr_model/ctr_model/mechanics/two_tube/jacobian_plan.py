@@ -10,6 +10,7 @@ layout only: Plan and Nodes build them once and the layout caches them.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,15 +19,103 @@ from .pieces import CURVED, SNAP, STRAIGHT, Layout, layout
 from ..se3 import LEVI_CIVITA
 from .spectral import collocation
 
-__all__ = ['Plan', 'Nodes', 'plan']
+__all__ = ['ROTATION', 'EXTENDING', 'RETRACTING', 'CurvedStart', 'JacobiScalars', 'NodeZero', 'ZeroPiece',
+           'Row', 'StraightEvaluation', 'DistalEvaluation', 'Plan', 'Nodes', 'plan']
 
 EPS = 1e-30      # complex perturbation: exact first derivatives, no subtraction
 
-
-_LEVI = LEVI_CIVITA
-
-
 BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose as a row [q, p, 1]
+
+# The three directions, the columns of every per-direction list and array: rotation psi,
+# translation from d + 0 (extending), translation from d - 0 (retracting).
+ROTATION, EXTENDING, RETRACTING = 0, 1, 2
+
+
+class CurvedStart(NamedTuple):
+    """A side's curved overlap (docs/model.md §13.2): c (1/m^2), tau_eff = tau + s_c (m) and
+    the phase phi2 - phi1 (rad), for a curved overlap of zero length starting at d.
+    """
+
+    c: float
+    tau_eff: float
+    phase: float
+
+
+class JacobiScalars(NamedTuple):
+    """What d a_L per direction needs on a curved overlap (§13.2), on Python floats: tau_eff (m),
+    c (1/m^2), len_d per translating direction (its length's rate, extending and retracting)
+    and len_d + tau_eff_d per translating direction.
+    """
+
+    tau_eff: float
+    c: float
+    len_extending: float
+    len_retracting: float
+    input_rate_extending: float
+    input_rate_retracting: float
+
+
+class NodeZero(NamedTuple):
+    """A zero-length piece at an end of the curved piece: its node (0: the first, 1: the last),
+    its W (3, 4) and its length's rate per direction (3,).
+    """
+
+    node: int
+    w: np.ndarray
+    d_len: np.ndarray
+
+
+class ZeroPiece(NamedTuple):
+    """A zero-length piece away from the curved piece: whether it is on the straight overlap
+    (its twist alpha0 + rate0 (s0 - s_c), rate rate0; else alpha_end, rate 0) and s0 (m).
+    """
+
+    straight: bool
+    s0: float
+
+
+class Row(NamedTuple):
+    """One row of the tip's tangent: the index of its frame in the solve's starts (the pose at
+    its piece's start) and its coefficient per direction (3 floats).
+    """
+
+    frame: int
+    coefficients: tuple
+
+
+class StraightEvaluation(NamedTuple):
+    """An exact piece on the straight overlap along one direction: W (4 x 3 floats; u =
+    [1, cos a, sin a, r] W), the complex length len + i EPS len_d, the complex turn
+    Rz(-r length) per unit r (None where the frame does not turn), the start's offset
+    s0 - s_c (m) and its rate, and the direction. One row.
+    """
+
+    w: tuple
+    length: complex
+    turn: complex | None
+    offset: float
+    offset_rate: float
+    direction: int
+
+
+class DistalEvaluation(NamedTuple):
+    """An exact piece with the distal twist and no rate: W, its length (m), its length's rate
+    per direction in ``directions``. One complex step along alpha_end serves every direction:
+    a row per direction.
+    """
+
+    w: tuple
+    length: float
+    length_rates: tuple
+    directions: tuple
+
+
+def _row_coefficients(direction: int, one_sided: bool) -> tuple:
+    """A row's coefficient per direction: 1 for its own direction; where the two sides agree
+    (not one_sided) the extending row serves the retracting direction too.
+    """
+    shared = not one_sided and direction == EXTENDING
+    return tuple(float(k == direction or (shared and k == RETRACTING)) for k in range(3))
 
 
 # --- per layout: what the directions do to the pieces -------------------------------------
@@ -54,7 +143,7 @@ class Plan:
                 lenq[side] = cps.slope1 - cps.slope0
                 scq[side] = cps.slope0
                 taueff_d[side] = lay_s.tau_slope + cps.slope0
-                self.curved_in[side] = (lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
+                self.curved_in[side] = CurvedStart(lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
         zero, shared = [], {}
         for side, lay_s in ((1, plus), (2, minus)):
             k0 = 0
@@ -77,10 +166,10 @@ class Plan:
         tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
         # what d a_L per direction needs, unpacked once per call
         taueff_d = taueff_d.tolist()        # Python floats: numpy scalars are slow in the per-call arithmetic
-        self.magnus_scalars = (tau_eff, lay0.c, self.lenq[1], self.lenq[2],
-                               self.lenq[1] + taueff_d[1], self.lenq[2] + taueff_d[2])
+        self.magnus_scalars = JacobiScalars(tau_eff, lay0.c, self.lenq[1], self.lenq[2],
+                                            self.lenq[1] + taueff_d[1], self.lenq[2] + taueff_d[2])
         self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
-        self.node_zero = []                 # (node 0 or 1 (= m - 1), piece, d_len)
+        self.node_zero = []                 # NodeZero: at the curved piece's first or last node
         rest = zero
         if self.magnus:
             self.kc = next(k0 for k0, (piece, _, _) in shared.items() if piece.kind == CURVED)
@@ -89,9 +178,9 @@ class Plan:
             rest = []
             for k0, piece, d_len in zero:
                 if piece.kind == STRAIGHT and k0 == self.kc and abs(piece.s0 - cp.s0) <= SNAP:
-                    self.node_zero.append((0, piece.w_of(model_kind), d_len))
+                    self.node_zero.append(NodeZero(0, piece.w_of(model_kind), d_len))
                 elif piece.kind != STRAIGHT and k0 == self.kc + 1 and abs(piece.s0 - cp.s1) <= SNAP:
-                    self.node_zero.append((1, piece.w_of(model_kind), d_len))
+                    self.node_zero.append(NodeZero(1, piece.w_of(model_kind), d_len))
                 else:
                     rest.append((k0, piece, d_len))
         # The rows outside the curved piece are few (one per zero-length piece, three per exact
@@ -101,23 +190,20 @@ class Plan:
         self.rows_at = []
         # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the
         # piece: the (6 x 4) map of [1, cos a, sin a, alpha'] to (u, e_z)
-        self.zero = [(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
+        self.zero = [ZeroPiece(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
         self.zero_rows_map = []
         for k0, piece, d_len in rest:
             zmap = np.zeros((6, 4))
             zmap[:3] = piece.w_of(model_kind)
             zmap[5, 0] = 1.0
             self.zero_rows_map.append(tuple(map(tuple, zmap.tolist())))
-            self.rows_at.append((k0, tuple(d_len.tolist())))
+            self.rows_at.append(Row(k0, tuple(d_len.tolist())))
         # exact pieces: a row per direction, from the complex step
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
         self.exact = len(exact) > 0
-        # per evaluation: W (4 x 3, u = [1, cos a, sin a, r] W, + r on z where the frame turns at
-        # the rate); for a straight piece along one direction the complex length, the complex
-        # turn Rz(-r length) per unit r that follows the closed form (None where the frame does
-        # not turn), its start's offset from s_c and that offset's rate, the direction; for the
-        # others, per piece, its length and the length's rate per direction
+        # per evaluation a StraightEvaluation or a DistalEvaluation; W gains r on z where the
+        # frame turns at the twist rate
         self.exact_evaluations = []
         if exact:
             # Where the sides agree, the retracting direction is the extending one: two
@@ -135,16 +221,16 @@ class Plan:
                     # rate rate0: an evaluation per direction
                     for q in dirs:
                         length = complex(piece.length, EPS * float(d_len[q]))
-                        self.exact_evaluations.append((True, w, length, -length if turning else None,
-                                                       piece.s0 - self.s_c, float(d_s0[q] - scq[q]), q))
+                        self.exact_evaluations.append(StraightEvaluation(
+                            w, length, -length if turning else None, piece.s0 - self.s_c,
+                            float(d_s0[q] - scq[q]), q))
                 else:
                     # alpha_end and no rate: one evaluation along alpha_end serves every direction,
                     # the length's part is the piece's twist (u, e_z) itself
-                    self.exact_evaluations.append((False, w, piece.length,
-                                                   tuple(float(d_len[q]) for q in dirs), dirs))
-                for q in dirs:      # the row's direction, and retracting with extending where they agree
-                    self.rows_at.append((k0, tuple(float(k == q or (k == 2 and q == 1 and not self.one_sided))
-                                                   for k in range(3))))
+                    self.exact_evaluations.append(DistalEvaluation(
+                        w, piece.length, tuple(float(d_len[q]) for q in dirs), dirs))
+                for q in dirs:
+                    self.rows_at.append(Row(k0, _row_coefficients(q, self.one_sided)))
         self.general = len(self.rows_at) > 0
         self.phase = lay0.phase
         self.nodes = {}
@@ -153,9 +239,19 @@ class Plan:
                 value.flags.writeable = False
 
 
+# Nodes' index names (docs/model.md §13.3). The per-node factors a (7 rows of m):
+A_RATE, A_LEVER, A_WEIGHT, A_FIRST, A_LAST, A_W, A_DW = range(7)
+#   qw (1 - t) alpha', qw (1 - t), qw, [node 0], [node m - 1], qw w, qw w'
+# the per-node features f = [1, cos b, sin b, alpha'] (4 rows of m):
+F_ONE, F_COS, F_SIN, F_RATE = range(4)
+# and the seven groups the sums fall into: per unit d a_L (rotations), then per direction q
+# the rotations (G_ROT + q) and the translations (G_TRANS + q) without it:
+G_DAL, G_ROT, G_TRANS = 0, 1, 4
+
+
 class Nodes:
     """Per plan and node count: the Jacobi field's collocation and the constant maps of the
-    sums over the curved piece's nodes, in its start frame and relative to the tip.
+    sums over the curved piece's nodes, in its start frame and relative to its last node.
 
     The curved piece's end-frame tangent is the sum over the nodes of qw_j Ad_T_j (xi_j, tau_j)
     with (xi, tau) per d a_L (w du/d alpha + w' w3, 0) and per d length (-alpha' (1 - t)
@@ -167,11 +263,19 @@ class Nodes:
     groups: per unit d a_L (the rotation's part that every direction takes times its d a_L),
     then the rotations and the translations of the three directions without it. The Jacobi
     field is solved for the weighted qw w (the matrix's columns divided by qw; by 1 at node 0,
-    where qw is 0), so that a needs no weighting per call. With P_j = [p_j - rho, 1] (rho: the
-    tip in the piece's start frame) Ad_T_j (xi, tau) gives the tip's rows in that frame as
+    where qw is 0), so that a needs no weighting per call. With P_j = [p_j - p_last, 1] (p_j
+    the node's position in the piece's start frame, p_last the last node's) Ad_T_j (xi, tau)
+    gives the rows of the last node's frame origin in the start frame's axes as
     sum_j P_ja (R_j xi_j)_b (rotations) and P_ja (R_j tau_j)_b (translations), turned into
     (velocity, angular velocity) per group by a constant map (tip_map) and into the three
-    directions by [[d a_L per direction], I3] (per_direction, its first row per call).
+    directions by [[d a_L per direction], I3] (per_direction, its first row per call). Where the
+    tip is not the last node, or the start frame not the base frame, jacobian._to_base moves
+    them (o = p_last - rho adds o x w to the velocities).
+
+    Shapes, flat in C order for one product each: g (28, m) = a (x) f, rows (A, F); xi_map
+    (21, 28): g to per_node (7 groups, 3 components, m nodes); to_last (4m, 8m): the frames'
+    rows [q, p, 1] to P (4, m); tip_map (24, 84): the sums X (12 = (a, b), 7 groups) to the
+    tip's rows (6) per unit d a_L and per direction without it (4).
     """
 
     def __init__(self, lay: Layout, m: int, pl: Plan):
@@ -204,10 +308,10 @@ class Nodes:
         # that weighted_d @ v lands in one contiguous stretch
         a = np.zeros(7 * m + 2)
         rows_a = a[:7 * m].reshape(7, m)
-        rows_a[1] = (1.0 - t) * qw
-        rows_a[2] = qw
-        rows_a[3, 0] = 1.0
-        rows_a[4, m - 1] = 1.0
+        rows_a[A_LEVER] = (1.0 - t) * qw
+        rows_a[A_WEIGHT] = qw
+        rows_a[A_FIRST, 0] = 1.0
+        rows_a[A_LAST, m - 1] = 1.0
         self.a_tmpl = a
         # P (4, m) = [p_j - p_last, 1] (positions relative to the last node's) = to_last @ the
         # frames' rows [q, p, 1], flat
@@ -221,44 +325,51 @@ class Nodes:
         w_u = co.w_u[pl.model_kind]                       # u = f @ w_u
         # xi (rotations) and tau (translations) per product a_k f_k' (7 x 4), component c, and
         # group: 0 per unit d a_L (rotations), 1-3 rotations and 4-6 translations per direction
+        # (xi_map[A, F, c, G]: the coefficient of a_A f_F in component c of group G)
+        # With u = f @ w_u and alpha = b + pi - phase, d u / d alpha = cos b w_u[F_SIN] - sin b w_u[F_COS].
         xi_map = np.zeros((7, 4, 3, 7))
-        xi_map[5, 1, :, 0], xi_map[5, 2, :, 0] = w_u[2], -w_u[1]     # w d u/d alpha
-        xi_map[6, 0, :, 0] = w_u[3]                                   # w' w3
-        y = np.zeros((5, 4, 3, 2))                                    # per d length
-        y[0, 1, :, 0], y[0, 2, :, 0] = -w_u[2], w_u[1]                # -(1 - t) alpha' d u/d alpha
-        y[1, 2, :, 0] = lay.c * w_u[3]                                # c (1 - t) sin b w3
-        y[2, :, :, 0] = w_u / length                                  # u / length
-        y[2, 0, 2, 1] = 1.0 / length                                  # the moving end: e_z / length
+        xi_map[A_W, F_COS, :, G_DAL], xi_map[A_W, F_SIN, :, G_DAL] = w_u[F_SIN], -w_u[F_COS]  # w du/d alpha
+        xi_map[A_DW, F_ONE, :, G_DAL] = w_u[F_RATE]                                        # w' W[:, 3]
+        # per d length (its rate per direction multiplies below): rows A_RATE .. A_LAST, and
+        # y[..., 0] the rotations (xi), y[..., 1] the translations (tau)
+        y = np.zeros((5, 4, 3, 2))
+        y[A_RATE, F_COS, :, 0], y[A_RATE, F_SIN, :, 0] = -w_u[F_SIN], w_u[F_COS]   # -(1-t) alpha' du/d alpha
+        y[A_LEVER, F_SIN, :, 0] = lay.c * w_u[F_RATE]                          # c (1 - t) sin b W[:, 3]
+        y[A_WEIGHT, :, :, 0] = w_u / length                                    # u / length
+        y[A_WEIGHT, F_ONE, 2, 1] = 1.0 / length                                # the moving end: e_z / length
         rest = y[..., None] * np.asarray(pl.lenq)                     # (5, 4, 3, kind, direction)
         if pl.node_zero:
             psi = math.pi - pl.phase    # at a node [1, cos a, sin a, alpha'] = turn @ f
             turn = np.eye(4)
             turn[1:3, 1:3] = [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]
             for node, w, d_len in pl.node_zero:
-                rest[3 + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len          # u
-                rest[3 + node, 0, 2, 1] += d_len                                     # e_z
-        xi_map[:5, :, :, 1:] = rest.reshape(5, 4, 3, 6)
+                rest[A_FIRST + node, :, :, 0] += (w @ turn).T[:, :, None] * d_len      # u
+                rest[A_FIRST + node, F_ONE, 2, 1] += d_len                              # e_z
+        xi_map[:5, :, :, G_ROT:] = rest.reshape(5, 4, 3, 6)   # (kind, direction) -> G_ROT + q, G_TRANS + q
         # per_node (group, component c, node) = xi_map^T g
         self.xi_map = np.ascontiguousarray(xi_map.reshape(28, 3, 7).transpose(2, 1, 0).reshape(21, 28))
-        # (a, b) of sum_j P_ja (R_j x)_b to the tip's rows [velocity, angular velocity]: for
-        # rotations w_b = (3, b) and v_o = eps_oab (a, b) (a < 3) (rows 0-5); for translations
-        # v_b = (3, b) (rows 6-11)
+        # X[a, b] = sum_j P_ja (R_j x)_b, a in (x, y, z, 1) of P, b a component of R x: for a
+        # rotation group w_b = X[3, b] and v_o = eps_oab X[a, b] (o x w, with o = p_j - p_last);
+        # for a translation group v_b = X[3, b]. rows[kind, tip row, a, b], kind 0 rotations,
+        # 1 translations; tip rows [v (3), w (3)]
+        rot, trans = 0, 1
         rows = np.zeros((2, 6, 4, 3))
         for b in range(3):
-            rows[0, 3 + b, 3, b] = 1.0
-            rows[1, b, 3, b] = 1.0
-            for o, a, bb, sgn in _LEVI:
+            rows[rot, 3 + b, 3, b] = 1.0
+            rows[trans, b, 3, b] = 1.0
+            for o, a, bb, sgn in LEVI_CIVITA:
                 if bb == b:
-                    rows[0, o, a, b] = sgn
+                    rows[rot, o, a, b] = sgn
         rows_map = rows.reshape(12, 12)
         # the tip's rows per unit d a_L and per direction without it (6 x 4, flat) from the node
         # sums X (12 (a, b) x 7 groups) in one product; times [[d a_L per direction], I3] they
         # are the tip's (6 x 3)
+        # (tip_map[tip row, 0 per d a_L | 1 + q per direction, (a, b), group])
         tip_map = np.zeros((6, 4, 12, 7))
-        tip_map[:, 0, :, 0] = rows_map[:6]
+        tip_map[:, 0, :, G_DAL] = rows_map[:6]
         for q in range(3):
-            tip_map[:, 1 + q, :, 1 + q] = rows_map[:6]
-            tip_map[:, 1 + q, :, 4 + q] = rows_map[6:]
+            tip_map[:, 1 + q, :, G_ROT + q] = rows_map[:6]
+            tip_map[:, 1 + q, :, G_TRANS + q] = rows_map[6:]
         self.tip_map = tip_map.reshape(24, 84)
         self.per_direction = np.vstack([np.zeros(3), np.eye(3)])    # row 0: d a_L, per call
         for arr in vars(self).values():

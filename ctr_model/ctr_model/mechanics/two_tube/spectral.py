@@ -20,6 +20,7 @@ from scipy.linalg.lapack import zgesv
 from ..chebyshev import cheb_nodes, diff_matrix, integration_matrix
 from .pieces import Layout, ModelKind
 from ..se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
+from ..tubes import TubeError
 from .twist import TWO_PI, closed_form_batch, closed_form_nodes
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
@@ -99,14 +100,17 @@ def collocation(lay: Layout, m: int) -> Collocation:
 def collocate(co: Collocation, u, rotations: bool = False):
     """The frames at the m nodes, relative to the piece's start, for u (m, 3) at the nodes.
 
-    Returns frames (m, 8): rows [q, p, 1]; the rotation matrices there if ``rotations``
+    Returns frames (m, 8): rows [q, p, 1]; and the rotation matrices there if ``rotations``
     (else None), as (9, m): R_j[b, c] at [3 b + c, j] (the Jacobian's node sums read them
-    by rows); and the solve's y (2m,) complex with its LU factors (lu, piv).
+    by rows). Raises TubeError if LAPACK finds the collocation singular.
     """
     m = co.m
     at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
     at.ravel()[co.idx_t] = co.base + (u[1:] @ co.gmap).ravel()
-    lu, piv, y, _ = zgesv(at.T, co.rhs, overwrite_a=1)
+    _, _, y, info = zgesv(at.T, co.rhs, overwrite_a=1)
+    if info:
+        raise TubeError('tubes', f'the frame\'s collocation on the curved overlap is singular '
+                        f'(LAPACK zgesv info {info})')
     frames = np.empty((m, 8))
     np.matmul(y.view(float).reshape(m, 4), Z2Q, out=frames[:, :4])
     mono = frames[:, :4] @ QUAT_MONOMIALS
@@ -118,7 +122,7 @@ def collocate(co: Collocation, u, rotations: bool = False):
         rot, tangent = None, mono @ TANGENT_OF_MONOMIALS
     np.matmul(co.integ, tangent, out=frames[:, 4:7])
     frames[:, 7] = 1.0
-    return frames, rot, y, lu, piv
+    return frames, rot
 
 
 def collocate_batch(lay: Layout, m: int, u):

@@ -37,9 +37,9 @@ from scipy.special import ellipj
 from ..tubes import Tube, TubeSet
 
 __all__ = ['TWO_PI', 'TwistCoefficients', 'twist_coefficients', 'Overlap', 'overlap',
-           'effective_precurvature', 'elliptic_modulus', 'elliptic_modulus_scalar', 'jacobi_elliptic',
-           'elliptic', 'elliptic_scalar', 'closed_form_nodes', 'closed_form_batch', 'twist_state',
-           'input_for', 'input_for_scalar', 'jacobi_transfer', 'jacobi_positive']
+           'effective_precurvature', 'elliptic_modulus', 'jacobi_elliptic', 'elliptic', 'closed_form_nodes',
+           'closed_form_batch', 'twist_state', 'input_for', 'input_for_scalar', 'jacobi_transfer',
+           'jacobi_positive']
 
 TWO_PI = 2.0 * math.pi
 
@@ -185,11 +185,15 @@ def overlap(tubes: TubeSet, translation: float) -> Overlap:
 #   b = 2 atan2(k cn, k') + 2 pi turns, b' / sqrt(c) = 2 k k' sn / dn,
 #   cos b = (k'^2 - (k cn)^2) / (k'^2 + (k cn)^2), sin b = 2 k' k cn / (k'^2 + (k cn)^2).
 # The faces differ in what they are given (one b_L or many, one x or many) and so in how
-# they spend numpy calls, never in the formula. The nearest integer is taken half to even
-# (np.round, round) everywhere but in closed_form_nodes, which rounds half up
-# (floor(x + 1/2)): at the exact half-integers b_L / (2 pi) = n + 1/2 (a_L = 2 pi (n + 1),
-# n != -1) the two turns give the same b to rounding, but not the same bits, and a solve's
-# values there have always been the half-up ones.
+# they spend numpy calls, never in the formula. The array faces share elliptic_modulus and
+# jacobi_elliptic; the two faces on one distal value (input_for_scalar, closed_form_nodes)
+# take turns, k, k' and dn's bound on Python numbers in their own three lines, because a
+# function call there costs about 1 % of a solve (counted by benchmarks/count_instructions.py).
+# The nearest integer is taken half to even (np.round, round) everywhere but in
+# closed_form_nodes, which rounds half up (floor(x + 1/2)): at the exact half-integers
+# b_L / (2 pi) = n + 1/2 (a_L = 2 pi (n + 1), n != -1) the two turns give the same b to
+# rounding, but not the same bits, and a solve's values there have always been the half-up
+# ones.
 
 def elliptic_modulus(b_distal):
     """(turns, k, k') for distal values b_L (arrays), turns rounded half to even."""
@@ -198,30 +202,13 @@ def elliptic_modulus(b_distal):
     return turns, np.sin(0.5 * wrapped), np.cos(0.5 * wrapped)
 
 
-def elliptic_modulus_scalar(b_distal: float, half_up: bool = False) -> tuple:
-    """(turns, k, k') for one distal value b_L on Python numbers (rounded half to even, or half
-    up for the node face: see above).
-    """
-    turns = math.floor(b_distal / TWO_PI + 0.5) if half_up else round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    return turns, math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
-
-
 def jacobi_elliptic(x, k, kp):
-    """sn, cn, dn of x for m = k^2 (k = sin(b_L/2), kp = k' = cos(b_L/2)): the one call of
-    scipy's ellipj. k and kp: Python floats (one distal value; x one value or an array) or
-    arrays that broadcast with x.
+    """sn, cn, dn of x for m = k^2 (k = sin(b_L/2), kp = k' = cos(b_L/2); arrays broadcast).
 
     dn >= |k'| holds exactly; near the separatrix m rounds to 1 and scipy returns the
     hyperbolic limit, whose dn falls below |k'| once x passes K(m) (long curved overlaps).
     The bound keeps b'/sqrt(c) = 2 k k' sn/dn within its true range [-2, 2] there.
     """
-    if isinstance(k, float):     # one distal value: no numpy call for the modulus
-        sn, cn, dn, _ = ellipj(x, min(k * k, 1.0))
-        if isinstance(dn, np.ndarray):
-            np.maximum(dn, abs(kp), out=dn)
-            return sn, cn, dn
-        return sn, cn, max(dn, abs(kp))
     sn, cn, dn, _ = ellipj(x, np.minimum(k * k, 1.0))
     return sn, cn, np.maximum(dn, np.abs(kp))
 
@@ -242,22 +229,16 @@ def elliptic(b_distal, x, with_cos=True):
     return b, slope, cos_b
 
 
-def elliptic_scalar(b_distal: float, x: float) -> tuple[float, float]:
-    """(b, b'/sqrt(c)) for one distal value at one x, on Python numbers (the hot path of a
-    single solve's root refinement).
-    """
-    turns, k, kp = elliptic_modulus_scalar(b_distal)
-    sn, cn, dn = jacobi_elliptic(x, k, kp)
-    return 2.0 * math.atan2(k * cn, kp) + TWO_PI * turns, 2.0 * k * kp * sn / dn
-
-
 def closed_form_nodes(b_distal: float, x: np.ndarray, sqrt_c: float, rows: np.ndarray):
     """One distal value at many x (the curved piece's Chebyshev nodes): fills rows[1:4] with
     cos b, sin b and b' = alpha' (rad/m) and returns (half = atan2(k cn, k') per node, turns);
     b = 2 half + 2 pi turns. In place, for few numpy calls (the spectral frame's per-solve part).
     """
-    turns, k, kp = elliptic_modulus_scalar(b_distal, half_up=True)
-    sn, cn, dn = jacobi_elliptic(x, k, kp)
+    turns = math.floor(b_distal / TWO_PI + 0.5)
+    wrapped = b_distal - TWO_PI * turns
+    k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
+    sn, cn, dn, _ = ellipj(x, min(k * k, 1.0))
+    np.maximum(dn, abs(kp), out=dn)     # the bound of jacobi_elliptic
     kcn = cn * k
     inv = kcn * kcn
     inv += kp * kp
@@ -322,11 +303,20 @@ def input_for(ov: Overlap, a_distal):
 
 
 def input_for_scalar(ov: Overlap, a_distal: float) -> float:
-    """input_for for one float, on Python numbers (the hot path of a single solve)."""
+    """input_for for one float: the closed form's face on Python numbers (the hot path of a
+    single solve's root refinement).
+    """
     if ov.c == 0.0:
         return a_distal
-    b, slope = elliptic_scalar(a_distal - math.pi, ov.stability_number)
-    return b + math.pi - ov.sqrt_c * slope * ov.tau_effective
+    b_distal = a_distal - math.pi
+    turns = round(b_distal / TWO_PI)
+    wrapped = b_distal - TWO_PI * turns
+    k = math.sin(0.5 * wrapped)
+    kp = math.cos(0.5 * wrapped)
+    sn, cn, dn, _ = ellipj(ov.stability_number, min(k * k, 1.0))
+    dn = max(dn, abs(kp))    # the bound of jacobi_elliptic
+    b = 2.0 * math.atan2(k * cn, kp) + TWO_PI * turns
+    return b + math.pi - ov.sqrt_c * (2.0 * k * kp * sn / dn) * ov.tau_effective
 
 
 def jacobi_transfer(lam: float, tau_number: float, a_distal, steps: int):
