@@ -1,1 +1,3 @@
-"""Control of the distal twist, ROS-free (``twist_loop``)."""
+"""Control of the distal twist, ROS-free: the loop (``twist_loop``: feed-forward inverse and
+feedback) and the settle rule it waits on after each command (``settle``).
+"""

@@ -17,7 +17,7 @@ disk reads whole turns) and commands the inner tube's rotation on
    relaxed where it first sees the rig (a rig reset: call ``~/reset_history`` with the
    rig's ``~/reset``), and takes the indexer step whose predicted reading is nearer;
 2. feedback (``feedback: true``): once the rig has settled on the command
-   (``settle_samples`` joint states on it and at rest, ``ctr_rig_driver.rig``, and two disk
+   (``ctr_rig_driver.control.settle``: ``settle_samples`` joint states on it and at rest, and two disk
    readings taken at rest: stamped no earlier than the first joint state at rest, on
    /ctr/rig/disk_reading_stamped; a rig that publishes only /ctr/rig/disk_reading has its
    readings counted as they arrive, which on a busy machine may be readings still queued
@@ -62,8 +62,9 @@ from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 
+from ..control.settle import FAILED, MOVING, SETTLED, SettleWatch
 from ..control.twist_loop import FeedForward, ReadingFeedForward, TwistLoop
-from ..rig import DEGREE, at_rest, on_target
+from ..rig import DEGREE
 from ctr_model.node import reading_parameters
 
 NODE_NAME = contract.CONTROLLER_NODE
@@ -134,12 +135,8 @@ class TwistController(Node):
         self._joint_seen = False
         self._disk = math.nan
         self._disk_stamped = False      # the rig publishes stamped readings: use only those
-        self._rest_count = 0
-        self._rest_stamp: int | None = None   # ns, the first joint state at rest
-        self._disk_at_rest = 0          # disk readings taken at rest since then
-        self._state = 'idle'
+        self._watch = SettleWatch()
         self._t_target = 0.0
-        self._t_command = 0.0
         self._settle_time = math.nan
         self.targets = 0
         self.targets_rejected = 0
@@ -258,10 +255,7 @@ class TwistController(Node):
         self._send(command)
 
     def _send(self, command: float) -> None:
-        self._state = 'moving'
-        self._rest_count = 0
-        self._rest_stamp = None
-        self._t_command = time.monotonic()
+        self._watch.commanded(time.monotonic())
         self._command_pub.publish(Float64(data=float(command)))
         self._publish_status()
 
@@ -279,8 +273,7 @@ class TwistController(Node):
 
     def _take_disk(self, reading: float, stamp: int | None) -> None:
         self._disk = reading
-        if self._rest_stamp is not None and (stamp is None or stamp >= self._rest_stamp):
-            self._disk_at_rest += 1
+        self._watch.disk_reading(stamp)
 
     def _on_joints(self, msg: JointState) -> None:
         values = dict(zip(msg.name, msg.position))
@@ -293,34 +286,22 @@ class TwistController(Node):
             if first:
                 self._relax_reading()   # the rig as first seen: taken as freshly reset
         self._joint_seen = True
-        if self._state != 'moving':
+        if self._watch.state != MOVING:
             return
-        if time.monotonic() - self._t_command > self.get_parameter('settle_timeout').value:
-            self._state = 'failed'
+        if self._watch.timed_out(time.monotonic(), self.get_parameter('settle_timeout').value):
             self.get_logger().error(
                 f'the rig did not settle on {math.degrees(self.loop.state.command):.2f} deg '
                 f'within {self.get_parameter("settle_timeout").value:g} s')
             self._publish_status()
             return
-        rotation = values.get(contract.INNER_ROTATION)
-        settled = (rotation is not None
-                   and on_target(rotation, self.loop.state.command,
-                                 self.loop.indexer_resolution / 2.0)
-                   and all(at_rest(v) for v in speeds.values()))
-        if not settled:
-            self._rest_count = 0
-            self._rest_stamp = None
-            return
-        self._rest_count += 1
-        if self._rest_count == 1:
-            self._rest_stamp = convert.stamp_ns(msg.header.stamp)
-            self._disk_at_rest = 0
-        if (self._rest_count < self.get_parameter('settle_samples').value
-                or self._disk_at_rest < 2):
+        if not self._watch.joint_state(values.get(contract.INNER_ROTATION), speeds.values(),
+                                       self.loop.state.command, self.loop.indexer_resolution,
+                                       convert.stamp_ns(msg.header.stamp),
+                                       self.get_parameter('settle_samples').value):
             return
         command = self.loop.update(self._disk)
         if command is None:
-            self._state = 'settled'
+            self._watch.settle()
             self._settle_time = time.monotonic() - self._t_target
             s = self.loop.state
             line = (f'settled: target {math.degrees(s.target):.2f} deg, reading '
@@ -340,8 +321,8 @@ class TwistController(Node):
     def status(self) -> DiagnosticStatus:
         s = self.loop.state
         within = self.loop.within_tolerance()
-        settled = self._state == 'settled'
-        if self._state == 'failed':
+        settled = self._watch.state == SETTLED
+        if self._watch.state == FAILED:
             level, message = 'ERROR', 'the rig did not settle on the command'
         elif settled and not within:
             level = 'WARN'
@@ -349,12 +330,12 @@ class TwistController(Node):
                        + ('' if self.loop.feedback else ' (feed-forward alone)'))
         elif settled:
             level, message = 'OK', f'settled: error {math.degrees(s.error):.2f} deg'
-        elif self._state == 'moving':
+        elif self._watch.state == MOVING:
             level, message = 'OK', f'moving to {math.degrees(s.command):.2f} deg'
         else:
             level, message = 'OK', 'idle: no target yet'
         values = {
-            'state': self._state, 'settled': settled, 'within_tolerance': within,
+            'state': self._watch.state, 'settled': settled, 'within_tolerance': within,
             'target': s.target, 'reading': s.reading, 'error': s.error, 'command': s.command,
             'feedforward': s.feedforward, 'predicted': s.predicted, 'iterations': s.iterations,
             'predicted_deg': math.degrees(s.predicted), 'reading_model': self._reading_kind(),
@@ -371,9 +352,7 @@ class TwistController(Node):
         self._status_pub.publish(self.status())
 
     def _heartbeat(self) -> None:
-        if self._state == 'moving' \
-                and time.monotonic() - self._t_command > self.get_parameter('settle_timeout').value:
-            self._state = 'failed'
+        if self._watch.timed_out(time.monotonic(), self.get_parameter('settle_timeout').value):
             self.get_logger().error(
                 f'the rig did not settle on {math.degrees(self.loop.state.command):.2f} deg within '
                 f'{self.get_parameter("settle_timeout").value:g} s (joint states on '
