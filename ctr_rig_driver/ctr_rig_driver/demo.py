@@ -29,7 +29,7 @@ from .analysis.calibration import calibrate_steps, model_twist
 from .analysis.reading_calibration import fit_reading, run_from_steps, run_metadata, write_parameter_file
 from .analysis.steps import extract_steps, read_experiment_bag
 from .experiment import cli as experiment
-from .experiment.protocol import plant_overrides
+from .sim.parameters import plant_overrides
 
 from ctr_model.params import default_params_file, load_tube_set
 from ctr_msgs_py import contract

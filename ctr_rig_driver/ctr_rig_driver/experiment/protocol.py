@@ -17,15 +17,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Any
 
 import numpy as np
 
-from ..sim.parameters import PLANT_PARAMETERS, PlantParameters
 from .errors import UsageError
 
-__all__ = ['PROTOCOLS', 'MINOR_LOOP_TURNS', 'RANDOM_AMPLITUDE_DEG', 'DEFAULT_REVERSALS', 'Protocol', 'walk',
-           'plant_overrides']
+__all__ = ['PROTOCOLS', 'MINOR_LOOP_TURNS', 'RANDOM_AMPLITUDE_DEG', 'DEFAULT_REVERSALS', 'Protocol', 'walk']
 
 PROTOCOLS = ('paper', 'minor-loops', 'random')
 MINOR_LOOP_TURNS = (0, 180, 90, 270, 150, 210, 170, 190, 176, 184, 180, 360, 0)
@@ -151,31 +148,3 @@ class Protocol:
         extra = f', seed {self.seed}' if self.kind == 'random' else ''
         return (f'{self.kind}: turning points {points} deg in {self.step_deg:g} deg steps, '
                 f'{self.repetitions} repetition{"s" if self.repetitions != 1 else ""}{extra}')
-
-
-def plant_overrides(items: list[str]) -> dict[str, Any]:
-    """``['hysteresis_width=0', 'plant.seed=3']`` -> ``{'hysteresis_width': 0.0, 'seed': 3}``,
-    checked against the plant's parameters (UsageError with one line).
-    """
-    out: dict[str, Any] = {}
-    for item in items:
-        name, sep, text = item.partition('=')
-        name = name.strip()
-        if name.startswith('plant.'):
-            name = name[len('plant.'):]
-        if not sep or not name or not text.strip():
-            raise UsageError(f'--plant-param: expected name=value, got {item!r}')
-        if name not in PLANT_PARAMETERS:
-            raise UsageError(f'--plant-param: unknown plant parameter {name!r} '
-                             f'(known: {", ".join(sorted(PLANT_PARAMETERS))})')
-        text = text.strip()
-        kind = PLANT_PARAMETERS[name].kind
-        try:
-            out[name] = text if kind == 'str' else int(text) if kind == 'int' else float(text)
-        except ValueError:
-            raise UsageError(f'--plant-param {name}: not a valid value: {text!r}') from None
-    try:
-        PlantParameters.from_mapping(out)
-    except ValueError as exc:
-        raise UsageError(f'--plant-param {exc}') from None
-    return out

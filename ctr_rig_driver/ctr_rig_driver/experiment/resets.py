@@ -1,8 +1,8 @@
 """Keeping the rig's and the model's histories together (the part of a run that resets them).
 
 The rig's hysteresis and the model node's predicted reading both remember the input path,
-so they must start together; :class:`HistoryResets` is the part of
-:class:`~ctr_rig_driver.experiment.run.ExperimentRun` that resets both at the start of a
+so they must start together; :class:`HistoryResets` is the part an
+:class:`~ctr_rig_driver.experiment.run.ExperimentRun` holds that resets both at the start of a
 run and after a fault, and rebuilds a restarted model node's history from the dominant
 turning points of the path so far (rate independence makes the replay exact).
 """
@@ -20,11 +20,17 @@ SERVICE_TIMEOUT = 2.0  # s: a node already in the graph offers its services by t
 
 
 class HistoryResets:
-    """Mixed into ExperimentRun: uses its ``link``, ``path`` (history.InputPath), ``wait``,
-    ``_answered``, ``_warn_once``, ``protocol``, ``ns`` and ``record``.
+    """The run's resets, with what its run hands it: the link to the rig, the input path
+    (input_path.InputPath), the protocol, the options, the record, and the run's ``wait``
+    (predicate, timeout), ``answered`` (mark, rotation, timeout: whether the model answered
+    and the rig settled) and ``warn_once`` (key, text).
     """
 
-    def _rig_where_left(self) -> bool:
+    def __init__(self, link, path, protocol, ns, record, wait, answered, warn_once):
+        self.link, self.path, self.protocol, self.ns, self.record = link, path, protocol, ns, record
+        self.wait, self._answered, self._warn_once = wait, answered, warn_once
+
+    def rig_where_left(self) -> bool:
         """Whether the rig's latest joint state shows it at the last commanded rotation."""
         joints = self.link.joints
         rotation = joints[-1][1] if joints else math.nan

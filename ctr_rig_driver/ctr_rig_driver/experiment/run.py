@@ -65,7 +65,7 @@ class StepOutcome(enum.Enum):
     REPEAT = 'repeat'          # a fault was resumed from: command this step again
 
 
-class ExperimentRun(HistoryResets):
+class ExperimentRun:
     """The state of one run: processes, the link to the rig, the record, the fault policy.
 
     ``stop()`` is polled everywhere the run waits; once true the run raises Interrupted.
@@ -123,10 +123,12 @@ class ExperimentRun(HistoryResets):
         self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides,
                               self.model_config)
         self.link = RigLink(self.command_topic)
+        self.resets = HistoryResets(self.link, self.path, self.protocol, ns, self.record, self.wait,
+                                    self._answered, self._warn_once)
         warnings = self._wait_ready(ns.bringup, ns.startup_timeout)
         self._matched = self.link.matched()
         self.reach_translation()
-        self.reset_together('start of the run', 0)
+        self.resets.reset_together('start of the run', 0)
         self.record.startup_s = time.monotonic() - self.started
         return warnings
 
@@ -326,12 +328,12 @@ class ExperimentRun(HistoryResets):
             entry['action'] = 'stopped'
             raise SystemFault(self.policy.gave_up(fault, len(self.steps)))
         self.reach_translation()
-        if restarted is None and not self._rig_where_left():
+        if restarted is None and not self.resets.rig_where_left():
             restarted = 'rig driver'   # a silent rig that came back elsewhere: restarted
         if restarted == 'rig driver':
-            self.reset_together('the rig driver restarted (fresh hysteresis)', fault.step)
+            self.resets.reset_together('the rig driver restarted (fresh hysteresis)', fault.step)
         elif restarted == 'model node':
-            self.rebuild_model_history(fault.step, model_mark)
+            self.resets.rebuild_model_history(fault.step, model_mark)
         entry['action'] = 'resumed'
         entry['resumed_after_s'] = round(time.monotonic() - self.started - entry['time_s'], 3)
         what = {'rig driver': ' (the restarted rig starts with fresh hysteresis: rig and model '

@@ -15,7 +15,8 @@ from ctr_model.params import default_params_file
 from ..analysis import report
 from . import manual
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, Interrupted, SystemFault, UsageError
-from .protocol import Protocol, plant_overrides
+from ..sim.parameters import plant_overrides
+from .protocol import Protocol
 from .record import RunRecord
 from .run import FAST_PLANT, ExperimentRun
 
@@ -73,7 +74,10 @@ def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path, Path | None]
     if ns.plant_param and not ns.bringup:
         raise UsageError('--plant-param: only for the simulated rig the runner brings up '
                          '(not with --no-bringup)')
-    overrides = {**FAST_PLANT, **plant_overrides(ns.plant_param)} if ns.bringup else {}
+    try:
+        overrides = {**FAST_PLANT, **plant_overrides(ns.plant_param)} if ns.bringup else {}
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     config = Path(ns.config) if ns.config else default_params_file()
     if not config.is_file():
         raise UsageError(f'--config: no such file {config}')

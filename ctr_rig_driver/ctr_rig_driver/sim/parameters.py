@@ -17,7 +17,7 @@ from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 from ..rig import DEGREE
 from .hysteresis import HYSTERESIS_MODELS
 
-__all__ = ['PLANT_PARAMETERS', 'PlantParameters', 'MIN_FRICTION_NOISE']
+__all__ = ['PLANT_PARAMETERS', 'PlantParameters', 'MIN_FRICTION_NOISE', 'plant_overrides']
 
 # Smallest non-zero friction_noise: the stick-slip element walks the twist path one slip at
 # a time (at least friction_noise / 2 each), so tinier thresholds would cost millions of
@@ -115,3 +115,31 @@ class PlantParameters:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out['translation_limits'] = list(self.translation_limits)
         return out
+
+
+def plant_overrides(items: list[str]) -> dict[str, Any]:
+    """``['hysteresis_width=0', 'plant.seed=3']`` -> ``{'hysteresis_width': 0.0, 'seed': 3}``,
+    checked against the plant's parameters (ValueError with one line: the runner's --plant-param).
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition('=')
+        name = name.strip()
+        if name.startswith('plant.'):
+            name = name[len('plant.'):]
+        if not sep or not name or not text.strip():
+            raise ValueError(f'--plant-param: expected name=value, got {item!r}')
+        if name not in PLANT_PARAMETERS:
+            raise ValueError(f'--plant-param: unknown plant parameter {name!r} '
+                             f'(known: {", ".join(sorted(PLANT_PARAMETERS))})')
+        text = text.strip()
+        kind = PLANT_PARAMETERS[name].kind
+        try:
+            out[name] = text if kind == 'str' else int(text) if kind == 'int' else float(text)
+        except ValueError:
+            raise ValueError(f'--plant-param {name}: not a valid value: {text!r}') from None
+    try:
+        PlantParameters.from_mapping(out)
+    except ValueError as exc:
+        raise ValueError(f'--plant-param {exc}') from None
+    return out
