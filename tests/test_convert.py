@@ -23,7 +23,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ctr_msgs_py import contract, convert
+from ctr_msgs_py import contract, convert, messages
 
 _PRIMITIVES = {'double': 'd', 'float': 'f', 'int32': 'i', 'uint32': 'I', 'int8': 'b',
                'uint8': 'B', 'octet': 'c', 'boolean': '?', 'int64': 'q', 'uint64': 'Q',
@@ -257,9 +257,9 @@ def test_encoder_rejects_bad_input(call, message):
 
 
 def test_joint_state_msg():
-    msg = convert.joint_state_msg((5, 6), contract.JOINT_NAMES, np.array([1.0, 0.01]))
+    msg = messages.joint_state_msg((5, 6), contract.JOINT_NAMES, np.array([1.0, 0.01]))
     assert msg == _joint_state(5, 6, contract.JOINT_NAMES, [1.0, 0.01])
-    msg = convert.joint_state_msg(Time(sec=1, nanosec=2), ['disk_reading'], [0.25],
+    msg = messages.joint_state_msg(Time(sec=1, nanosec=2), ['disk_reading'], [0.25],
                                   velocities=[0.5], frame_id='ctr_base')
     assert msg == _joint_state(1, 2, ['disk_reading'], [0.25], [0.5], frame='ctr_base')
     # the builder and the encoder agree
@@ -268,7 +268,7 @@ def test_joint_state_msg():
 
 
 def test_diagnostic_array_msg():
-    msg = convert.diagnostic_array_msg((10, 20), [
+    msg = messages.diagnostic_array_msg((10, 20), [
         ('ctr_model: solver', 0, 'ok', 'ctr_model', {'solve_time_ms': 1.25, 'stable': True}),
         ('ctr_model: commands', 'warn', '3 rejected', '', {}),
         ('ctr_rig: disk', DiagnosticStatus.ERROR, 'no reading', 'rig', {'last': 'never'}),
@@ -287,5 +287,5 @@ def test_diagnostic_array_msg():
 
 def test_diagnostic_status_bad_level():
     with pytest.raises(ValueError) as info:
-        convert.diagnostic_status_msg('x', 4, '')
+        messages.diagnostic_status_msg('x', 4, '')
     assert str(info.value) == 'level: 4 is not one of 0 (OK), 1 (WARN), 2 (ERROR), 3 (STALE)'

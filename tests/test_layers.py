@@ -94,6 +94,46 @@ def test_imports_run_one_way(lower, higher):
     assert not wrong, wrong
 
 
+# The packages with a public API: code outside each imports only the names its __init__
+# exports, never one of its submodules (the tests may reach inside).
+PUBLIC_ROOMS = ('ctr_model.mechanics', 'ctr_model.reading')
+SCRIPTS = sorted((ROOT / 'benchmarks').glob('*.py')) + sorted((ROOT / 'studies').glob('*.py'))
+
+
+def absolute_imports(path: Path) -> set[str]:
+    """The modules a script names in its absolute imports (``import a.b``, ``from a.b import c``
+    as a.b and a.b.c)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            found |= {node.module} | {f'{node.module}.{a.name}' for a in node.names}
+    return found
+
+
+def reaches_inside(room: str, target: str) -> bool:
+    return target.startswith(room + '.') and target in MODULES
+
+
+@pytest.mark.parametrize('room', PUBLIC_ROOMS)
+def test_code_outside_a_public_room_imports_only_its_public_names(room):
+    wrong = sorted(f'{a} imports {b}' for a in GRAPH if not (a == room or a.startswith(room + '.'))
+                   for b in GRAPH[a] if reaches_inside(room, b))
+    wrong += sorted(f'{path.relative_to(ROOT)} imports {b}' for path in SCRIPTS
+                    for b in absolute_imports(path) if reaches_inside(room, b))
+    assert not wrong, wrong
+
+
+def test_the_room_check_sees_a_submodule_import(tmp_path):
+    """The check above fails on the imports it is there to catch."""
+    script = tmp_path / 'bench.py'
+    script.write_text('from ctr_model.mechanics.two_tube.centerline import centerline\n'
+                      'import ctr_model.reading.fit\nfrom ctr_model.mechanics import solve\n')
+    inside = {b for b in absolute_imports(script) for room in PUBLIC_ROOMS if reaches_inside(room, b)}
+    assert inside == {'ctr_model.mechanics.two_tube.centerline', 'ctr_model.reading.fit'}
+
+
 def ros_imports(name: str) -> set[str]:
     tree = ast.parse(MODULES[name].read_text())
     names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
@@ -101,9 +141,11 @@ def ros_imports(name: str) -> set[str]:
     return {n for n in names if n.split('.')[0] in ('rclpy', 'launch', 'launch_ros')}
 
 
-@pytest.mark.parametrize('room', ['ctr_model.mechanics', 'ctr_model.params', 'ctr_rig_driver.sim',
+@pytest.mark.parametrize('room', ['ctr_model.mechanics', 'ctr_model.reading', 'ctr_model.params',
+                                  'ctr_model.tube_geometry', 'ctr_rig_driver.sim',
                                   'ctr_rig_driver.control', 'ctr_rig_driver.rig',
-                                  'ctr_msgs_py.parameters', 'ctr_msgs_py.param_file'])
+                                  'ctr_msgs_py.parameters', 'ctr_msgs_py.param_file',
+                                  'ctr_msgs_py.convert'])
 def test_the_ros_free_rooms_import_no_ros(room):
     inside = [n for n in MODULES if n == room or n.startswith(room + '.')]
     assert inside

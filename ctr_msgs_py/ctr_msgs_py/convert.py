@@ -1,4 +1,4 @@
-"""Plain arrays -> standard ROS messages, fast.
+"""Plain arrays <-> the CDR bytes of standard ROS messages, fast.
 
 The ``encode_*`` functions return the serialized message (CDR bytes) that
 ``publisher.publish(data)`` sends as it is (rclpy's ``Publisher.publish`` publishes a
@@ -25,19 +25,17 @@ a marker of this project sets; every other field is empty or zero) and encoded b
 ``decode_joint_state`` and ``decode_float64`` read commands from the bytes a raw
 subscription takes, without building rclpy message objects.
 
-The ``*_msg`` builders make message objects for low-rate topics (diagnostics, status).
+Bytes only: no rclpy message type is imported here. The message objects for low-rate topics
+(diagnostics, status) are built by ``ctr_msgs_py.messages``.
 """
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from sensor_msgs.msg import JointState
 
 _ENCAPSULATION = b'\x00\x01\x00\x00'
 _POSE_BYTES = 7 * 8  # Point (x, y, z) + Quaternion (x, y, z, w), float64
@@ -340,68 +338,3 @@ def encode_marker_array(stamp_sec: int, stamp_nanosec: int, frame_id: str,
     for marker in markers:
         _marker(out, head, marker)
     return b''.join(out.parts)
-
-
-# --- message objects for low-rate topics ------------------------------------------------
-
-
-def stamp_ns(stamp: Any) -> int:
-    """A header stamp (``builtin_interfaces/Time``) as integer ns, to compare stamps exactly."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def _time(stamp: Any) -> Time:
-    if isinstance(stamp, Time):
-        return stamp
-    sec, nanosec = stamp
-    return Time(sec=int(sec), nanosec=int(nanosec))
-
-
-def joint_state_msg(stamp: Any, names: Sequence[str], positions: Any, velocities: Any = (),
-                    efforts: Any = (), frame_id: str = '') -> JointState:
-    """sensor_msgs/msg/JointState; stamp: builtin_interfaces/Time or (sec, nanosec)."""
-    msg = JointState()
-    msg.header.stamp = _time(stamp)
-    msg.header.frame_id = frame_id
-    msg.name = list(names)
-    msg.position = [float(v) for v in np.ravel(positions)]
-    msg.velocity = [float(v) for v in np.ravel(velocities)]
-    msg.effort = [float(v) for v in np.ravel(efforts)]
-    return msg
-
-
-_LEVELS = {'OK': 0, 'WARN': 1, 'ERROR': 2, 'STALE': 3}
-
-
-def diagnostic_status_msg(name: str, level: int | str | bytes, message: str,
-                          hardware_id: str = '',
-                          values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
-    """diagnostic_msgs/msg/DiagnosticStatus.
-
-    level: 0..3 (OK, WARN, ERROR, STALE), their names, or the message's byte constant.
-    values: key -> value; values are written with str() (floats in full precision).
-    """
-    if isinstance(level, str):
-        level = _LEVELS[level.upper()]
-    if isinstance(level, (bytes, bytearray)):
-        level = level[0]
-    if not 0 <= int(level) <= 3:
-        raise ValueError(f'level: {level} is not one of 0 (OK), 1 (WARN), 2 (ERROR), 3 (STALE)')
-    status = DiagnosticStatus(name=name, message=message, hardware_id=hardware_id,
-                              level=bytes([int(level)]))
-    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
-    return status
-
-
-def diagnostic_array_msg(stamp: Any, statuses: Iterable[tuple],
-                         frame_id: str = '') -> DiagnosticArray:
-    """diagnostic_msgs/msg/DiagnosticArray for DIAGNOSTICS.
-
-    stamp: builtin_interfaces/Time or (sec, nanosec). statuses: tuples
-    (name, level, message, hardware_id, {key: value}) as for `diagnostic_status_msg`.
-    """
-    msg = DiagnosticArray()
-    msg.header.stamp = _time(stamp)
-    msg.header.frame_id = frame_id
-    msg.status = [diagnostic_status_msg(*status) for status in statuses]
-    return msg

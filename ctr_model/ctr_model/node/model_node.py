@@ -60,7 +60,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from ctr_msgs_py import contract, convert, validate
+from ctr_msgs_py import contract, convert, messages, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
@@ -505,7 +505,7 @@ class ModelNode(Node):
                                                      self._rejected.total)
             status = (f'{self.get_name()}: prediction', level, message, NODE_NAME,
                       self.diagnostic_values())
-            self._pub_diag.publish(convert.diagnostic_array_msg(self._now(), [status]))
+            self._pub_diag.publish(messages.diagnostic_array_msg(self._now(), [status]))
         except Exception as exc:  # never raise out of a callback
             if self.context.ok():
                 self.get_logger().error(f'diagnostics failed: {exc}',

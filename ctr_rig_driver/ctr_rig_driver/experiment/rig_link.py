@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ctr_msgs_py import contract, convert
+from ctr_msgs_py import contract, messages
 from ctr_msgs_py.node import wait_acknowledged
 
 from ..rig import ROTATION_TOLERANCE, TRANSLATION_TOLERANCE, at_rest, on_target
@@ -90,7 +90,7 @@ class RigLink:
     def _on_model(self, msg) -> None:
         names = list(msg.name)
         self.model_count += 1
-        self.model_stamp = convert.stamp_ns(msg.header.stamp)
+        self.model_stamp = messages.stamp_ns(msg.header.stamp)
         for name, attribute in ((contract.INNER_ROTATION, 'model_rotation'),
                                 (contract.INNER_TRANSLATION, 'model_translation')):
             if name in names:

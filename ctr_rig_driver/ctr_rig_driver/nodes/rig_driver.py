@@ -67,7 +67,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ctr_model.node import tube_parameters
-from ctr_msgs_py import contract, convert, validate
+from ctr_msgs_py import contract, convert, messages, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               proposed_values, refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
@@ -335,7 +335,7 @@ class RigDriver(Node):
         return (STATUS_NAME, level, ', '.join(parts), HARDWARE_ID, values)
 
     def _publish_diagnostics(self) -> None:
-        self._diag_pub.publish(convert.diagnostic_array_msg(self.get_clock().now().to_msg(),
+        self._diag_pub.publish(messages.diagnostic_array_msg(self.get_clock().now().to_msg(),
                                                             [self.status()]))
 
 

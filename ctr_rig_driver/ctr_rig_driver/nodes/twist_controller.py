@@ -57,7 +57,7 @@ from std_srvs.srv import Trigger
 from ctr_model.node import tube_parameters
 from ctr_model.mechanics import MODELS
 from ctr_model.params import default_tube_parameters, tube_set_from_parameters
-from ctr_msgs_py import contract, convert
+from ctr_msgs_py import contract, messages
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
@@ -269,7 +269,7 @@ class TwistController(Node):
         if list(msg.name) != [contract.DISK_READING_JOINT] or len(msg.position) != 1:
             return
         self._disk_stamped = True
-        self._take_disk(float(msg.position[0]), convert.stamp_ns(msg.header.stamp))
+        self._take_disk(float(msg.position[0]), messages.stamp_ns(msg.header.stamp))
 
     def _take_disk(self, reading: float, stamp: int | None) -> None:
         self._disk = reading
@@ -296,7 +296,7 @@ class TwistController(Node):
             return
         if not self._watch.joint_state(values.get(contract.INNER_ROTATION), speeds.values(),
                                        self.loop.state.command, self.loop.indexer_resolution,
-                                       convert.stamp_ns(msg.header.stamp),
+                                       messages.stamp_ns(msg.header.stamp),
                                        self.get_parameter('settle_samples').value):
             return
         command = self.loop.update(self._disk)
@@ -346,7 +346,7 @@ class TwistController(Node):
             'settle_time': self._settle_time, 'translation': s.translation,
             'targets': self.targets, 'targets_rejected': self.targets_rejected,
         }
-        return convert.diagnostic_status_msg(NODE_NAME, level, message, 'twist controller', values)
+        return messages.diagnostic_status_msg(NODE_NAME, level, message, 'twist controller', values)
 
     def _publish_status(self) -> None:
         self._status_pub.publish(self.status())
