@@ -15,7 +15,8 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-sys.path.insert(0, str(FsPath(__file__).resolve().parents[1] / 'ctr_msgs_py'))
+sys.path.insert(0, str(FsPath(__file__).resolve().parents[1] / 'tests'))
+import worktree  # noqa: E402,F401  (tests/worktree.py: the working tree's packages first)
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped  # noqa: E402

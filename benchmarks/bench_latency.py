@@ -44,8 +44,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = [str(ROOT / name) for name in ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver')]
-sys.path[:0] = [p for p in SOURCES if p not in sys.path]
+sys.path.insert(0, str(ROOT / 'tests'))
+from worktree import SOURCES, claim_domain  # noqa: E402  (tests/worktree.py: the working tree's packages first)
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -362,8 +362,6 @@ def main(argv=None) -> int:
     if args.echo:
         return echo_main(args.samples)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    sys.path.insert(0, str(ROOT / 'tests'))
-    from worktree import claim_domain
 
     with claim_domain() as claimed:
         domain = claimed if args.domain is None else args.domain

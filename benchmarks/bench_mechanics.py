@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for sub in ('ctr_model', 'tests'):
-    sys.path.insert(0, str(ROOT / sub))
+sys.path.insert(0, str(ROOT / 'tests'))
+import worktree  # noqa: E402,F401  (tests/worktree.py: the working tree's packages first)
 
 from ctr_model.mechanics import clear_caches, quaternions_from_matrices, solve, sweep  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402

@@ -39,7 +39,8 @@ CASES = {
 
 def inner(case: str, params_file: str) -> None:
     """The measured loop of one case (run under valgrind)."""
-    sys.path.insert(0, str(ROOT / 'ctr_model'))
+    sys.path.insert(0, str(ROOT / 'tests'))
+    import worktree  # noqa: F401  (tests/worktree.py: the working tree's packages first)
     import numpy as np
     from ctr_model.mechanics import solve
     from ctr_model.params import load_tube_set

@@ -63,11 +63,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = [str(ROOT / name) for name in ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver')]
-for _path in reversed(SOURCES):
-    if _path not in sys.path:
-        sys.path.insert(0, _path)
-CONFIG = ROOT / 'config' / 'rig.yaml'
+sys.path.insert(0, str(ROOT / 'tests'))
+from worktree import CONFIG, SOURCES  # noqa: E402  (tests/worktree.py: the working tree's packages first)
 
 # The soak floods the command topics: never in the rig's domain. It ignores an inherited
 # ROS_DOMAIN_ID and uses --domain (default 101: outside the 1..100 the test suites use).

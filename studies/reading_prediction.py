@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""How well each model predicts what the disk reads, on protocols it was not fitted to.
+"""An accuracy study, not a benchmark: how well each model predicts what the disk reads, on
+protocols it was not fitted to. It times nothing.
 
-Offline (the simulated rig's plant and the mechanics core, no processes), for each of the
+Offline (the simulated rig's plant and the mechanics core played in this process, no nodes,
+no bag), for each of the
 plant's two hysteresis mechanisms: calibrate on a paper run (plant seed 0) as ``calibrate``
 does (the G scale and ``model -/+ h``; the G scale and a reading model), then predict runs
 on another seed (1): the paper protocol again, minor-loops and a random walk (protocol
 seed 7). Prints reading - prediction, RMS and largest, in degrees, for the elastic model
 (scale 1), ``model -/+ h`` and the reading model (``auto``, and Prandtl-Ishlinskii alone).
 
-    python benchmarks/reading_prediction.py [--random-seed 7] [--plant-seed 1]
+    python studies/reading_prediction.py [--random-seed 7] [--plant-seed 1]
 """
 from __future__ import annotations
 
@@ -20,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for sub in ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver'):
-    sys.path.insert(0, str(ROOT / sub))
+sys.path.insert(0, str(ROOT / 'tests'))
+import worktree  # noqa: E402,F401  (tests/worktree.py: the working tree's packages first)
 
 from ctr_model.reading import readings_along, relaxed_state  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402

@@ -22,12 +22,14 @@ everything the nodes do are unchanged. The benchmarks run with Fast DDS's defaul
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import signal
 import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from worktree import CONFIG, ROOT, SOURCES, claim_domain, node_env  # noqa: F401
@@ -181,3 +183,32 @@ from hypothesis import settings as _hypothesis_settings  # noqa: E402
 _hypothesis_settings.register_profile('ci', derandomize=True, deadline=None)
 _hypothesis_settings.register_profile('explore', deadline=None)
 _hypothesis_settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci'))
+
+
+# --------------------------------------------------------------------------- shared helpers
+
+@functools.lru_cache(maxsize=None)
+def paper_tubes():
+    """The paper's rig (config/rig.yaml) as a TubeSet, loaded once."""
+    from ctr_model.params import load_tube_set
+    return load_tube_set(CONFIG)
+
+
+@pytest.fixture(scope='session')
+def tubes():
+    return paper_tubes()
+
+
+def errors_deg(prediction, measured) -> tuple[float, float]:
+    """(RMS, largest |error|) in degrees of measured - prediction (rad)."""
+    e = np.degrees(np.asarray(measured) - np.asarray(prediction))
+    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
+
+
+@pytest.fixture(scope='module')
+def piped(tmp_path_factory):
+    """The hand-operated rig fed from a pipe (tests/manual_run.py), once per module."""
+    import manual_run
+    run = manual_run.piped_manual_run(tmp_path_factory.getbasetemp())
+    assert run['status'] == 0, run['stdout'] + run['stderr']
+    return run

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 import worktree  # noqa: F401  (the working tree's packages first)
+from conftest import errors_deg, paper_tubes as tubes  # noqa: F401  (the shared helpers, as runs.*)
 from ctr_model.reading import readings_along, relaxed_state
-from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis.calibration import model_twist
 from ctr_rig_driver.analysis.reading_calibration import (CalibrationRun, fit_reading,
                                                          write_parameter_file)
@@ -26,11 +26,6 @@ CONFIG = worktree.CONFIG
 CALIBRATION_SEED = 0
 PREDICTION_SEED = 1
 RANDOM_PROTOCOL_SEED = 7
-
-
-@lru_cache(maxsize=None)
-def tubes():
-    return load_tube_set(CONFIG)
 
 
 @lru_cache(maxsize=None)
@@ -70,12 +65,6 @@ def predicted(cal, kind: str) -> np.ndarray:
     path = model_twist(tubes(), inputs(kind), 0.0, cal.shear_modulus_scale)
     model = cal.fit.model
     return readings_along(model, relaxed_state(model, path[0]), path)[0]
-
-
-def errors_deg(prediction, measured) -> tuple[float, float]:
-    """(RMS, largest |error|) in degrees."""
-    e = np.degrees(np.asarray(measured) - np.asarray(prediction))
-    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
 
 
 def calibrated_config(folder: Path, hysteresis_model: str = 'prandtl_ishlinskii') -> Path:

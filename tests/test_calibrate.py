@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from ctr_model.params import load_tube_set
 from ctr_rig_driver.analysis import cli
 from ctr_rig_driver.analysis.calibration import fit, model_twist
 from ctr_rig_driver.rig import DEGREE
@@ -18,11 +17,6 @@ from test_analyze import CONFIG, protocol, write_protocol_bag
 
 SWEEP = up_down_sweep()                      # 0 -> 360 -> 0 deg, 1 deg steps
 DIRECTION = np.where(np.arange(SWEEP.size) <= np.argmax(SWEEP), 1, -1)
-
-
-@pytest.fixture(scope='module')
-def tubes():
-    return load_tube_set(CONFIG)
 
 
 def sweep(**params):

@@ -24,13 +24,6 @@ import manual_run
 MARKER_ARRAY = 'visualization_msgs/msg/MarkerArray'
 
 
-@pytest.fixture(scope='module')
-def piped(tmp_path_factory):
-    run = manual_run.piped_manual_run(tmp_path_factory.getbasetemp())
-    assert run['status'] == 0, run['stdout'] + run['stderr']
-    return run
-
-
 def plain(value):
     """A decoded message (mcap_ros2's or rosbags') as nested lists and dicts of plain values."""
     if isinstance(value, (bool, int, float, str)) or value is None:

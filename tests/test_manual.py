@@ -160,11 +160,6 @@ def test_options_a_hand_operated_rig_cannot_take_are_refused(tmp_path, capsys, a
 
 # --------------------------------------------------------------------------- over DDS
 
-@pytest.fixture(scope='module')
-def piped(tmp_path_factory):
-    return manual_run.piped_manual_run(tmp_path_factory.getbasetemp())
-
-
 def test_piped_readings_are_recorded_as_typed_and_analysed(piped):
     out = piped['out']
     assert piped['status'] == 0, piped['stdout'] + piped['stderr']

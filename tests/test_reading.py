@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import CONFIG
+from conftest import errors_deg
 from ctr_model.mechanics import TubeError, overlap, sweep
 from ctr_model.mechanics.two_tube.twist import twist_state
 from ctr_model.reading import (SCALINGS, MomentContact, ReadingModel, ReadingState, advance,
                                elastic_for_reading, fit_moment_friction, fit_prandtl_ishlinskii,
                                fit_with_shear_modulus_scale, reading_slope, readings_along,
                                relaxed_state)
-from ctr_model.params import load_tube_set
 from ctr_rig_driver.sim.actuators import Disk
 from ctr_rig_driver.sim.hysteresis import PrandtlIshlinskii, StickSlip
 from ctr_rig_driver.sim.parameters import PlantParameters
@@ -71,20 +70,10 @@ def predict(model, path):
     return readings_along(model, relaxed_state(model, path[0]), path)[0]
 
 
-def errors_deg(predicted, measured):
-    e = np.degrees(np.asarray(predicted) - np.asarray(measured))
-    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
-
-
 def plant_like_pi(width=13.0 * DEG, n=8) -> ReadingModel:
     """The plant's operator as a ReadingModel: thresholds r_max i / n, equal weights."""
     r_max = width * n / (n + 1)
     return ReadingModel('prandtl_ishlinskii', tuple(r_max * np.arange(1, n + 1) / n), (1.0 / n,) * n)
-
-
-@pytest.fixture(scope='module')
-def tubes():
-    return load_tube_set(CONFIG)
 
 
 @pytest.fixture(scope='module')

@@ -293,7 +293,7 @@ def exact_end(u, length, turn=None):
     Analytic in its arguments (no branches, complex-safe): u = 0 is reached through
     |u| = 1e-150, where every coefficient is finite and the limit is exact. exact_end_of is
     the same closed form for one piece on Python numbers (the Jacobian's complex step);
-    tests/test_mechanics.py holds the two equal.
+    tests/test_se3.py holds the two equal.
     """
     norm = np.sqrt((u * u).sum(axis=-1) + 1e-300)
     half = 0.5 * length * norm

@@ -165,19 +165,26 @@ _SET_SIDED = Jacobian._one_sided.__set__
 _NEW = object.__new__
 
 
-def _fill(jac: Jacobian, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
+def _fill(jac: Jacobian, tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> None:
     """Set a Jacobian's slots (the arrays made read-only), past its __setattr__."""
     tip.setflags(write=False)
     distal_twist.setflags(write=False)
     _SET_TIP(jac, tip)
     _SET_DISTAL(jac, distal_twist)
     _SET_SIDED(jac, one_sided)
-    return jac
 
 
 def _new_jacobian(tip: np.ndarray, distal_twist: np.ndarray, one_sided: bool) -> Jacobian:
-    """The Jacobian of these fresh arrays without its checking constructor (the hot path)."""
-    return _fill(_NEW(Jacobian), tip, distal_twist, one_sided)
+    """The Jacobian of these fresh arrays without its checking constructor: _fill inlined (the
+    hot path: a frame less is 1/4 of what this costs).
+    """
+    tip.setflags(write=False)
+    distal_twist.setflags(write=False)
+    jac = _NEW(Jacobian)
+    _SET_TIP(jac, tip)
+    _SET_DISTAL(jac, distal_twist)
+    _SET_SIDED(jac, one_sided)
+    return jac
 
 
 def _to_base(starts, pl: Plan, p_last) -> np.ndarray:
