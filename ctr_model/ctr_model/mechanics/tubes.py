@@ -133,10 +133,33 @@ TUBE_FIELDS = tuple(f.name for f in fields(Tube))
 
 @dataclass(frozen=True)
 class TubeSet:
-    """The rig's two tubes and the inner tube's translation range (m).
+    """The rig's two tubes and the inner tube's translation range.
 
-    Arc length s runs from the base plate; the outer tube occupies [0, outer.length].
-    A translation d puts the inner tube's distal end at outer.length + d.
+    Arc length s runs from the base plate; the outer tube occupies [0, outer.length]. A
+    translation d puts the inner tube's distal end at outer.length + d. Validated on
+    construction; frozen and hashable (the core caches per tube set).
+
+    Parameters
+    ----------
+    outer : Tube
+        Tube 1, fixed to the frame.
+    inner : Tube
+        Tube 2, rotated and translated at its base; it must fit in the outer tube's bore.
+    translation_limits : tuple of float, optional
+        (lower, upper) m, the inner tube's translation range; default (-0.1, 0.1) m.
+
+    Raises
+    ------
+    TubeError
+        A set that cannot exist (one line naming the parameter): the inner tube does not
+        fit, limits inverted or retracting the inner tube behind the base plate, an inner
+        transmission used up by the largest translation.
+
+    Examples
+    --------
+    >>> tubes = TubeSet(Tube(2.591e-3, 0.292e-3, 7e10, 2.3e10, 4.237, 0.2),
+    ...                 Tube(1.6e-3, 0.2e-3, 7e10, 2.3e10, 3.401, 0.2))
+    >>> tubes.with_changes(inner={'transmission_length': 0.3}).check_translation(0.02)
     """
 
     outer: Tube

@@ -46,11 +46,37 @@ def reading_slope(model: ReadingModel, state: ReadingState, direction: float) ->
 
 
 def elastic_for_reading(model: ReadingModel, state: ReadingState, target_reading: float) -> float:
-    """The elastic twist (rad) at which a monotone move from ``state`` makes the reading
-    ``target_reading`` (rad): the inverse used by control. Exact (piecewise linear) for
-    Prandtl-Ishlinskii, a bracketed monotone root for moment friction. Where the reading
-    sticks (every play inside its bounds and no linear weight) it is the nearest twist: the
-    current one for the current reading, otherwise the first one that reaches the target.
+    """The elastic twist at which a monotone move from ``state`` makes the reading a target:
+    the inverse control uses.
+
+    Exact (piecewise linear) for Prandtl-Ishlinskii, a bracketed monotone root for moment
+    friction. Where the reading sticks (every play inside its bounds and no linear weight)
+    it is the nearest twist: the current one for the current reading, otherwise the first
+    one that reaches the target.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    state : ReadingState
+        Where the move starts.
+    target_reading : float
+        rad, the reading wanted.
+
+    Returns
+    -------
+    float
+        rad, the elastic twist x with ``advance(model, state, x).reading == target_reading``
+        (to rounding).
+
+    Raises
+    ------
+    TubeError
+        A target that is not a finite number, or a state of another model.
+
+    Examples
+    --------
+    >>> x = elastic_for_reading(model, state, 1.2)
+    >>> advance(model, state, x).reading                    # 1.2
     """
     check_state(model, state)
     target = finite_number('target_reading', target_reading)

@@ -59,18 +59,36 @@ def _is_empty(value: Any) -> bool:
 
 @dataclass(frozen=True)
 class ReadingModel:
-    """How the disk reading follows the elastic distal twist. Validated on construction;
-    errors are TubeError naming the ``reading.*`` parameter, one line.
+    """How the disk reading follows the elastic distal twist (docs/model.md §12).
 
-    kind: 'none' (reading = elastic twist), 'prandtl_ishlinskii' or 'moment_friction'.
-    thresholds: rad, one per play, >= 0 (moment friction: where its scaling is 1).
-    weights: one per play, >= 0.
-    linear_weight: w0 >= 0, the weight of the elastic twist itself.
-    scalings: moment friction only, one of SCALINGS per play (default: all 'moment').
-    contact: moment friction only, the MomentContact the scalings are taken at.
+    Validated on construction. For ``'none'`` the other fields are checked but not used, so
+    a parameter file can switch a calibrated model off by its ``reading.model`` alone.
 
-    For 'none' the other fields are checked but not used, so a parameter file can switch a
-    calibrated model off by its ``reading.model`` alone.
+    Parameters
+    ----------
+    kind : {'none', 'prandtl_ishlinskii', 'moment_friction'}, optional
+        'none': the reading is the elastic twist; default.
+    thresholds : tuple of float, optional
+        rad, one per play, >= 0 (moment friction: where its scaling is 1).
+    weights : tuple of float, optional
+        One per play, >= 0 (dimensionless).
+    linear_weight : float, optional
+        w0 >= 0, the weight of the elastic twist itself.
+    scalings : tuple of str, optional
+        Moment friction only: one of SCALINGS per play (default: all 'moment').
+    contact : MomentContact, optional
+        Moment friction only: the distal contact the scalings are taken at.
+
+    Raises
+    ------
+    TubeError
+        Naming the ``reading.*`` parameter, one line.
+
+    Examples
+    --------
+    >>> model = ReadingModel('prandtl_ishlinskii', thresholds=(0.05, 0.1), weights=(0.5, 0.5))
+    >>> state = relaxed_state(model, 0.0)
+    >>> advance(model, state, 0.3).reading                  # rad, below 0.3 on the rising branch
     """
 
     kind: str = 'none'
@@ -275,8 +293,28 @@ def _elastic(value, name: str = 'elastic_twist') -> float:
 
 
 def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
-    """Every play centred on the elastic twist x (rad), as a reset rig starts: the reading is
-    gain * x (x itself when the weights sum to 1, as a plant-like operator's do).
+    """The state of a reset rig: every play centred on the elastic twist.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    elastic_twist : float
+        x (rad), the elastic distal twist where the rig was reset (``Solution.distal_twist``).
+
+    Returns
+    -------
+    ReadingState
+        Its reading is gain * x (x itself when the weights sum to 1, as a plant-like
+        operator's do).
+
+    Raises
+    ------
+    TubeError
+        If ``model`` is not a ReadingModel or x is not a finite number.
+
+    Examples
+    --------
+    >>> state = relaxed_state(model, sol.distal_twist)
     """
     if not isinstance(model, ReadingModel):
         raise TubeError('model', f'expected a ReadingModel, got {type(model).__name__}')
@@ -286,8 +324,32 @@ def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
 
 
 def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> ReadingState:
-    """The state after the elastic twist moves monotonically from ``state.elastic_twist`` to
-    ``elastic_twist`` (rad). Once per step at any step size gives the same result.
+    """The state after the elastic twist moves monotonically to ``elastic_twist``.
+
+    Rate-independent: once per step at any step size gives the same result.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    state : ReadingState
+        The state before the move (of this model).
+    elastic_twist : float
+        rad, where the move from ``state.elastic_twist`` ends.
+
+    Returns
+    -------
+    ReadingState
+        ``.reading`` (rad) is what the disk reads there.
+
+    Raises
+    ------
+    TubeError
+        A state of another model, or a twist that is not a finite number.
+
+    Examples
+    --------
+    >>> state = advance(model, state, later.distal_twist)
+    >>> state.reading
     """
     check_state(model, state)
     x = _elastic(elastic_twist)
@@ -299,9 +361,32 @@ def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> R
 
 
 def readings_along(model: ReadingModel, state: ReadingState, elastic_path) -> tuple[np.ndarray, ReadingState]:
-    """Advance through ``elastic_path`` (rad, in order; each step a monotone move) and return
-    (the reading at every sample, rad; the final state). The same numbers as calling
-    ``advance`` once per sample.
+    """Advance through a path of elastic twists, each step a monotone move.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    state : ReadingState
+        The state before the path's first sample.
+    elastic_path : array_like
+        rad, the elastic twist at each sample, in order (e.g. ``Sweep.distal_twist``).
+
+    Returns
+    -------
+    readings : numpy.ndarray
+        (N,) rad, the reading at every sample: the same numbers as ``advance`` once per
+        sample.
+    state : ReadingState
+        After the last sample (equal to ``advance``'s bit for bit).
+
+    Raises
+    ------
+    TubeError
+        A path that is not finite, or a state of another model.
+
+    Examples
+    --------
+    >>> readings, end = readings_along(model, relaxed_state(model, path[0]), path)
     """
     check_state(model, state)
     path = np.asarray(elastic_path, dtype=float).ravel()

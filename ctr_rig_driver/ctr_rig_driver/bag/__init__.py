@@ -1,1 +1,3 @@
-"""Bags: reading them back (``read``), and what the recorder needs to write them (``write``)."""
+"""Bags: reading them back (``read``), what the recorder needs to write them (``write``) and
+its loss accounting (``loss``).
+"""

@@ -1,4 +1,4 @@
-"""The experiment's inputs: the protocol, and the simulated rig's overrides. Pure Python.
+"""The experiment's inputs: the protocol. Pure Python.
 
 Every protocol is a list of turning points walked in ``step_deg`` steps, each turning point
 once; ``repetitions`` walks the list again from its first point:
