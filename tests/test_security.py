@@ -32,7 +32,8 @@ from ctr_msgs_py.validate import CommandRejected
 
 PACKAGES = ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver')
 SOURCES = sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob('*.py')
-                 if '/test/' not in str(p)) + sorted((ROOT / 'benchmarks').glob('*.py'))
+                 if '/test/' not in str(p)) + sorted((ROOT / 'benchmarks').glob('*.py')) \
+    + sorted((ROOT / 'studies').glob('*.py'))
 
 FORBIDDEN_NAMES = {'eval', 'exec', 'compile', '__import__', 'execfile', 'input'}
 FORBIDDEN_MODULES = {'pickle', 'cPickle', 'dill', 'marshal', 'shelve', 'jsonpickle'}
@@ -121,9 +122,10 @@ def _findings(path: Path) -> list[str]:
 
 def test_sources_are_scanned():
     rels = {str(p.relative_to(ROOT)) for p in SOURCES}
-    for expected in ('ctr_msgs_py/ctr_msgs_py/param_file.py', 'ctr_model/ctr_model/model_node.py',
+    for expected in ('ctr_msgs_py/ctr_msgs_py/param_file.py', 'ctr_model/ctr_model/node/model_node.py',
                      'ctr_rig_driver/ctr_rig_driver/nodes/recorder.py',
-                     'ctr_msgs_py/ctr_msgs_py/validate.py', 'benchmarks/soak.py'):
+                     'ctr_msgs_py/ctr_msgs_py/validate.py', 'benchmarks/soak.py',
+                     'studies/reading_prediction.py'):
         assert expected in rels
 
 

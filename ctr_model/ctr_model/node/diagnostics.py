@@ -48,7 +48,7 @@ def solution_values(solution, disk_reading) -> dict:
 
 
 def reading_values(models, history, resets: int) -> dict:
-    """The reading model (reading_history.ReadingModels) and its history's state."""
+    """The reading model (ctr_model.reading.ReadingModels) and its history's state."""
     values = {'reading_model': models.kind}
     if history is None or history.state is None:
         values['reading_elements'] = 0

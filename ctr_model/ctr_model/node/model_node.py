@@ -42,7 +42,7 @@ the parameter, leaving the node as it was.
 
 Why one module of about 500 lines: it is one node's wiring, in sections (parameters, the
 reading history, commands, the prediction loop, markers, diagnostics); what stands alone
-lives beside it (command_intake, markers, reading_history, model_diagnostics).
+lives beside it (command_intake, markers, diagnostics; the history in ctr_model.reading.tracking).
 """
 from __future__ import annotations
 
