@@ -184,8 +184,10 @@ def overlap(tubes: TubeSet, translation: float) -> Overlap:
 #   k = sin(wrapped / 2), k' = cos(wrapped / 2), sn, cn, dn = jacobi_elliptic(x, k, k'),
 #   b = 2 atan2(k cn, k') + 2 pi turns, b' / sqrt(c) = 2 k k' sn / dn,
 #   cos b = (k'^2 - (k cn)^2) / (k'^2 + (k cn)^2), sin b = 2 k' k cn / (k'^2 + (k cn)^2).
-# The faces differ in what they are given (one b_L or many, one x or many) and so in how
-# they spend numpy calls, never in the formula. The array faces share elliptic_modulus and
+# The faces differ in what they are given (one b_L or many, one x or many), so in how they
+# spend numpy calls, and in the order of a few roundings (cos b divided by k'^2 + (k cn)^2 or
+# multiplied by its reciprocal; the products of sin b and b'), kept as each has always been
+# so that every value stays the same to the bit; never in the formula. The array faces share elliptic_modulus and
 # jacobi_elliptic; the two faces on one distal value (input_for_scalar, closed_form_nodes)
 # take turns, k, k' and dn's bound on Python numbers in their own three lines, because a
 # function call there costs about 1 % of a solve (counted by benchmarks/count_instructions.py).
