@@ -285,7 +285,7 @@ def jacobian(tubes, translation: float, model_kind: int, keep: dict, lay0: Layou
         dal = [1.0, 0.0, 0.0]
         if model_kind == TORSION:
             for side in (EXTENDING, RETRACTING):
-                if pl.curved_in[side] is not None and pl.curved_in[side].c > 0.0:
+                if pl.curved_in[side] is not None and pl.curved_in[side][0] > 0.0:   # CurvedStart.c
                     # A curved overlap of zero length starts here: with w = 1 the input moves
                     # by -tau_eff sqrt(c) sin(b_L) d lambda (the slope is 0 at the turning point).
                     c_s, tau_eff_s, phase_s = pl.curved_in[side]

@@ -30,6 +30,13 @@ BASE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])   # the identity pose 
 # translation from d + 0 (extending), translation from d - 0 (retracting).
 ROTATION, EXTENDING, RETRACTING = 0, 1, 2
 
+# The NamedTuples below name the fields of what a Plan holds. Those that every Jacobian
+# unpacks (CurvedStart, JacobiScalars, ZeroPiece, Row) the Plan stores as plain tuples of
+# those fields, made by plain(): CPython 3.11 unpacks a tuple subclass in three times the
+# time of a tuple (48 ns more a NamedTuple, counted at 5000 instructions a Jacobian on the
+# extended rig), so the hot loop unpacks plain tuples, in the fields' order.
+plain = tuple
+
 
 class CurvedStart(NamedTuple):
     """A side's curved overlap (docs/model.md §13.2): c (1/m^2), tau_eff = tau + s_c (m) and
@@ -143,7 +150,7 @@ class Plan:
                 lenq[side] = cps.slope1 - cps.slope0
                 scq[side] = cps.slope0
                 taueff_d[side] = lay_s.tau_slope + cps.slope0
-                self.curved_in[side] = CurvedStart(lay_s.c, lay_s.tau + cps.s0, lay_s.phase)
+                self.curved_in[side] = plain(CurvedStart(lay_s.c, lay_s.tau + cps.s0, lay_s.phase))
         zero, shared = [], {}
         for side, lay_s in ((1, plus), (2, minus)):
             k0 = 0
@@ -166,8 +173,8 @@ class Plan:
         tau_eff = lay0.tau + (cp.s0 if cp is not None else 0.0)
         # what d a_L per direction needs, unpacked once per call
         taueff_d = taueff_d.tolist()        # Python floats: numpy scalars are slow in the per-call arithmetic
-        self.magnus_scalars = JacobiScalars(tau_eff, lay0.c, self.lenq[1], self.lenq[2],
-                                            self.lenq[1] + taueff_d[1], self.lenq[2] + taueff_d[2])
+        self.magnus_scalars = plain(JacobiScalars(tau_eff, lay0.c, self.lenq[1], self.lenq[2],
+                                                  self.lenq[1] + taueff_d[1], self.lenq[2] + taueff_d[2]))
         self.base_turn = -lay0.outer_transmission * lay0.share   # d theta0 / d alpha'(0)
         self.node_zero = []                 # NodeZero: at the curved piece's first or last node
         rest = zero
@@ -190,14 +197,14 @@ class Plan:
         self.rows_at = []
         # zero-length pieces elsewhere: d_len (u, e_z), u = W [1, cos a, sin a, alpha'] at the
         # piece: the (6 x 4) map of [1, cos a, sin a, alpha'] to (u, e_z)
-        self.zero = [ZeroPiece(piece.kind == STRAIGHT, piece.s0) for _, piece, _ in rest]
+        self.zero = [plain(ZeroPiece(piece.kind == STRAIGHT, piece.s0)) for _, piece, _ in rest]
         self.zero_rows_map = []
         for k0, piece, d_len in rest:
             zmap = np.zeros((6, 4))
             zmap[:3] = piece.w_of(model_kind)
             zmap[5, 0] = 1.0
             self.zero_rows_map.append(tuple(map(tuple, zmap.tolist())))
-            self.rows_at.append(Row(k0, tuple(d_len.tolist())))
+            self.rows_at.append(plain(Row(k0, tuple(d_len.tolist()))))
         # exact pieces: a row per direction, from the complex step
         exact = [(k0, piece, d_len, d_s0) for k0, (piece, d_len, d_s0) in sorted(shared.items())
                  if not (piece.kind == CURVED and self.magnus)]
@@ -230,7 +237,7 @@ class Plan:
                     self.exact_evaluations.append(DistalEvaluation(
                         w, piece.length, tuple(float(d_len[q]) for q in dirs), dirs))
                 for q in dirs:
-                    self.rows_at.append(Row(k0, _row_coefficients(q, self.one_sided)))
+                    self.rows_at.append(plain(Row(k0, _row_coefficients(q, self.one_sided))))
         self.general = len(self.rows_at) > 0
         self.phase = lay0.phase
         self.nodes = {}

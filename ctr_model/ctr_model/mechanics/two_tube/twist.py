@@ -187,15 +187,15 @@ def overlap(tubes: TubeSet, translation: float) -> Overlap:
 # The faces differ in what they are given (one b_L or many, one x or many), so in how they
 # spend numpy calls, and in the order of a few roundings (cos b divided by k'^2 + (k cn)^2 or
 # multiplied by its reciprocal; the products of sin b and b'), kept as each has always been
-# so that every value stays the same to the bit; never in the formula. The array faces share elliptic_modulus and
-# jacobi_elliptic; the two faces on one distal value (input_for_scalar, closed_form_nodes)
-# take turns, k, k' and dn's bound on Python numbers in their own three lines, because a
-# function call there costs about 1 % of a solve (counted by benchmarks/count_instructions.py).
-# The nearest integer is taken half to even (np.round, round) everywhere but in
-# closed_form_nodes, which rounds half up (floor(x + 1/2)): at the exact half-integers
-# b_L / (2 pi) = n + 1/2 (a_L = 2 pi (n + 1), n != -1) the two turns give the same b to
-# rounding, but not the same bits, and a solve's values there have always been the half-up
-# ones.
+# so that every value stays the same to the bit; never in the formula. The array faces share
+# elliptic_modulus and jacobi_elliptic; the two faces on one distal value (input_for_scalar,
+# closed_form_nodes) take turns, k, k' and dn's bound on Python numbers in their own three
+# lines, because a function call there costs about 1 % of a solve (counted by
+# benchmarks/count_instructions.py). The nearest integer is taken half to even (np.round,
+# round) everywhere but in closed_form_nodes, which rounds half up (floor(x + 1/2)): at the
+# exact half-integers b_L / (2 pi) = n + 1/2 (a_L = 2 pi (n + 1), n != -1) the two turns give
+# the same b to rounding, but not the same bits, and a solve's values there have always been
+# the half-up ones.
 
 def elliptic_modulus(b_distal):
     """(turns, k, k') for distal values b_L (arrays), turns rounded half to even."""
