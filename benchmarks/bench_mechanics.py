@@ -38,12 +38,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for sub in ('ctr_model', 'tests'):
-    sys.path.insert(0, str(ROOT / sub))
+sys.path.insert(0, str(ROOT / 'tests'))
+import worktree  # noqa: E402,F401  (tests/worktree.py: the working tree's packages first)
 
-from ctr_model.mechanics import solve, sweep  # noqa: E402
-from ctr_model.mechanics.centerline import clear_caches  # noqa: E402
-from ctr_model.mechanics.se3 import quaternions_from_matrices  # noqa: E402
+from ctr_model.mechanics import clear_caches, quaternions_from_matrices, solve, sweep  # noqa: E402
 from ctr_model.params import load_tube_set  # noqa: E402
 
 import reference  # noqa: E402

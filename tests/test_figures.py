@@ -3,7 +3,7 @@
 Every figure in README.md and docs/guarantees.md is either asserted by a test (the margin
 stated beside it in the text) or said to be measured by a benchmark, named there. The
 deterministic ones that the benchmarks print are held here: the table of how well each
-model predicts the disk (``benchmarks/reading_prediction.py``, offline: seeded plant and
+model predicts the disk (``studies/reading_prediction.py``, offline: seeded plant and
 the core, so the same numbers on every machine), and the one ``--rounds`` number that
 ``make bench`` runs and the README quotes.
 """
@@ -28,11 +28,11 @@ def _pair(cell: str) -> tuple[float, float]:
 
 @pytest.fixture(scope='module')
 def offline_rows():
-    sys.path.insert(0, str(ROOT / 'benchmarks'))
+    sys.path.insert(0, str(ROOT / 'studies'))
     try:
         import reading_prediction
     finally:
-        sys.path.remove(str(ROOT / 'benchmarks'))
+        sys.path.remove(str(ROOT / 'studies'))
     return reading_prediction.table()
 
 

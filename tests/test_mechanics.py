@@ -13,34 +13,12 @@ from scipy.linalg import eigh_tridiagonal
 from scipy.optimize import brentq
 
 from conftest import CONFIG
-from ctr_model.mechanics import (Jacobian, Tube, TubeError, TubeSet, in_plane_curvature, rigid_curvature,
+from ctr_model.mechanics import (Tube, TubeError, TubeSet, in_plane_curvature, rigid_curvature,
                                  solve, sweep)
-from ctr_model.mechanics.torsion import overlap
+from ctr_model.mechanics import overlap
 from ctr_model.params import load_tube_set
 from reference import Reference
-
-DEG = math.pi / 180.0
-
-OUTER = Tube(outer_diameter=2.591e-3, wall_thickness=0.292e-3, youngs_modulus=7.0e10,
-             shear_modulus=2.3e10, precurvature=1 / 0.236, curved_length=0.2)
-INNER = Tube(outer_diameter=1.600e-3, wall_thickness=0.200e-3, youngs_modulus=7.0e10,
-             shear_modulus=2.3e10, precurvature=1 / 0.294, curved_length=0.2)
-PAPER = TubeSet(OUTER, INNER)
-BISTABLE = TubeSet(replace(OUTER, precurvature=10.0), replace(INNER, precurvature=10.0))
-TRANSMISSION = TubeSet(replace(OUTER, transmission_length=0.1), replace(INNER, transmission_length=0.3))
-PARTIAL = TubeSet(replace(OUTER, precurvature=5.0, curved_length=0.15, straight_length=0.05,
-                          precurvature_angle=0.3),
-                  replace(INNER, precurvature=6.0, curved_length=0.12, straight_length=0.1,
-                          precurvature_angle=-0.5))
-
-CASES = {
-    'paper': (PAPER, 0.0),
-    'extension': (PAPER, 0.05),
-    'retraction': (PAPER, -0.05),
-    'transmission': (TRANSMISSION, 0.02),
-    'partial curved sections': (PARTIAL, 0.03),
-    'bistable': (BISTABLE, 0.0),
-}
+from tube_cases import BISTABLE, CASES, DEG, INNER, OUTER, PAPER, TRANSMISSION
 
 
 def stiffness(tube):
@@ -344,7 +322,8 @@ def test_stability_agrees_with_the_second_variation():
     """Discretise E'' = int g_e w'^2 + K cos(alpha) w^2 and check its smallest eigenvalue."""
     ov = overlap(BISTABLE, 0.0)
     sol = solve(BISTABLE, math.pi, samples=2)
-    from ctr_model.mechanics.torsion import twist_state, branches
+    from ctr_model.mechanics import branches
+    from ctr_model.mechanics.two_tube.twist import twist_state
     br = branches(BISTABLE, 0.0)
     roots, _ = br.roots(math.pi)
     n = 400
@@ -373,7 +352,7 @@ def test_a_long_stiff_curved_overlap_stays_finite_and_bounded():
     tubes = TubeSet(tube(3.2e-3, 0.64e-3), tube(0.5e-3, 0.05e-3), (-0.05, 0.05))
     ov = overlap(tubes, 0.009)
     assert ov.stability_number > 45
-    from ctr_model.mechanics.torsion import branches
+    from ctr_model.mechanics import branches
     assert branches(tubes, 0.009).amplitude <= 2 * math.pi + 2 * ov.sqrt_c * ov.tau_effective
     sol = solve(tubes, 0.0, 0.009, samples=21)
     assert np.all(np.isfinite(sol.positions)) and len(sol.equilibria) > 10
@@ -431,201 +410,3 @@ def test_rotations_beyond_what_a_float_resolves_are_refused():
         sweep(PAPER, [0.0, 1e10])
 
 
-# --- Jacobians (solve(..., jacobian=True)) ----------------------------------------------
-
-NEAR_FOLD = TubeSet(replace(OUTER, precurvature=1.61 / 0.236), replace(INNER, precurvature=1.61 / 0.294))
-JACOBIAN_CASES = {name: CASES[name] for name in
-                  ('paper', 'extension', 'retraction', 'transmission', 'partial curved sections')}
-JACOBIAN_CASES['near a fold'] = (NEAR_FOLD, 0.0)
-
-
-def _spatial_rates(before, after, step):
-    """Tip position and spatial angular velocity rates between two solutions (per step)."""
-    q0, q1 = np.asarray(before.tip_orientation), np.asarray(after.tip_orientation)
-    if np.dot(q0, q1) < 0.0:
-        q1 = -q1
-    dq = (q1 - q0) / step
-    q = (q0 + q1) / np.linalg.norm(q0 + q1)
-    # w = 2 vec(dq (x) conj(q))
-    w = 2.0 * (q[3] * dq[:3] - dq[3] * q[:3] - np.cross(dq[:3], q[:3]))
-    return np.concatenate([(after.tip_position - before.tip_position) / step, w,
-                           [(after.distal_twist - before.distal_twist) / step]])
-
-
-def _differences(tubes, rotation, translation, side, model='torsion', step=1e-5):
-    """(7, 2) central differences (rows x y z wx wy wz, distal twist; columns rotation,
-    translation), the translation one-sided (second order) for side +1 / -1."""
-    def at(dr, dd):
-        return solve(tubes, rotation + dr, translation + dd, samples=2, model=model, tip_tolerance=1e-13)
-    rot = _spatial_rates(at(-step, 0.0), at(step, 0.0), 2 * step)
-    if side == 0:
-        trans = _spatial_rates(at(0.0, -step), at(0.0, step), 2 * step)
-    else:
-        # f'(0) = (4 (f(h) - f(0)) - (f(2h) - f(0))) / (2h), along the side's direction
-        h = side * step
-        near = _spatial_rates(at(0.0, 0.0), at(0.0, h), h)
-        far = _spatial_rates(at(0.0, 0.0), at(0.0, 2 * h), 2 * h)
-        trans = 2.0 * near - far
-    return np.stack([rot, trans], 1)
-
-
-def _jacobian_error(sol, tubes, rotation, translation, model='torsion'):
-    """Largest column-wise relative difference over both translation sides."""
-    jac = sol.jacobian
-    worst = 0.0
-    for side, tip, twist in ((1, jac.tip_extending, jac.distal_twist_extending),
-                             (-1, jac.tip_retracting, jac.distal_twist_retracting)):
-        mine = np.vstack([tip, twist[None, :]])
-        theirs = _differences(tubes, rotation, translation, side if jac.one_sided else 0, model)
-        scale = np.max(np.abs(theirs), axis=0)
-        worst = max(worst, float(np.max(np.max(np.abs(mine - theirs), axis=0) / scale)))
-    return worst
-
-
-@pytest.mark.parametrize('name', list(JACOBIAN_CASES))
-def test_jacobian_matches_differences(name):
-    tubes, translation = JACOBIAN_CASES[name]
-    assert overlap(tubes, translation).stability_margin > 0.05 or name == 'transmission'
-    for degrees in (37.0, 170.0, 251.0):
-        psi = degrees * DEG
-        sol = solve(tubes, psi, translation, samples=11, jacobian=True)
-        if len(sol.equilibria) > 1:
-            continue
-        assert _jacobian_error(sol, tubes, psi, translation) < 1e-6, (name, degrees)
-
-
-@pytest.mark.parametrize('model', ['rigid', 'in_plane'])
-def test_jacobian_of_the_simpler_models(model):
-    for tubes, translation in (CASES['paper'], CASES['partial curved sections']):
-        sol = solve(tubes, 1.2, translation, model=model, jacobian=True)
-        assert _jacobian_error(sol, tubes, 1.2, translation, model) < 1e-6
-        assert sol.jacobian.distal_twist[0] == 1.0 and sol.jacobian.distal_twist[1] == 0.0
-
-
-def test_jacobian_near_a_fold_is_large_but_right():
-    """Near the fold d input / d a_L is small: the distal twist moves fast with the input."""
-    assert 0.05 < overlap(NEAR_FOLD, 0.0).stability_margin < 0.07
-    steep = solve(NEAR_FOLD, 180 * DEG, jacobian=True)
-    assert steep.jacobian.distal_twist[0] > 10.0
-    assert _jacobian_error(steep, NEAR_FOLD, 180 * DEG, 0.0) < 1e-6
-
-
-def test_jacobian_is_one_sided_where_the_tube_ends_pass():
-    at_zero = solve(PAPER, 1.0, 0.0, jacobian=True).jacobian
-    assert at_zero.one_sided
-    assert np.array_equal(at_zero.tip_extending[:, 0], at_zero.tip_retracting[:, 0])
-    assert np.max(np.abs(at_zero.tip_extending[:, 1] - at_zero.tip_retracting[:, 1])) > 0.1
-    # Extending from 0 the tip moves on, mostly along its tangent; retracting, it is the
-    # inner tube's end that withdraws inside the outer one, which stays.
-    x, y, z, w = solve(PAPER, 1.0, 0.0).quaternions[-1]
-    ez = np.array([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)])
-    assert np.dot(at_zero.tip_extending[:3, 1], ez) > 0.9
-    assert abs(np.dot(at_zero.tip_retracting[:3, 1], ez)) < 0.5
-    away = solve(PAPER, 1.0, 0.05, jacobian=True).jacobian
-    assert not away.one_sided
-    assert np.array_equal(away.tip_extending, away.tip_retracting)
-    assert np.array_equal(away.tip, away.tip_extending)
-    assert np.array_equal(away.distal_twist, away.distal_twist_extending)
-
-
-def test_jacobian_is_immutable():
-    jac = solve(PAPER, 1.0, 0.05, jacobian=True).jacobian
-    before = jac.tip_extending.copy()
-    with pytest.raises(AttributeError, match='Jacobian is immutable: cannot set one_sided'):
-        jac.one_sided = True
-    for side in (jac.tip_extending, jac.tip_retracting, jac.distal_twist_extending,
-                 jac.distal_twist_retracting):
-        with pytest.raises(ValueError, match='read-only'):
-            side[0] = 0.0
-    assert np.array_equal(jac.tip_extending, before) and jac.one_sided is False
-
-
-def test_the_closed_form_for_one_piece_is_the_batch_one():
-    """se3.exact_end_of (Python numbers, the Jacobian's complex step) against se3.exact_end."""
-    from ctr_model.mechanics.se3 import exact_end, exact_end_of
-    rng = np.random.default_rng(3)
-    u = rng.normal(0.0, 8.0, (40, 3)) + 1j * 1e-30 * rng.normal(size=(40, 3))
-    u[:5] = 1j * 1e-30 * rng.normal(size=(5, 3))          # straight: |u| only in the perturbation
-    u[5] = 0.0
-    length = rng.uniform(0.0, 0.2, 40) + 1j * 1e-30 * rng.normal(size=40)
-    turn = rng.normal(0.0, 2.0, 40) + 1j * 1e-30 * rng.normal(size=40)
-    for with_turn in (False, True):
-        q, p = exact_end(u, length, turn if with_turn else None)
-        for n in range(40):
-            q1, p1 = exact_end_of(list(u[n]), complex(length[n]), complex(turn[n]) if with_turn else None)
-            for mine, theirs in ((q1, q[n]), (p1, p[n])):
-                mine = np.array(mine)
-                assert np.allclose(mine.real, theirs.real, rtol=0, atol=1e-15)
-                assert np.allclose(mine.imag / 1e-30, theirs.imag / 1e-30, rtol=1e-12, atol=1e-13)
-
-
-def test_a_jacobian_made_by_hand_holds_read_only_copies():
-    tip, twist = np.arange(18.0).reshape(6, 3), np.array([1.0, 2.0, 3.0])
-    jac = Jacobian(tip, twist, True)
-    tip[0, 0] = twist[0] = -1.0               # the caller's arrays stay theirs
-    assert jac.tip_extending[0, 0] == 0.0 and jac.distal_twist_extending[0] == 1.0
-    assert np.array_equal(jac.tip_retracting, np.arange(18.0).reshape(6, 3)[:, ::2])
-    assert np.array_equal(jac.distal_twist_retracting, [1.0, 3.0]) and jac.one_sided is True
-    with pytest.raises(ValueError, match='read-only'):
-        jac.tip[0, 0] = 5.0
-    assert jac == jac and jac != Jacobian(np.arange(18.0).reshape(6, 3), [1.0, 2.0, 3.0], True)
-
-
-def test_jacobian_is_off_by_default_and_checked():
-    assert solve(PAPER, 1.0).jacobian is None
-    assert 'jacobian' not in solve(PAPER, 1.0).as_dict()
-    sol = solve(PAPER, 1.0, samples=0, jacobian=True)
-    assert sol.jacobian.tip.shape == (6, 2) and len(sol.positions) == 0
-    assert np.allclose(sol.jacobian.tip, solve(PAPER, 1.0, jacobian=True).jacobian.tip, rtol=0, atol=1e-12)
-    d = sol.as_dict()['jacobian']
-    assert d['rows'] == ['x', 'y', 'z', 'wx', 'wy', 'wz'] and d['columns'] == ['rotation', 'translation']
-    with pytest.raises(TubeError, match=r'^jacobian: expected True or False'):
-        solve(PAPER, 1.0, jacobian=1)
-
-
-# --- accuracy follows the tolerance ------------------------------------------------------
-
-@pytest.mark.parametrize('name', list(CASES))
-def test_tip_tolerance_is_met(name):
-    tubes, translation = CASES[name]
-    for degrees in (37.0, 170.0, 251.0):
-        fine = solve(tubes, degrees * DEG, translation, samples=31, tip_tolerance=1e-13)
-        for tolerance in (1e-6, 1e-9):
-            sol = solve(tubes, degrees * DEG, translation, samples=31, tip_tolerance=tolerance)
-            assert np.max(np.abs(sol.positions - fine.positions)) < tolerance
-            assert np.max(np.abs(np.linalg.norm(sol.quaternions, axis=1) - 1.0)) < 1e-14
-
-
-def test_tip_tolerance_errors():
-    with pytest.raises(TubeError, match=r'^tip_tolerance: expected a length >= 1e-13 m'):
-        solve(PAPER, 0.0, tip_tolerance=0.0)
-    with pytest.raises(TubeError, match=r'^tip_tolerance: expected a number'):
-        solve(PAPER, 0.0, tip_tolerance='x')
-    with pytest.raises(TubeError, match=r'^tip_tolerance'):
-        sweep(PAPER, [0.0], with_tips=True, tip_tolerance=float('nan'))
-
-
-def test_long_curved_overlaps_take_the_magnus_chain_and_agree():
-    """Past SPECTRAL_MAX_NODES nodes the frame is integrated by the Magnus chain instead."""
-    from ctr_model.mechanics import accuracy
-    spectral = solve(BISTABLE, 0.7, samples=21)
-    saved = accuracy.SPECTRAL_MAX_NODES
-    accuracy.SPECTRAL_MAX_NODES = 0
-    try:
-        chain = solve(BISTABLE, 0.7, samples=21)
-        tips = sweep(BISTABLE, [0.7], with_tips=True).tip_position
-    finally:
-        accuracy.SPECTRAL_MAX_NODES = saved
-    assert np.max(np.abs(chain.positions - spectral.positions)) < 1e-9
-    assert np.max(np.abs(chain.quaternions - spectral.quaternions)) < 1e-9
-    assert np.max(np.abs(tips[0] - spectral.tip_position)) < 1e-9
-
-
-def test_jacobian_is_one_sided_where_curved_sections_start_together():
-    """Other meeting points: the inner curved start passes the outer's (partial sections at
-    d = -0.03, within rounding) or the base plate; each side matches its one-sided difference."""
-    shorter = TubeSet(OUTER, replace(INNER, curved_length=0.15, straight_length=0.05))
-    for tubes, translation in ((PARTIAL, -0.03), (shorter, -0.05)):
-        sol = solve(tubes, 1.0, translation, jacobian=True)
-        assert sol.jacobian.one_sided
-        assert _jacobian_error(sol, tubes, 1.0, translation) < 1e-6

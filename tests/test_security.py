@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
 
 from conftest import CONFIG, ROOT, node_env, scaled
-from ctr_model.model_node import startup_check
+from ctr_model.node.model_node import startup_check
 from ctr_msgs_py.node import startup_problem
 from ctr_msgs_py.param_file import ParameterFileError, load_parameters
 from ctr_msgs_py import validate
@@ -32,7 +32,8 @@ from ctr_msgs_py.validate import CommandRejected
 
 PACKAGES = ('ctr_msgs_py', 'ctr_model', 'ctr_rig_driver')
 SOURCES = sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob('*.py')
-                 if '/test/' not in str(p)) + sorted((ROOT / 'benchmarks').glob('*.py'))
+                 if '/test/' not in str(p)) + sorted((ROOT / 'benchmarks').glob('*.py')) \
+    + sorted((ROOT / 'studies').glob('*.py'))
 
 FORBIDDEN_NAMES = {'eval', 'exec', 'compile', '__import__', 'execfile', 'input'}
 FORBIDDEN_MODULES = {'pickle', 'cPickle', 'dill', 'marshal', 'shelve', 'jsonpickle'}
@@ -121,9 +122,10 @@ def _findings(path: Path) -> list[str]:
 
 def test_sources_are_scanned():
     rels = {str(p.relative_to(ROOT)) for p in SOURCES}
-    for expected in ('ctr_msgs_py/ctr_msgs_py/param_file.py', 'ctr_model/ctr_model/model_node.py',
+    for expected in ('ctr_msgs_py/ctr_msgs_py/param_file.py', 'ctr_model/ctr_model/node/model_node.py',
                      'ctr_rig_driver/ctr_rig_driver/nodes/recorder.py',
-                     'ctr_msgs_py/ctr_msgs_py/validate.py', 'benchmarks/soak.py'):
+                     'ctr_msgs_py/ctr_msgs_py/validate.py', 'benchmarks/soak.py',
+                     'studies/reading_prediction.py'):
         assert expected in rels
 
 
@@ -174,7 +176,7 @@ def test_params_loader_refuses_python_tags_in_one_line(tmp_path):
     assert not marker.exists()
 
 
-@pytest.mark.parametrize('module, name', [('ctr_model.model_node', 'ctr_model'),
+@pytest.mark.parametrize('module, name', [('ctr_model.node.model_node', 'ctr_model'),
                                           ('ctr_rig_driver.nodes.rig_driver', 'ctr_rig_driver')])
 def test_nodes_refuse_python_tags_exit_2_one_line(module, name, start_process, tmp_path):
     marker = tmp_path / 'pwned'

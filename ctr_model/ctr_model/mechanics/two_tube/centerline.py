@@ -23,13 +23,13 @@ from functools import lru_cache
 import numpy as np
 
 from .accuracy import uses_chain
-from .chebyshev import cheb_nodes, interp_matrix
-from .magnus import centerline_chain, plan
-from .pieces import CURVED, DISTAL, STRAIGHT, Layout, exact_piece_u, layout
-from .se3 import ONES4, exact_local, pose_map
+from ..chebyshev import cheb_nodes, interp_matrix
+from .magnus import centerline_chain
+from .pieces import CURVED, DISTAL, STRAIGHT, Layout, exact_piece_u
+from ..se3 import ONES4, exact_local, pose_map
 from .spectral import collocate, collocation, node_twist
 
-__all__ = ['SamplePlan', 'sample_plan', 'centerline', 'clear_caches']
+__all__ = ['SamplePlan', 'sample_plan', 'centerline']
 
 def _template(deltas, length):
     """(k + 1, 6) rows [., ., ., ., delta, 1] for the sample distances and the piece's end."""
@@ -73,7 +73,7 @@ class SamplePlan:
                 dense.flags.writeable = False
                 pieces.append((CURVED, sel, dense, None))
             else:
-                wk = p.w[0 if model_kind != 2 else 1]
+                wk = p.w_of(model_kind)
                 pieces.append((DISTAL if p.kind == CURVED else int(p.kind), sel,
                                _template(s_out[sel] - p.s0, p.length),
                                (float(p.s0), tuple(tuple(float(x) for x in row) for row in wk),
@@ -106,19 +106,11 @@ def sample_plan(lay: Layout, samples: int, model_kind: int, m: int) -> SamplePla
     return SamplePlan(lay, samples, model_kind, m)
 
 
-def clear_caches():
-    """Forget every cached layout and plan (and the twist branches): a cold start."""
-    from .chebyshev import cheb_nodes as nodes
-    from .torsion import branches
-    for cached in (layout, plan, sample_plan, collocation, nodes, branches):
-        cached.cache_clear()
-
-
 def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samples: int,
                tolerance: float, keep: dict | None = None):
     """(s, alpha at s, positions (N, 3), quaternions (N, 4)) for one solve.
 
-    model_kind: 0 torsion, 1 rigid, 2 in_plane. alpha: the relative twist where it is
+    model_kind: a ModelKind. alpha: the relative twist where it is
     constant (everywhere for rigid and in_plane, and for torsion when c = 0); a_distal:
     the shifted distal value a_L of the torsion model. keep: a dict to fill with what
     the Jacobian reuses: the twist at the start and end, the cumulative poses at the
@@ -126,7 +118,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
     whole robot) and, on a curved overlap, the twist, frames and rotations at its nodes
     (rotations: (9, m), R_j[b, c] at [3 b + c, j]).
     """
-    magnus = model_kind == 0 and lay.curved is not None and lay.c > 0.0
+    magnus = lay.twist_varies(model_kind)
     rate0 = 0.0
     alpha0 = alpha_end = alpha
     s_c = 0.0
@@ -137,7 +129,7 @@ def centerline(lay: Layout, model_kind: int, alpha: float, a_distal: float, samp
         sp = sample_plan(lay, samples, model_kind, m)
         f, half, offset = node_twist(lay, m, a_distal)
         u_nodes = f @ sp.w_u
-        frames, rot, *_ = collocate(sp.colloc, u_nodes, keep is not None)
+        frames, rot = collocate(sp.colloc, u_nodes, keep is not None)
         prof_in = np.empty(m + 2)
         prof_in[:m] = half
         prof_in[m] = offset

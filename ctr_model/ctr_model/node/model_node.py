@@ -8,7 +8,7 @@ A thin shell over the core: raw command bytes -> ``ctr_msgs_py.convert`` decoder
 
 Latest wins: callbacks only validate and keep the newest command; the spin loop waits on
 its own wait set, takes every command already queued
-(:class:`~ctr_model.command_intake.CommandIntake`) and then solves once, for the newest,
+(:class:`~ctr_model.node.command_intake.CommandIntake`) and then solves once, for the newest,
 so a flood never builds a backlog; services and timers go to the executor only when one
 is ready. Commands superseded before they were solved are counted
 (``commands_superseded``). One thread: parameter changes, commands and solves never race.
@@ -21,7 +21,7 @@ goes first after start and whenever the tubes or the frame change.
 
 Disk reading: with ``reading.model: none`` it is the elastic twist. Otherwise the reading
 model's history advances through every accepted command, superseded ones included
-(:class:`~ctr_model.reading_history.ReadingHistory`: twist-only solves at the turning
+(:class:`~ctr_model.reading.ReadingHistory`: twist-only solves at the turning
 points, the newest command's twist from its prediction). ``~/reset_history``
 (std_srvs/Trigger) relaxes it at the current elastic twist and publishes a new
 prediction; a change of the tubes, the model or ``reading.*`` relaxes it too.
@@ -34,7 +34,7 @@ to the log (one line) and to ``/diagnostics`` (``reading_history_failures``,
 itself at that prediction's elastic twist (``reading_history_self_resets``; said in the
 same line), so the next prediction has a reading again. Test hook: the environment
 variable ``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE`` (rad) makes the history fail on purpose
-above that elastic twist (``reading_history.FAULT_ENV``; for the tests only).
+above that elastic twist (``ctr_model.reading.FAULT_ENV``; for the tests only).
 
 Stamps: every prediction of one solve carries the command's ``header.stamp`` when a
 JointState command carries a non-zero one (so a bag pairs a prediction with its command),
@@ -52,7 +52,7 @@ the parameter, leaving the node as it was.
 
 Why one module of about 500 lines: it is one node's wiring, in sections (parameters, the
 reading history, commands, the prediction loop, markers, diagnostics); what stands alone
-lives beside it (command_intake, markers, reading_history, model_diagnostics).
+lives beside it (command_intake, markers, diagnostics; the history in ctr_model.reading.tracking).
 """
 from __future__ import annotations
 
@@ -72,17 +72,18 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from ctr_msgs_py import contract, convert, validate
+from ctr_msgs_py import contract, convert, messages, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               refuse_bad_changes, run_node)
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
-from . import markers, model_diagnostics, reading_parameters, tube_parameters
+from ..mechanics import MODELS, Solution, TubeError, solve
+from ..params import tube_set_from_parameters
+from ..reading import FAULT_ENV, ReadingHistory, ReadingModels
+from . import diagnostics as model_diagnostics
+from . import markers, reading_parameters, tube_parameters
 from .command_intake import CommandIntake, PendingPrediction
-from .mechanics import MODELS, Solution, TubeError, solve
-from .params import tube_set_from_parameters
-from .reading_history import FAULT_ENV, ReadingHistory, ReadingModels
 
 NODE_NAME = contract.MODEL_NODE
 WARN_THROTTLE_SEC = 1.0
@@ -563,7 +564,7 @@ class ModelNode(Node):
                                                      self._history_last_failure)
             status = (f'{self.get_name()}: prediction', level, message, NODE_NAME,
                       self.diagnostic_values())
-            self._pub_diag.publish(convert.diagnostic_array_msg(self._now(), [status]))
+            self._pub_diag.publish(messages.diagnostic_array_msg(self._now(), [status]))
         except Exception as exc:  # never raise out of a callback
             if self.context.ok():
                 self.get_logger().error(f'diagnostics failed: {exc}',

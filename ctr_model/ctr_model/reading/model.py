@@ -38,9 +38,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .checks import number, numbers, sequence
-from .reading_contact import SCALINGS, MomentContact, check_scalings
-from .tubes import TubeError
+from ..mechanics import TubeError, finite_number, finite_numbers, listed
+from .contact import SCALINGS, MomentContact, check_scalings
 
 __all__ = ['READING_KINDS', 'SCALINGS', 'MomentContact', 'ReadingModel', 'ReadingState',
            'relaxed_state', 'advance', 'readings_along']
@@ -60,18 +59,36 @@ def _is_empty(value: Any) -> bool:
 
 @dataclass(frozen=True)
 class ReadingModel:
-    """How the disk reading follows the elastic distal twist. Validated on construction;
-    errors are TubeError naming the ``reading.*`` parameter, one line.
+    """How the disk reading follows the elastic distal twist (docs/model.md §12).
 
-    kind: 'none' (reading = elastic twist), 'prandtl_ishlinskii' or 'moment_friction'.
-    thresholds: rad, one per play, >= 0 (moment friction: where its scaling is 1).
-    weights: one per play, >= 0.
-    linear_weight: w0 >= 0, the weight of the elastic twist itself.
-    scalings: moment friction only, one of SCALINGS per play (default: all 'moment').
-    contact: moment friction only, the MomentContact the scalings are taken at.
+    Validated on construction. For ``'none'`` the other fields are checked but not used, so
+    a parameter file can switch a calibrated model off by its ``reading.model`` alone.
 
-    For 'none' the other fields are checked but not used, so a parameter file can switch a
-    calibrated model off by its ``reading.model`` alone.
+    Parameters
+    ----------
+    kind : {'none', 'prandtl_ishlinskii', 'moment_friction'}, optional
+        'none': the reading is the elastic twist; default.
+    thresholds : tuple of float, optional
+        rad, one per play, >= 0 (moment friction: where its scaling is 1).
+    weights : tuple of float, optional
+        One per play, >= 0 (dimensionless).
+    linear_weight : float, optional
+        w0 >= 0, the weight of the elastic twist itself.
+    scalings : tuple of str, optional
+        Moment friction only: one of SCALINGS per play (default: all 'moment').
+    contact : MomentContact, optional
+        Moment friction only: the distal contact the scalings are taken at.
+
+    Raises
+    ------
+    TubeError
+        Naming the ``reading.*`` parameter, one line.
+
+    Examples
+    --------
+    >>> model = ReadingModel('prandtl_ishlinskii', thresholds=(0.05, 0.1), weights=(0.5, 0.5))
+    >>> state = relaxed_state(model, 0.0)
+    >>> advance(model, state, 0.3).reading                  # rad, below 0.3 on the rising branch
     """
 
     kind: str = 'none'
@@ -85,10 +102,10 @@ class ReadingModel:
         if self.kind not in READING_KINDS:
             raise TubeError('reading.model', f'unknown model {self.kind!r} (expected one of '
                             f'{", ".join(READING_KINDS)})')
-        thresholds = numbers('reading.thresholds', self.thresholds)
-        weights = numbers('reading.weights', self.weights)
-        w0 = number('reading.linear_weight', self.linear_weight)
-        scalings = tuple(sequence('reading.scalings', self.scalings, 'names'))
+        thresholds = finite_numbers('reading.thresholds', self.thresholds)
+        weights = finite_numbers('reading.weights', self.weights)
+        w0 = finite_number('reading.linear_weight', self.linear_weight)
+        scalings = tuple(listed('reading.scalings', self.scalings, 'names'))
         for r in thresholds:
             if r < 0.0:
                 raise TubeError('reading.thresholds', f'must not be negative, got {r}')
@@ -205,7 +222,7 @@ class ReadingModel:
                             f'{", ".join(READING_KINDS)})')
         if kind != 'none' and 'thresholds' not in ours and 'linear_weight' not in ours:
             raise TubeError('reading.thresholds', f'missing (reading.model is {kind})')
-        scalings = tuple(sequence('reading.scalings', ours.get('scalings', ()), 'names'))
+        scalings = tuple(listed('reading.scalings', ours.get('scalings', ()), 'names'))
         check_scalings(scalings)
         contact = None
         given = {n: ours['contact.' + n] for n in _CONTACT if 'contact.' + n in ours}
@@ -234,9 +251,9 @@ class ReadingState:
     plays: tuple = ()
 
     def __post_init__(self):
-        object.__setattr__(self, 'elastic_twist', number('state.elastic_twist', self.elastic_twist))
-        object.__setattr__(self, 'reading', number('state.reading', self.reading))
-        object.__setattr__(self, 'plays', numbers('state.plays', self.plays))
+        object.__setattr__(self, 'elastic_twist', finite_number('state.elastic_twist', self.elastic_twist))
+        object.__setattr__(self, 'reading', finite_number('state.reading', self.reading))
+        object.__setattr__(self, 'plays', finite_numbers('state.plays', self.plays))
 
     @property
     def offset(self) -> float:
@@ -272,12 +289,32 @@ def play_bounds(model: ReadingModel, x):
 def _elastic(value, name: str = 'elastic_twist') -> float:
     if isinstance(value, np.ndarray) and value.size == 1:
         value = value.item()
-    return number(name, value)
+    return finite_number(name, value)
 
 
 def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
-    """Every play centred on the elastic twist x (rad), as a reset rig starts: the reading is
-    gain * x (x itself when the weights sum to 1, as a plant-like operator's do).
+    """The state of a reset rig: every play centred on the elastic twist.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    elastic_twist : float
+        x (rad), the elastic distal twist where the rig was reset (``Solution.distal_twist``).
+
+    Returns
+    -------
+    ReadingState
+        Its reading is gain * x (x itself when the weights sum to 1, as a plant-like
+        operator's do).
+
+    Raises
+    ------
+    TubeError
+        If ``model`` is not a ReadingModel or x is not a finite number.
+
+    Examples
+    --------
+    >>> state = relaxed_state(model, sol.distal_twist)
     """
     if not isinstance(model, ReadingModel):
         raise TubeError('model', f'expected a ReadingModel, got {type(model).__name__}')
@@ -287,8 +324,32 @@ def relaxed_state(model: ReadingModel, elastic_twist: float) -> ReadingState:
 
 
 def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> ReadingState:
-    """The state after the elastic twist moves monotonically from ``state.elastic_twist`` to
-    ``elastic_twist`` (rad). Once per step at any step size gives the same result.
+    """The state after the elastic twist moves monotonically to ``elastic_twist``.
+
+    Rate-independent: once per step at any step size gives the same result.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    state : ReadingState
+        The state before the move (of this model).
+    elastic_twist : float
+        rad, where the move from ``state.elastic_twist`` ends.
+
+    Returns
+    -------
+    ReadingState
+        ``.reading`` (rad) is what the disk reads there.
+
+    Raises
+    ------
+    TubeError
+        A state of another model, or a twist that is not a finite number.
+
+    Examples
+    --------
+    >>> state = advance(model, state, later.distal_twist)
+    >>> state.reading
     """
     check_state(model, state)
     x = _elastic(elastic_twist)
@@ -300,9 +361,32 @@ def advance(model: ReadingModel, state: ReadingState, elastic_twist: float) -> R
 
 
 def readings_along(model: ReadingModel, state: ReadingState, elastic_path) -> tuple[np.ndarray, ReadingState]:
-    """Advance through ``elastic_path`` (rad, in order; each step a monotone move) and return
-    (the reading at every sample, rad; the final state). The same numbers as calling
-    ``advance`` once per sample.
+    """Advance through a path of elastic twists, each step a monotone move.
+
+    Parameters
+    ----------
+    model : ReadingModel
+    state : ReadingState
+        The state before the path's first sample.
+    elastic_path : array_like
+        rad, the elastic twist at each sample, in order (e.g. ``Sweep.distal_twist``).
+
+    Returns
+    -------
+    readings : numpy.ndarray
+        (N,) rad, the reading at every sample: the same numbers as ``advance`` once per
+        sample.
+    state : ReadingState
+        After the last sample (equal to ``advance``'s bit for bit).
+
+    Raises
+    ------
+    TubeError
+        A path that is not finite, or a state of another model.
+
+    Examples
+    --------
+    >>> readings, end = readings_along(model, relaxed_state(model, path[0]), path)
     """
     check_state(model, state)
     path = np.asarray(elastic_path, dtype=float).ravel()

@@ -15,9 +15,9 @@ from functools import lru_cache
 import numpy as np
 
 from .accuracy import curved_steps
-from .chebyshev import cheb_nodes, interp_matrix
+from ..chebyshev import cheb_nodes, interp_matrix
 from .pieces import DISTAL, STRAIGHT, Layout, exact_piece_u
-from .se3 import exp_se3, prefix_products_inplace, quaternions_from_flat, rz_matrix
+from ..se3 import exp_se3, prefix_products_inplace, quaternions_from_flat, rz_matrix
 from .spectral import node_twist
 
 __all__ = ['Plan', 'plan', 'centerline_chain']
@@ -95,7 +95,7 @@ class Plan:
         self.exact_piece_of_row = np.array([exact.index(k) for k in ex_piece], dtype=int)
         self.exact_len = np.array(ex_len)
         self.exact_rows = len(ex_len)
-        w_exact = np.array([pieces[k].w[0 if model_kind != 2 else 1] for k in exact]).reshape(-1, 3, 4)
+        w_exact = np.array([pieces[k].w_of(model_kind) for k in exact]).reshape(-1, 3, 4)
         turns_exact = np.array([pieces[k].turns and pieces[k].kind == STRAIGHT for k in exact], dtype=bool)
         self.v_exact = np.zeros((len(ex_len), 3))
         self.v_exact[:, 2] = ex_len

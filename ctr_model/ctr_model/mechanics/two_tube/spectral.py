@@ -16,12 +16,12 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import zgesv
-from scipy.special import ellipj
 
-from .chebyshev import cheb_nodes, diff_matrix, integration_matrix
-from .pieces import Layout
-from .se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
-from .twist import TWO_PI
+from ..chebyshev import cheb_nodes, diff_matrix, integration_matrix
+from .pieces import Layout, ModelKind
+from ..se3 import QUAT_MONOMIALS, ROTATION_OF_MONOMIALS, TANGENT_OF_MONOMIALS
+from ..tubes import TubeError
+from .twist import TWO_PI, closed_form_batch, closed_form_nodes
 
 __all__ = ['node_twist', 'node_twist_batch', 'Collocation', 'collocation', 'collocate', 'collocate_batch']
 
@@ -39,50 +39,19 @@ def node_twist(lay: Layout, m: int, a_distal: float):
 
     Returns f = [1, cos b, sin b, alpha'] (m, 4; a transposed C-ordered (4, m): the Jacobian
     reads it by rows), half = atan2(k cn, k') (m,) and the offset with alpha = 2 half + offset
-    at the nodes (b = a - pi, docs/model.md §6.1):
-    tan(b/2) = k cn / k', b' = 2 sqrt(c) k k' sn / dn. Written for few numpy calls.
+    at the nodes (b = a - pi: the closed form, twist.closed_form_nodes).
     """
-    b_distal = a_distal - math.pi
-    turns = math.floor(b_distal / TWO_PI + 0.5)
-    wrapped = b_distal - TWO_PI * turns
-    k, kp = math.sin(0.5 * wrapped), math.cos(0.5 * wrapped)
-    sn, cn, dn, _ = ellipj(lay.nodes_x(m), min(k * k, 1.0))
-    np.maximum(dn, abs(kp), out=dn)     # as twist.jacobi_elliptic
     rows = np.empty((4, m))     # f is its transpose
     rows[0] = 1.0
-    kcn = cn * k
-    inv = kcn * kcn
-    inv += kp * kp
-    np.reciprocal(inv, out=inv)
-    cos_b, sin_b, rate = rows[1], rows[2], rows[3]
-    np.multiply(kcn, kcn, out=cos_b)
-    np.subtract(kp * kp, cos_b, out=cos_b)
-    cos_b *= inv
-    np.multiply(kcn, inv, out=sin_b)
-    sin_b *= 2.0 * kp
-    np.divide(sn, dn, out=rate)
-    rate *= 2.0 * k * kp * lay.sqrt_c
-    return rows.T, np.arctan2(kcn, kp), TWO_PI * turns + math.pi - lay.phase
+    half, turns = closed_form_nodes(a_distal - math.pi, lay.nodes_x(m), lay.sqrt_c, rows)
+    return rows.T, half, TWO_PI * turns + math.pi - lay.phase
 
 
 def node_twist_batch(lay: Layout, m: int, a_distal):
     """node_twist for a batch of distal values (B,): f (B, m, 4) and alpha (B, m) at the nodes."""
     a_distal = np.asarray(a_distal, dtype=float)
-    b_distal = a_distal - math.pi
-    turns = np.round(b_distal / TWO_PI)
-    wrapped = b_distal - TWO_PI * turns
-    k = np.sin(0.5 * wrapped)[:, None]
-    kp = np.cos(0.5 * wrapped)[:, None]
-    sn, cn, dn, _ = ellipj(lay.nodes_x(m)[None, :], np.minimum(k * k, 1.0))
-    dn = np.maximum(dn, np.abs(kp))     # as twist.jacobi_elliptic
-    kcn = k * cn
-    inv = 1.0 / (kp * kp + kcn * kcn)
-    f = np.empty(sn.shape + (4,))
-    f[..., 0] = 1.0
-    f[..., 1] = (kp * kp - kcn * kcn) * inv
-    f[..., 2] = 2.0 * kp * kcn * inv
-    f[..., 3] = lay.sqrt_c * 2.0 * k * kp * sn / dn
-    alpha = 2.0 * np.arctan2(kcn, kp) + (TWO_PI * turns + math.pi - lay.phase)[:, None]
+    f, half, turns = closed_form_batch(a_distal - math.pi, lay.nodes_x(m), lay.sqrt_c)
+    alpha = 2.0 * half + (TWO_PI * turns + math.pi - lay.phase)
     return f, alpha
 
 
@@ -117,7 +86,7 @@ class Collocation:
         self.rhs = np.zeros(n2, dtype=complex)
         self.rhs[0] = 1.0
         self.integ = length * integration_matrix(m)   # p(t_j) = integ @ (R e_z at the nodes)
-        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in (0, 1, 2)}   # u = f @ w_u
+        self.w_u = {kind: lay.curved_map(kind)[:, :3] for kind in ModelKind}   # u = f @ w_u
         for arr in (self.idx, self.idx_t, self.base, self.a0, self.a0t, self.gmap, self.rhs, self.integ,
                     *self.w_u.values()):
             arr.flags.writeable = False
@@ -131,14 +100,17 @@ def collocation(lay: Layout, m: int) -> Collocation:
 def collocate(co: Collocation, u, rotations: bool = False):
     """The frames at the m nodes, relative to the piece's start, for u (m, 3) at the nodes.
 
-    Returns frames (m, 8): rows [q, p, 1]; the rotation matrices there if ``rotations``
+    Returns frames (m, 8): rows [q, p, 1]; and the rotation matrices there if ``rotations``
     (else None), as (9, m): R_j[b, c] at [3 b + c, j] (the Jacobian's node sums read them
-    by rows); and the solve's y (2m,) complex with its LU factors (lu, piv).
+    by rows). Raises TubeError if LAPACK finds the collocation singular.
     """
     m = co.m
     at = co.a0t.copy()   # A^T in C order: A in Fortran order, solved in place
     at.ravel()[co.idx_t] = co.base + (u[1:] @ co.gmap).ravel()
-    lu, piv, y, _ = zgesv(at.T, co.rhs, overwrite_a=1)
+    _, _, y, info = zgesv(at.T, co.rhs, overwrite_a=1)
+    if info:
+        raise TubeError('tubes', f'the frame\'s collocation on the curved overlap is singular '
+                        f'(LAPACK zgesv info {info})')
     frames = np.empty((m, 8))
     np.matmul(y.view(float).reshape(m, 4), Z2Q, out=frames[:, :4])
     mono = frames[:, :4] @ QUAT_MONOMIALS
@@ -150,7 +122,7 @@ def collocate(co: Collocation, u, rotations: bool = False):
         rot, tangent = None, mono @ TANGENT_OF_MONOMIALS
     np.matmul(co.integ, tangent, out=frames[:, 4:7])
     frames[:, 7] = 1.0
-    return frames, rot, y, lu, piv
+    return frames, rot
 
 
 def collocate_batch(lay: Layout, m: int, u):
