@@ -29,8 +29,12 @@ $(VENV)/.deps: requirements.txt
 	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
 	@touch $@
 
+# numba compiles the general path's integrator into its cache beside the working tree's source
+# (the tests and nodes run from it), in parallel with the installation (about 15 s of CPU).
 $(VENV)/.installed: $(VENV)/.deps $(PKG_FILES)
-	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall $(addprefix ./,$(PKGS))
+	@PYTHONPATH=ctr_model:ctr_msgs_py $(PY) -m ctr_model.mechanics.cosserat.compile & compiling=$$!; \
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall $(addprefix ./,$(PKGS)); \
+	installed=$$?; wait $$compiling; compiled=$$?; test $$installed -eq 0 -a $$compiled -eq 0
 	@rm -rf $(addsuffix /build,$(PKGS)) $(addsuffix /*.egg-info,$(PKGS))
 	@touch $@
 

@@ -18,6 +18,7 @@ MODULES = sorted(CORE.rglob('*.py'))
 TWIST = CORE / 'mechanics' / 'two_tube' / 'twist.py'
 SE3 = CORE / 'mechanics' / 'se3.py'
 TUBES = CORE / 'mechanics' / 'tubes.py'
+STACK = CORE / 'mechanics' / 'cosserat' / 'stack.py'
 
 
 def names_used(tree: ast.AST) -> set[str]:
@@ -59,10 +60,15 @@ def offenders(check, allowed: set[Path]) -> list[str]:
 
 
 def test_the_twist_coefficients_are_computed_once():
-    """c and tau (and the torsional stiffnesses they come from) only in twist.twist_coefficients."""
+    """c and tau (and the torsional stiffnesses they come from) only in twist.twist_coefficients.
+
+    The general family (N tubes, docs/model.md §14) needs each tube's GJ_i, not the two-tube
+    c and tau: it reads them in one place, TubeStack.torsional_stiffnesses (cosserat/stack.py);
+    no module of it may compute c or tau either.
+    """
     def check(path, tree):
         return (computed_assignments(tree, {'c', 'tau', 'big_k', 'tau_slope'})
-                or ('torsional_stiffness' in names_used(tree) and 'torsional_stiffness'))
+                or (path != STACK and 'torsional_stiffness' in names_used(tree) and 'torsional_stiffness'))
 
     wrong = offenders(check, {TWIST, TUBES})
     assert not wrong, wrong

@@ -8,7 +8,9 @@ simulated rig's contact model and the reading model use (``overlap``, ``Overlap`
 ``branches``, ``Equilibrium``, ``jacobi_transfer``); ``in_plane_curvature`` and
 ``rigid_curvature``; ``rotation_of`` (a quaternion's rotation matrix) and
 ``quaternions_from_matrices``; the input checks ``finite_number``, ``finite_numbers`` and
-``listed`` (the reading model checks its own inputs by the same rule); ``clear_caches``.
+``listed`` (the reading model checks its own inputs by the same rule); ``clear_caches``; the
+general model's ``TubeStack`` (N tubes), ``JointJacobian`` (its derivatives) and
+``GENERAL_TOLERANCE``.
 
 Modules. Shared by every model family:
 
@@ -20,10 +22,15 @@ Modules. Shared by every model family:
 * ``solver``: ``solve()``, which checks an input and hands it to its family.
 
 The exact two-tube family (two tubes, torsion in closed form, no load) is the subpackage
-``two_tube`` (its docstring lists its modules). docs/model.md holds the equations and
-conventions (cited as docs/model.md §N); README.md (Python API) shows the calls.
+``two_tube``; the general family (N tubes under a tip load and gravity, Cosserat rods,
+docs/model.md §14) the subpackage ``cosserat`` (their docstrings list their modules).
+docs/model.md holds the equations and conventions (cited as docs/model.md §N); README.md
+(Python API) shows the calls.
 """
 from .checks import FLOAT_ROTATION_LIMIT, TIP_TOLERANCE, finite_numbers, listed
+from .cosserat.jacobian import JointJacobian
+from .cosserat.accuracy import GENERAL_TOLERANCE
+from .cosserat.stack import TubeStack
 from .se3 import quaternions_from_matrices, rotation_of
 from .solution import Solution
 from .solver import solve
@@ -40,4 +47,4 @@ __all__ = ['solve', 'Solution', 'sweep', 'Sweep', 'Tube', 'TubeSet', 'TubeError'
            'TIP_TOLERANCE',
            'FLOAT_ROTATION_LIMIT', 'Overlap', 'overlap', 'branches', 'Equilibrium', 'jacobi_transfer',
            'in_plane_curvature', 'rigid_curvature', 'rotation_of', 'quaternions_from_matrices',
-           'clear_caches']
+           'clear_caches', 'TubeStack', 'JointJacobian', 'GENERAL_TOLERANCE']

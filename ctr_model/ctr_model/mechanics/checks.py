@@ -41,11 +41,13 @@ def finite_numbers(name: str, values: Any) -> tuple[float, ...]:
     return tuple(out)
 
 
-def rotation(value) -> float:
-    """One input rotation (rad) as a float: finite and within +-FLOAT_ROTATION_LIMIT."""
-    value = finite_number('rotation', value)
+def rotation(value, name: str = 'rotation') -> float:
+    """One input rotation (rad) as a float: finite and within +-FLOAT_ROTATION_LIMIT; errors
+    name ``name`` (a tube's joint, for N tubes).
+    """
+    value = finite_number(name, value)
     if abs(value) > FLOAT_ROTATION_LIMIT:
-        raise TubeError('rotation', f'{value:g} rad is beyond +-{FLOAT_ROTATION_LIMIT:g} rad, where a '
+        raise TubeError(name, f'{value:g} rad is beyond +-{FLOAT_ROTATION_LIMIT:g} rad, where a '
                         'float no longer resolves the twist')
     return value
 

@@ -70,7 +70,7 @@ def rigid_curvature(tubes: TubeSet, rotation: float) -> tuple[float, float]:
 
 
 def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, previous=None):
-    """(a_L, interval, list of Equilibrium, branch index) for the torsion model.
+    """(a_L, interval, list of Equilibrium, branch index, Overlap, snaps) for the torsion model.
 
     Without ``previous`` the branch is the one reached by moving the input continuously
     from 0; with it, the one reached from ``previous`` (a Solution of the same tubes).
@@ -80,24 +80,30 @@ def torsion_equilibria(tubes: TubeSet, rotation: float, translation: float, prev
     target = rotation + ov.phase
     if br.unique:  # one equilibrium for every input: no history to follow
         root, interval = br.invert(target)
-        return root, interval, (Equilibrium(root - ov.phase, True),), 0, ov
+        return root, interval, (Equilibrium(root - ov.phase, True),), 0, ov, 0
     if previous is not None and previous.state and previous.tubes == tubes and previous.model == 'torsion':
         a_prev, j_prev = previous.state
         t_prev = previous.rotation + ov.phase
         if previous.translation != translation:
             # A translation step: stay on the equilibrium nearest the previous distal value.
             a_prev, j_prev = br.start_near(t_prev, a_prev)
-        a_l, j, _ = br.follow(a_prev, t_prev, target, j_from=j_prev)
+        a_l, j, snaps = br.follow(a_prev, t_prev, target, j_from=j_prev)
+    elif previous is not None and previous.path == 'general' and previous.model == 'torsion':
+        # From a loaded (general-path) solution of these tubes (docs/model.md §14.6): the
+        # stable equilibrium at its input nearest its distal twist, then on along the branch.
+        t_prev = previous.rotation - (previous.rotations[0] if previous.rotations else 0.0) + ov.phase
+        a_prev, j_prev = br.start_near(t_prev, previous.distal_twist + ov.phase)
+        a_l, j, snaps = br.follow(a_prev, t_prev, target, j_from=j_prev)
     else:
         start = ov.phase
         a0, j0 = br.start(start)
-        a_l, j, _ = br.follow(a0, start, target, j_from=j0)
+        a_l, j, snaps = br.follow(a0, start, target, j_from=j0)
     roots, intervals = br.roots(target)
     stable = br.is_stable(intervals)
     equilibria = tuple(Equilibrium(float(r - ov.phase), bool(st)) for r, st in zip(roots, stable))
     assert roots.size, 'the followed equilibrium a_l is a root at this input'
     branch = int(np.argmin(np.abs(roots - a_l)))
-    return a_l, j, equilibria, branch, ov
+    return a_l, j, equilibria, branch, ov, snaps
 
 
 def solve_exact(tubes: TubeSet, rotation: float, translation: float, samples: int, model: str,
@@ -108,8 +114,9 @@ def solve_exact(tubes: TubeSet, rotation: float, translation: float, samples: in
     samples: 0 or >= 2; kind: MODEL_KINDS[model]; tolerance: m; started: perf_counter() at
     the call, for Solution.solve_time.
     """
+    snaps = 0
     if model == 'torsion':
-        a_l, j, equilibria, branch, ov = torsion_equilibria(tubes, rotation, translation, previous)
+        a_l, j, equilibria, branch, ov, snaps = torsion_equilibria(tubes, rotation, translation, previous)
         state = (a_l, j)
         alpha_l = a_l - ov.phase
     else:
@@ -127,4 +134,4 @@ def solve_exact(tubes: TubeSet, rotation: float, translation: float, samples: in
     jac = _jacobian(tubes, translation, kind, keep, lay) if jacobian else None
     return Solution(model, rotation, translation, float(alpha_l), equilibria, branch,
                     ov.stability_number, ov.stability_margin, s_out, twist_profile, positions,
-                    quaternions, time.perf_counter() - started, tubes, state, jac)
+                    quaternions, time.perf_counter() - started, tubes, state, jac, snapped=bool(snaps))
