@@ -45,12 +45,20 @@ class Inputs:
     moment: tuple
     gravity: tuple
 
+    @property
+    def flat(self) -> np.ndarray:
+        """Every component in one array (rotations, translations, force, moment, gravity)."""
+        return np.array(self.rotations + self.translations + self.force + self.moment + self.gravity)
+
+    @classmethod
+    def of_flat(cls, q, n: int) -> 'Inputs':
+        values = q.tolist()
+        return cls(tuple(values[:n]), tuple(values[n:2 * n]), tuple(values[2 * n:2 * n + 3]),
+                   tuple(values[2 * n + 3:2 * n + 6]), tuple(values[2 * n + 6:]))
+
     def toward(self, other: 'Inputs', t: float) -> 'Inputs':
-        def mix(a, b):
-            return tuple(x + (z - x) * t for x, z in zip(a, b))
-        return Inputs(mix(self.rotations, other.rotations), mix(self.translations, other.translations),
-                      mix(self.force, other.force), mix(self.moment, other.moment),
-                      mix(self.gravity, other.gravity))
+        a = self.flat
+        return Inputs.of_flat(a + (other.flat - a) * t, len(self.rotations))
 
     @property
     def loaded(self) -> bool:
@@ -176,10 +184,7 @@ def find_point(stack: TubeStack, model: int, inputs: Inputs, y0, jac0, tolerance
 
 def difference(a: Inputs, b: Inputs) -> Inputs:
     """a - b, componentwise (a direction in the input space)."""
-    def minus(x, z):
-        return tuple(p - q for p, q in zip(x, z))
-    return Inputs(minus(a.rotations, b.rotations), minus(a.translations, b.translations),
-                  minus(a.force, b.force), minus(a.moment, b.moment), minus(a.gravity, b.gravity))
+    return Inputs.of_flat(a.flat - b.flat, len(a.rotations))
 
 
 def _homotopy(stack, lay, model, direction: Inputs | None, y):
@@ -289,21 +294,16 @@ def _secant(start: Point, target: Inputs):
     if start.came_from is None:
         return None
     y_before, before = start.came_from
-    here = _flat(start.inputs)
-    last = [a - b for a, b in zip(here, _flat(before))]
-    now = [a - b for a, b in zip(_flat(target), here)]
-    norm = sum(v * v for v in last)
+    here = start.inputs.flat
+    last = here - before.flat
+    now = target.flat - here
+    norm = float(last @ last)
     if norm == 0.0:
         return None
-    ratio = sum(a * b for a, b in zip(now, last)) / norm
-    size = max(1.0, max(abs(v) for v in now))
-    if any(abs(a - ratio * b) > 1e-9 * size for a, b in zip(now, last)):
+    ratio = float(now @ last) / norm
+    if float(np.max(np.abs(now - ratio * last))) > 1e-9 * max(1.0, float(np.max(np.abs(now)))):
         return None
     return start.y + ratio * (start.y - y_before)
-
-
-def _flat(inputs: Inputs) -> tuple:
-    return inputs.rotations + inputs.translations + inputs.force + inputs.moment + inputs.gravity
 
 
 def _same_branch(before: Point, after: Point) -> bool:
