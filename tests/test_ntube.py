@@ -109,6 +109,18 @@ def test_against_the_reference_at_the_default_tolerance(name):
     assert distal < 1e-6
 
 
+@pytest.mark.parametrize('name', list(CASES))
+def test_every_sample_meets_the_default_tolerance(name):
+    # the samples are interpolated between the steps (cubic Hermite): every one, not only the
+    # tip the step-doubling estimate checks, within the tolerance of a tight solve
+    case = CASES[name]
+    _, sol = case_solve(case)
+    _, tight = case_solve(case, tip_tolerance=1e-10)
+    assert np.max(np.abs(sol.positions - tight.positions)) < 1e-6      # measured <= 1.0e-7 m
+    assert np.max(np.abs(sol.quaternions - tight.quaternions)) < 1e-6  # measured <= 2.8e-7
+    assert np.nanmax(np.abs(sol.tube_twist_profiles - tight.tube_twist_profiles)) < 1e-6
+
+
 @pytest.mark.parametrize('name', ['two tubes, wrench 3', 'three tubes, loaded, gravity',
                                   'four tubes, loaded'])
 def test_against_the_reference_at_a_tight_tolerance(name):

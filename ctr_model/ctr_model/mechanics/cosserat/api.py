@@ -132,36 +132,17 @@ def _solution(tubes, stack, model, kind, point: Point, snapped, others, samples,
     alpha = np.array(inputs.rotations)
     ends = lay.tube_ends
     tip_length = lay.tip_length
-    if samples:
-        s_out = _sample_points(tip_length, samples)
-        positions = np.empty((samples, 3))
-        quaternions = np.empty((samples, 4))
-        angles = np.empty((samples, nt))
-        kernel.samples_from_nodes(nt, point.nodes, point.node_s, len(point.node_s), s_out, ends, positions,
-                                  quaternions, angles)
-        profiles = angles - alpha
-        # alpha(s): the innermost against the outermost, each frozen past its own end, up to
-        # the outer's end, where the distal twist is read, and held beyond
-        x = point.xend
-        inner = np.where(s_out <= ends[-1], angles[:, -1], x[15 + nt - 1])
-        outer = np.where(s_out <= ends[0], angles[:, 0], x[15])
-        twist_profile = np.where(s_out <= ends[0], inner - outer, point.capture[1] - point.capture[0])
-    else:
-        s_out = twist_profile = np.empty(0)
-        positions = np.empty((0, 3))
-        quaternions = np.empty((0, 4))
-        profiles = np.empty((0, nt))
+    s_out = _sample_points(tip_length, samples) if samples else _NO_SAMPLES
+    positions = np.empty((samples, 3))
+    quaternions = np.empty((samples, 4))
+    profiles = np.empty((samples, nt))
+    twist_profile = np.empty(samples)
+    tip_material = np.empty((1, 4))
+    kernel.outputs(nt, point.nodes, point.node_s, len(point.node_s), s_out, ends, point.xend, point.capture,
+                   alpha, lay.tip, positions, quaternions, profiles, twist_profile, tip_material)
     for a in (twist_profile, positions, quaternions):
         a.setflags(write=False)
     x = point.xend
-    r = x[:9].reshape(3, 3)
-    k = lay.tip
-    th = x[15 + k]
-    tip_material = np.empty((1, 4))
-    c, s = math.cos(th), math.sin(th)
-    kernel.quaternion_of(c * r[0, 0] + s * r[0, 1], -s * r[0, 0] + c * r[0, 1], r[0, 2],
-                         c * r[1, 0] + s * r[1, 1], -s * r[1, 0] + c * r[1, 1], r[1, 2],
-                         c * r[2, 0] + s * r[2, 1], -s * r[2, 0] + c * r[2, 1], r[2, 2], tip_material, 0)
     weight = float(np.dot(lay.weight, lay.length))
     base_force = np.array(inputs.force) + np.array(inputs.gravity) * weight
     if kind == kernel.RIGID:
@@ -182,6 +163,10 @@ def _solution(tubes, stack, model, kind, point: Point, snapped, others, samples,
                     tubes, (), jac, path='general', rotations=tuple(inputs.rotations),
                     translations=tuple(inputs.translations), wrench=inputs.force + inputs.moment,
                     gravity=tuple(inputs.gravity), general=general, snapped=bool(snapped))
+
+
+_NO_SAMPLES = np.empty(0)
+_NO_SAMPLES.setflags(write=False)
 
 
 @lru_cache(maxsize=16)

@@ -882,3 +882,32 @@ def solve_point(model, nt, plen, psteps, psumei, pw, pk, ppres, pend, pstar, kti
     aerr = max(aerr, abs(v))
     info[7] = perr / 15.0
     info[8] = aerr / 15.0
+
+
+@njit(cache=True)
+def outputs(nt, nodes, node_s, nnode, s_out, tube_ends, xend, capture, alpha, tip, positions, quaternions,
+            profiles, twist_profile, tip_material):
+    """A solution's samples and its tip tube's frame in one call (docs/model.md §14.1, §14.4):
+    positions, quaternions and each tube's theta_i(s) - alpha_i (profiles, NaN beyond its end)
+    at s_out (samples_from_nodes); alpha(s), the innermost against the outermost, each frozen
+    past its end, up to the outer tube's end and the distal twist beyond (twist_profile); the
+    tip tube's material frame R(L) Rz(theta_k(L)) as a quaternion (tip_material (1, 4)).
+    """
+    if s_out.shape[0]:
+        samples_from_nodes(nt, nodes, node_s, nnode, s_out, tube_ends, positions, quaternions, profiles)
+    distal = capture[1] - capture[0]
+    for k in range(s_out.shape[0]):
+        s = s_out[k]
+        if s <= tube_ends[0]:
+            inner = profiles[k, nt - 1] if s <= tube_ends[nt - 1] else xend[15 + nt - 1]
+            twist_profile[k] = inner - profiles[k, 0]
+        else:
+            twist_profile[k] = distal
+        for i in range(nt):
+            profiles[k, i] -= alpha[i]
+    th = xend[15 + tip]
+    c = math.cos(th)
+    sn = math.sin(th)
+    quaternion_of(c * xend[0] + sn * xend[1], -sn * xend[0] + c * xend[1], xend[2],
+                  c * xend[3] + sn * xend[4], -sn * xend[3] + c * xend[4], xend[5],
+                  c * xend[6] + sn * xend[7], -sn * xend[6] + c * xend[7], xend[8], tip_material, 0)

@@ -21,7 +21,8 @@ from .stack import TubeStack, tip_tube
 
 __all__ = ['Layout', 'layout', 'END', 'CURVE', 'PLATE']
 
-STEP_SCALE = 2.5   # the a-priori step's constant (the step-doubling estimate checks it)
+STEP_SCALE = 4.0   # the a-priori step's constant (the step-doubling estimate checks it)
+SAMPLE_SCALE = 1.6   # the samples' interpolation cap's (test_ntube holds every sample to the tolerance)
 PLATE, CURVE, END = 0, 1, 2   # kinds of points: the base plate, a curved section's start, a tube's end
 _KIND_NAMES = ('the base plate', 'the curved start of', 'the end of')
 
@@ -153,7 +154,7 @@ class Layout:
         length = self.tip_length
         out = np.empty(len(self.length), dtype=np.int64)
         s0 = 0.0
-        scale = min(STEP_SCALE * (tolerance / length) ** 0.25, 0.9 * (192.0 * tolerance) ** 0.25)
+        scale = min(STEP_SCALE * (tolerance / length) ** 0.25, SAMPLE_SCALE * (192.0 * tolerance) ** 0.25)
         for p, piece in enumerate(self.length):
             bend = self.bending[p]
             rate = max(self.piece_rates[p], (force * (length - s0) + moment + weight * length) / bend,

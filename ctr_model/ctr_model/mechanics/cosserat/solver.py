@@ -46,19 +46,18 @@ class Inputs:
     gravity: tuple
 
     @property
-    def flat(self) -> np.ndarray:
-        """Every component in one array (rotations, translations, force, moment, gravity)."""
-        return np.array(self.rotations + self.translations + self.force + self.moment + self.gravity)
+    def flat(self) -> tuple:
+        """Every component in one tuple (rotations, translations, force, moment, gravity)."""
+        return self.rotations + self.translations + self.force + self.moment + self.gravity
 
     @classmethod
-    def of_flat(cls, q, n: int) -> 'Inputs':
-        values = q.tolist()
-        return cls(tuple(values[:n]), tuple(values[n:2 * n]), tuple(values[2 * n:2 * n + 3]),
-                   tuple(values[2 * n + 3:2 * n + 6]), tuple(values[2 * n + 6:]))
+    def of_flat(cls, values, n: int) -> 'Inputs':
+        values = tuple(values)
+        return cls(values[:n], values[n:2 * n], values[2 * n:2 * n + 3], values[2 * n + 3:2 * n + 6],
+                   values[2 * n + 6:])
 
     def toward(self, other: 'Inputs', t: float) -> 'Inputs':
-        a = self.flat
-        return Inputs.of_flat(a + (other.flat - a) * t, len(self.rotations))
+        return Inputs.of_flat([a + (b - a) * t for a, b in zip(self.flat, other.flat)], len(self.rotations))
 
     @property
     def loaded(self) -> bool:
@@ -184,7 +183,7 @@ def find_point(stack: TubeStack, model: int, inputs: Inputs, y0, jac0, tolerance
 
 def difference(a: Inputs, b: Inputs) -> Inputs:
     """a - b, componentwise (a direction in the input space)."""
-    return Inputs.of_flat(a.flat - b.flat, len(a.rotations))
+    return Inputs.of_flat([x - z for x, z in zip(a.flat, b.flat)], len(a.rotations))
 
 
 def _homotopy(stack, lay, model, direction: Inputs | None, y):
@@ -295,14 +294,16 @@ def _secant(start: Point, target: Inputs):
         return None
     y_before, before = start.came_from
     here = start.inputs.flat
-    last = here - before.flat
-    now = target.flat - here
-    norm = float(last @ last)
+    last = [a - b for a, b in zip(here, before.flat)]
+    now = [a - b for a, b in zip(target.flat, here)]
+    norm = sum([v * v for v in last])
     if norm == 0.0:
         return None
-    ratio = float(now @ last) / norm
-    if float(np.max(np.abs(now - ratio * last))) > 1e-9 * max(1.0, float(np.max(np.abs(now)))):
-        return None
+    ratio = sum([a * b for a, b in zip(now, last)]) / norm
+    size = 1e-9 * max(1.0, max(map(abs, now)))
+    for a, b in zip(now, last):
+        if abs(a - ratio * b) > size:
+            return None
     return start.y + ratio * (start.y - y_before)
 
 
