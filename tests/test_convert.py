@@ -289,3 +289,27 @@ def test_diagnostic_status_bad_level():
     with pytest.raises(ValueError) as info:
         messages.diagnostic_status_msg('x', 4, '')
     assert str(info.value) == 'level: 4 is not one of 0 (OK), 1 (WARN), 2 (ERROR), 3 (STALE)'
+
+
+@pytest.mark.parametrize('frame', ['', 'ctr_base', 'a', 'seven77'])
+def test_wrench_stamped_matches_rclpy_both_ways(frame):
+    from geometry_msgs.msg import WrenchStamped
+    msg = WrenchStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1700000000, 123456789
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = 0.1, -0.25, 3.0
+    msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = -1e-3, 0.0, 2e-3
+    raw = serialize_message(msg)
+    encoded = convert.encode_wrench_stamped(1700000000, 123456789, frame, (0.1, -0.25, 3.0),
+                                            (-1e-3, 0.0, 2e-3))
+    assert encoded == raw
+    fields = convert.decode_wrench_stamped(raw)
+    assert fields == ((1700000000, 123456789), frame, (0.1, -0.25, 3.0), (-1e-3, 0.0, 2e-3))
+
+
+def test_truncated_wrench_stamped_is_one_clear_error():
+    raw = convert.encode_wrench_stamped(1, 2, 'ctr_base', (1, 2, 3), (4, 5, 6))
+    with pytest.raises(ValueError, match='^WrenchStamped: cannot decode'):
+        convert.decode_wrench_stamped(raw[:-8])
+    with pytest.raises(ValueError, match='^WrenchStamped: not CDR data'):
+        convert.decode_wrench_stamped(b'\x07')

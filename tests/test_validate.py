@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 
@@ -12,8 +13,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ctr_msgs_py import contract
-from ctr_msgs_py.validate import (CommandRejected, JointCommand, RejectionCounter,
-                                  from_joint_state, from_rotation, from_translation, quote_name)
+from ctr_msgs_py.validate import (CommandRejected, JointCommand, Joints, RejectionCounter, TipWrench,
+                                  from_joint_state, from_rotation, from_translation, joint_value,
+                                  joint_values, quote_name, tip_wrench)
 
 LIMITS = (-0.1, 0.1)
 ROT, TRA = contract.INNER_ROTATION, contract.INNER_TRANSLATION
@@ -277,3 +279,57 @@ def test_huge_rotation_is_rejected_with_its_reason():
         from_rotation(1.7e308)
     assert str(err.value) == 'inner_rotation: 1.7e+308 rad is beyond +-1e+06 rad (159155 turns)'
     assert err.value.kind == 'out_of_limits'
+
+
+# --- N tubes: joints named for their tubes; the tip wrench ------------------------------------
+
+
+THREE = Joints.of_tubes(('outer', 'middle', 'inner'), ((0.0, 0.0), (-0.05, 0.05), (-0.1, 0.1)))
+
+
+def test_joints_of_three_tubes_are_named_for_the_tubes():
+    assert THREE.names == ('outer_rotation', 'middle_rotation', 'inner_rotation', 'outer_translation',
+                           'middle_translation', 'inner_translation')
+    msg = SimpleNamespace(name=['inner_translation', 'middle_rotation'], position=[0.02, 1.5])
+    assert joint_values(msg, THREE) == {'inner_translation': 0.02, 'middle_rotation': 1.5}
+    assert joint_value('middle_translation', SimpleNamespace(data=-0.05), THREE) == {
+        'middle_translation': -0.05}
+
+
+@pytest.mark.parametrize('names, positions, message', [
+    ([], [], 'JointState: empty name list (expected outer_rotation and/or middle_rotation'),
+    (['middle_rotation'], [1.0, 2.0], 'JointState: 1 name but 2 positions'),
+    (['tip_rotation'], [1.0], "JointState: unknown joint name 'tip_rotation' (expected outer_rotation, "
+                              'middle_rotation, inner_rotation, outer_translation'),
+    (['inner_rotation', 'inner_rotation'], [1.0, 2.0], "JointState: duplicate joint name 'inner_rotation'"),
+    (['middle_rotation'], [math.nan], 'middle_rotation: position is NaN'),
+    (['middle_rotation'], [2e6], 'middle_rotation: 2e+06 rad is beyond +-1e+06 rad'),
+    (['middle_translation'], [0.06], 'middle_translation: 0.06 m is outside the limits [-0.05, 0.05] m'),
+    (['outer_translation'], [0.001], 'outer_translation: 0.001 m is outside the limits [0.0, 0.0] m'),
+])
+def test_bad_n_tube_commands_are_rejected_with_one_line(names, positions, message):
+    with pytest.raises(CommandRejected) as err:
+        joint_values(SimpleNamespace(name=names, position=positions), THREE)
+    assert str(err.value).startswith(message)
+    assert '\n' not in str(err.value)
+
+
+def test_a_tip_wrench_in_the_base_frame_is_accepted():
+    w = tip_wrench('', (0.1, 0.0, -0.2), (0.0, 0.01, 0.0))
+    assert w == TipWrench((0.1, 0.0, -0.2), (0.0, 0.01, 0.0)) and w.values == (0.1, 0.0, -0.2, 0.0, 0.01, 0.0)
+    assert tip_wrench('ctr_base', (0, 0, 0), (0, 0, 0)).zero
+    assert tip_wrench('base', (1, 0, 0), (0, 0, 0), expected_frame='base').force == (1.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('frame, force, moment, message', [
+    ('world', (0, 0, 0), (0, 0, 0), "WrenchStamped: frame 'world' is not 'ctr_base'"),
+    ('', (math.nan, 0, 0), (0, 0, 0), 'WrenchStamped: force.x is NaN'),
+    ('', (0, 0, 0), (0, math.inf, 0), 'WrenchStamped: torque.y is inf'),
+    ('', (0, 0, 11.0), (0, 0, 0), 'WrenchStamped: force 11 N is above max_tip_force 10 N'),
+    ('', (0, 0, 0), (0.8, 0.8, 0.0), 'WrenchStamped: torque 1.13137 N m is above max_tip_moment 1 N m'),
+])
+def test_bad_tip_wrenches_are_rejected_with_one_line(frame, force, moment, message):
+    with pytest.raises(CommandRejected) as err:
+        tip_wrench(frame, force, moment)
+    assert str(err.value).startswith(message)
+    assert '\n' not in str(err.value)

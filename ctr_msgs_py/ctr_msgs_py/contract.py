@@ -22,6 +22,47 @@ INNER_TRANSLATION = 'inner_translation'
 JOINT_NAMES: tuple[str, ...] = (INNER_ROTATION, INNER_TRANSLATION)
 JOINT_UNITS: dict[str, str] = {INNER_ROTATION: 'rad', INNER_TRANSLATION: 'm'}
 
+# N tubes (docs/model.md §14): every tube's joints are named for the tube; for the tube named
+# ``inner`` these are INNER_ROTATION and INNER_TRANSLATION.
+ROTATION_SUFFIX = '_rotation'
+"""A tube's rotation joint is ``<tube name>_rotation`` (rad, not wrapped)."""
+TRANSLATION_SUFFIX = '_translation'
+"""A tube's translation joint is ``<tube name>_translation`` (m, within its limits)."""
+DISTAL_TWIST_SUFFIX = '_distal_twist'
+"""A tube's twist at its distal end in MODEL_TUBE_TWISTS is ``<tube name>_distal_twist`` (rad)."""
+
+
+def rotation_joint(tube: str) -> str:
+    """The rotation joint of the tube named ``tube``."""
+    return tube + ROTATION_SUFFIX
+
+
+def translation_joint(tube: str) -> str:
+    """The translation joint of the tube named ``tube``."""
+    return tube + TRANSLATION_SUFFIX
+
+
+def distal_twist_name(tube: str) -> str:
+    """The tube's entry in MODEL_TUBE_TWISTS."""
+    return tube + DISTAL_TWIST_SUFFIX
+
+
+def joints_of(tubes) -> tuple[str, ...]:
+    """Every tube's rotation, then every tube's translation, outermost first."""
+    return tuple(rotation_joint(t) for t in tubes) + tuple(translation_joint(t) for t in tubes)
+
+
+def joint_unit(joint: str) -> str:
+    """'rad' for a rotation joint, 'm' for a translation joint."""
+    return 'rad' if joint.endswith(ROTATION_SUFFIX) else 'm'
+
+
+def joint_command_topic(joint: str) -> str:
+    """The per-joint Float64 command topic of ``joint``: ``/ctr/<joint>/command`` (for the
+    inner tube ROTATION_COMMAND and TRANSLATION_COMMAND).
+    """
+    return f'/ctr/{joint}/command'
+
 DISK_READING_JOINT = 'disk_reading'
 """The one joint name in RIG_DISK_READING_STAMPED: the distal disk's reading, rad."""
 
@@ -43,6 +84,7 @@ JOINT_COMMANDS = '/ctr/joint_commands'
 ROTATION_COMMAND = '/ctr/inner_rotation/command'
 TRANSLATION_COMMAND = '/ctr/inner_translation/command'
 TWIST_TARGET = '/ctr/twist_target'
+TIP_WRENCH = '/ctr/tip_wrench'
 
 # model outputs
 MODEL_DISTAL_TWIST = '/ctr/model/distal_twist'
@@ -51,6 +93,8 @@ MODEL_CENTERLINE = '/ctr/model/centerline'
 MODEL_FRAMES = '/ctr/model/frames'
 MODEL_JOINT_STATES = '/ctr/model/joint_states'
 MODEL_TUBES = '/ctr/model/tubes'
+MODEL_TUBE_TWISTS = '/ctr/model/tube_twists'
+MODEL_TIP_WRENCH = '/ctr/model/tip_wrench'
 DIAGNOSTICS = '/diagnostics'
 
 # rig outputs
@@ -121,6 +165,11 @@ TOPICS: tuple[Topic, ...] = (
           'inner tube translation command, m (within the translation limits)'),
     Topic(TWIST_TARGET, 'std_msgs/msg/Float64', 'user -> controller', 'COMMAND_QOS',
           'desired distal twist (disk reading), rad'),
+    Topic(TIP_WRENCH, 'geometry_msgs/msg/WrenchStamped', 'user -> model, rig', 'COMMAND_QOS',
+          f'a dead load at the tip (docs/model.md §14.1): the force at the tip point (N) and the '
+          f'moment about it (N m), fixed in direction, in {DEFAULT_FRAME_ID!r} (the node\'s '
+          f'frame_id; an empty frame means that one); latest wins; a new wrench alone makes a '
+          f'prediction'),
     Topic(MODEL_DISTAL_TWIST, 'std_msgs/msg/Float64', 'model -> user', 'PREDICTION_QOS',
           'predicted elastic twist at the distal end (relative twist of the frictionless '
           'tubes), rad'),
@@ -136,6 +185,12 @@ TOPICS: tuple[Topic, ...] = (
           'predicted material frames along the centerline (same samples as the centerline)'),
     Topic(MODEL_JOINT_STATES, 'sensor_msgs/msg/JointState', 'model -> user', 'PREDICTION_QOS',
           'joint values the latest prediction was made for (rad, m)'),
+    Topic(MODEL_TUBE_TWISTS, 'sensor_msgs/msg/JointState', 'model -> user', 'PREDICTION_QOS',
+          'each tube\'s twist at its distal end against the frame carried without twist from the '
+          'base plate (<tube>_distal_twist, rad), one per prediction, stamped as it'),
+    Topic(MODEL_TIP_WRENCH, 'geometry_msgs/msg/WrenchStamped', 'model -> user', 'PREDICTION_QOS',
+          f'the tip wrench the prediction was made for (N, N m, in {DEFAULT_FRAME_ID!r}), one per '
+          'prediction, stamped as it'),
     Topic(MODEL_TUBES, 'visualization_msgs/msg/MarkerArray', 'model -> user', 'PREDICTION_QOS',
           'the predicted robot for RViz: tube bodies of their outer diameters along the '
           'centerline, tip frame arrows, twist text; at most marker_rate a second'),

@@ -165,6 +165,16 @@ def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
     return b''.join(parts)
 
 
+def encode_wrench_stamped(stamp_sec: int, stamp_nanosec: int, frame_id: str, force: Any,
+                          moment: Any) -> bytes:
+    """geometry_msgs/msg/WrenchStamped: force (N) and torque (N m), x y z each."""
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    values = [float(v) for v in force] + [float(v) for v in moment]
+    if len(values) != 6:
+        raise ValueError(f'wrench: expected 3 force and 3 torque components, got {len(values)}')
+    return b''.join((_ENCAPSULATION, head, bytes(_pad(len(head), 8)), struct.pack('<6d', *values)))
+
+
 # --- decoding commands ------------------------------------------------------------------------
 
 
@@ -231,6 +241,33 @@ def decode_joint_state(data: bytes) -> JointStateFields:
     except (struct.error, UnicodeDecodeError) as exc:
         raise ValueError(f'JointState: cannot decode ({exc})') from None
     return JointStateFields(stamp, frame, tuple(names), positions)
+
+
+class WrenchStampedFields(NamedTuple):
+    """A geometry_msgs/WrenchStamped: header stamp (sec, nanosec), frame_id, force and torque."""
+
+    stamp: tuple[int, int]
+    frame_id: str
+    force: tuple
+    torque: tuple
+
+
+def decode_wrench_stamped(data: bytes) -> WrenchStampedFields:
+    """geometry_msgs/msg/WrenchStamped from its CDR bytes (a raw subscription's); ValueError
+    ``WrenchStamped: reason`` for bytes that are not one.
+    """
+    order = _encapsulation(data, 'WrenchStamped')
+    u32 = _U32[order]
+    try:
+        stamp = _STAMP[order].unpack_from(data, 4)
+        frame, offset = _string(data, 12, u32)
+        offset += -(offset - 4) % 8     # alignment counts from the end of the encapsulation
+        if offset + 48 > len(data):
+            raise struct.error('the wrench runs past the end of the data')
+        values = struct.unpack_from(f'{_ORDERS[order]}6d', data, offset)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'WrenchStamped: cannot decode ({exc})') from None
+    return WrenchStampedFields(stamp, frame, values[:3], values[3:])
 
 
 def decode_float64(data: bytes) -> float:
