@@ -302,7 +302,12 @@ def test_wrench_stamped_matches_rclpy_both_ways(frame):
     raw = serialize_message(msg)
     encoded = convert.encode_wrench_stamped(1700000000, 123456789, frame, (0.1, -0.25, 3.0),
                                             (-1e-3, 0.0, 2e-3))
-    assert encoded == raw
+    # equal but in the padding before the doubles (rclpy leaves it unset; ours is zero)
+    head_end = 4 + 12 + len(frame.encode()) + 1
+    aligned = 4 + -(-(head_end - 4) // 8) * 8
+    assert encoded[:head_end] == raw[:head_end] and encoded[aligned:] == raw[aligned:len(encoded)]
+    assert set(encoded[head_end:aligned]) <= {0}
+    assert deserialize_message(encoded, WrenchStamped) == msg
     fields = convert.decode_wrench_stamped(raw)
     assert fields == ((1700000000, 123456789), frame, (0.1, -0.25, 3.0), (-1e-3, 0.0, 2e-3))
 
