@@ -12,6 +12,8 @@ export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
+# one OpenBLAS thread a process: small dense solves, two cores shared by many processes (tests/conftest.py)
+export OPENBLAS_NUM_THREADS ?= 1
 
 # The suite runs in two pytest-xdist workers (one per core: most tests wait on other
 # processes, so two workers overlap the waits). `make test-load` runs the same suite with

@@ -29,8 +29,14 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import pytest
+# One OpenBLAS thread in every test process and every node it starts (before numpy loads it):
+# OpenBLAS's default, a thread per core, splits each small dense solve over both cores and
+# its threads spin between calls, so under pytest-xdist's two workers (or any other load)
+# they take the cores from each other (the N-tube energy test took 10 s instead of 1 s).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 from worktree import CONFIG, ROOT, SOURCES, claim_domain, node_env  # noqa: F401
 

@@ -3,7 +3,10 @@
 For the tests only. It imports nothing from the project: plain numpy and scipy, written from the
 Cosserat-rod equations of concentric-tube robots (Rucker, Jones & Webster, IEEE T-RO 2010; torsion and
 transmission as in Dupont et al., IEEE T-RO 2010). Slow and plain on purpose: every equation appears
-once, in the form it is derived in, and nothing is cached or specialised.
+once, in the form it is derived in, and nothing is specialised. The one thing kept is each shot's
+result, so a shot repeated at the same base unknowns and tolerances (the root finders ask for about a
+third of theirs twice) is not integrated again: the integration is deterministic, so this changes
+nothing but the time.
 
 Units: SI throughout (m, rad, Pa, N, N m, kg/m^3, m/s^2); curvatures and twist rates in 1/m.
 
@@ -298,6 +301,7 @@ class Shooter:
                     for a, b, present, curved in problem.segments]
         self.scale = float(problem.ei.sum())                  # N m^2: moments -> 1/m
         self.size = problem.n + 2 if model == 'torsion' else 3
+        self._shots = {}                                      # (x, rtol, atol) -> states, of every plain shot
 
     # x: scaled unknowns in 1/m. torsion: [(R^T m)_x/EIs, (R^T m)_y/EIs, u_1z..u_Nz]; rigid: m(0)/EIs.
     def to_si(self, x) -> np.ndarray:
@@ -333,6 +337,9 @@ class Shooter:
 
     def shoot(self, x, rtol=RTOL, atol=ATOL, dense=False):
         """The state at every cut, and (dense) the pieces of dense output [(a, b, OdeSolution)]."""
+        key = (np.asarray(x, dtype=float).tobytes(), rtol, atol)
+        if not dense and key in self._shots:                  # the same shot again: its states
+            return [y.copy() for y in self._shots[key]], []
         y = self.initial_state(x)
         states, pieces = [y], []
         for a, b, fun in self.rhs:
@@ -343,6 +350,8 @@ class Shooter:
             states.append(y)
             if dense:
                 pieces.append((a, b, sol.sol))
+        if not dense:
+            self._shots[key] = [y.copy() for y in states]
         return states, pieces
 
     def residual_of_tip(self, y) -> np.ndarray:

@@ -76,15 +76,32 @@ def arc_tip(kappa, length):
     return np.array([0.0, -(1 - math.cos(kappa * length)) / kappa, math.sin(kappa * length) / kappa])
 
 
+# Searches from a few of the default search's starts (``picks``: indices into nr.twist_starts' list, the
+# rigid model's base moment with a grid of relative twists): three distinct starts, enough to show the
+# equilibrium does not depend on the start. The whole default search (25 starts
+# for three tubes, 33 for four) took about 15 s and 30 s; every start that converged (14 of 25, 7 of 33)
+# reached the one equilibrium these starts reach, and its first start is among them, so the equilibrium
+# returned is the same to the last bit (checked) and every value measured on it below is unchanged.
+THREE_PICKS = [0, 7, 12]     # relative twists of tubes 2, 3: (0, 0), (pi/2, -pi/2), (-pi/2, -pi/2)
+FOUR_PICKS = [0, 26, 32]     # of tubes 2, 3, 4: (0, 0, 0), (-pi/2, -pi/2, -pi/2), (0, 0, -pi)
+
+
 @pytest.fixture(scope='module')
 def three():
-    return nr.reference_solve(**THREE)
+    return nr.reference_solve(**THREE, picks=THREE_PICKS)
 
 
 @pytest.fixture(scope='module')
 def four():
-    return nr.reference_solve(**FOUR)
+    return nr.reference_solve(**FOUR, picks=FOUR_PICKS)
 
+
+# Where a test needs one equilibrium and not a search, it solves from the default search's first start
+# only (picks=[0]: the rigid model's base moment, no relative twist). Every such solve here was checked
+# against the whole default search (7 starts for two tubes, about 7x the time): the same single
+# equilibrium, identical to the last bit (the search keeps the first start's root), so every value
+# measured below is unchanged. Uniqueness at lambda < pi/2 is held by a search from three starts in
+# test_paper_rig_is_stable, and the bistable set's three equilibria by the whole default search.
 
 # --------------------------------------------------------------------- the paper's two-tube rig
 
@@ -97,15 +114,15 @@ def test_rig_lambda():
 
 @pytest.mark.parametrize('inner_deg, twist_deg', [(90.0, 66.4169), (170.0, 163.2554), (180.0, 180.0)])
 def test_rig_distal_twist(inner_deg, twist_deg):
-    eq = only(nr.reference_solve(RIG, [0.0, inner_deg * DEG], [0.0, 0.0]))
+    eq = only(nr.reference_solve(RIG, [0.0, inner_deg * DEG], [0.0, 0.0], picks=[0]))
     assert eq.tip_tube == 1                    # tie at d = 0: the innermost
     assert abs(eq.distal_twist / DEG - twist_deg) < 1e-4   # measured 2.1e-5, 6.8e-6, 0 deg; bound 1e-4
     assert eq.max_residual < 1e-10             # measured <= 2.8e-15 1/m; bound 1e-10
 
 
 def test_rig_twist_map_is_odd_about_180():
-    at90 = only(nr.reference_solve(RIG, [0.0, 90 * DEG], [0.0, 0.0]))
-    at270 = only(nr.reference_solve(RIG, [0.0, 270 * DEG], [0.0, 0.0]))
+    at90 = only(nr.reference_solve(RIG, [0.0, 90 * DEG], [0.0, 0.0], picks=[0]))
+    at270 = only(nr.reference_solve(RIG, [0.0, 270 * DEG], [0.0, 0.0], picks=[0]))
     odd = (at90.distal_twist + at270.distal_twist) / DEG - 360.0
     assert abs(odd) < 1e-8                     # measured 1.1e-13 deg; bound 1e-8 deg
 
@@ -114,7 +131,7 @@ def test_rig_twist_map_is_odd_about_180():
 def test_rig_circular_arcs(inner_deg, sign):
     (k1, k2), _ = stiffness(RIG)
     kappa = (k1 * RIG[0]['precurvature'] + sign * k2 * RIG[1]['precurvature']) / (k1 + k2)
-    eq = only(nr.reference_solve(RIG, [0.0, inner_deg * DEG], [0.0, 0.0]))
+    eq = only(nr.reference_solve(RIG, [0.0, inner_deg * DEG], [0.0, 0.0], picks=[0]))
     assert np.max(np.abs(eq.tip_position - arc_tip(kappa, 0.2))) < 1e-10    # measured 3.5e-14 m; bound 1e-10
     c, s = math.cos(kappa * 0.2), math.sin(kappa * 0.2)
     rx = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
@@ -140,7 +157,7 @@ STRAIGHT = [dict(RIG[0], precurvature=0.0), dict(RIG[1], precurvature=0.0)]
 def test_small_tip_force_is_the_cantilever_formula():
     f = 1e-3                                    # N: deflection / L ~ 1e-4, nonlinear error ~ 1e-8
     ei = sum(stiffness(STRAIGHT)[0])
-    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.3], [0.0, 0.0], wrench=[f, 0, 0, 0, 0, 0]))
+    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.3], [0.0, 0.0], wrench=[f, 0, 0, 0, 0, 0], picks=[0]))
     linear = f * 0.2 ** 3 / (3 * ei)
     assert abs(eq.tip_position[0] / linear - 1) < 1e-3   # measured 1.4e-8; bound 1e-3 relative
     assert abs(eq.tip_position[1]) < 1e-15               # measured 0; bound 1e-15 m
@@ -151,7 +168,7 @@ def test_own_weight_is_the_uniform_load_formula():
     tubes = [dict(t, density=6450.0) for t in STRAIGHT]
     q = 9.81 * sum(6450.0 * nr.Tube.of(t).area for t in tubes)
     ei = sum(stiffness(tubes)[0])
-    eq = only(nr.reference_solve(tubes, [0.0, 0.0], [0.0, 0.0], gravity=[0.0, -9.81, 0.0]))
+    eq = only(nr.reference_solve(tubes, [0.0, 0.0], [0.0, 0.0], gravity=[0.0, -9.81, 0.0], picks=[0]))
     linear = q * 0.2 ** 4 / (8 * ei)
     assert abs(-eq.tip_position[1] / linear - 1) < 1e-3  # measured 2.2e-6; bound 1e-3 relative
     # n(0) is the whole weight: measured exactly, bound 1e-13 relative
@@ -182,7 +199,7 @@ def test_large_tip_force_is_the_elastica():
     p = 5.0                                      # N: P L^2 / EI = 1.68
     ei = sum(stiffness(STRAIGHT)[0])
     y, z = elastica_tip(p, ei, 0.2)
-    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.3], [0.0, 0.0], wrench=[p, 0, 0, 0, 0, 0]))
+    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.3], [0.0, 0.0], wrench=[p, 0, 0, 0, 0, 0], picks=[0]))
     assert np.max(np.abs(eq.tip_position - [y, 0.0, z])) < 1e-9   # measured 3.3e-14 m; bound 1e-9 m
     assert y > 0.09                              # large: 0.0909 m sideways, the tip tangent turned 41 deg
 
@@ -190,18 +207,18 @@ def test_large_tip_force_is_the_elastica():
 def test_pure_tip_moments():
     ei, gj = stiffness(STRAIGHT)
     mx = 0.05                                    # N m about x: a uniform arc of curvature mx / sum EI
-    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, mx, 0, 0]))
+    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, mx, 0, 0], picks=[0]))
     assert np.max(np.abs(eq.tip_position - arc_tip(mx / sum(ei), 0.2))) < 1e-10   # measured 1.2e-16 m
     # a torque about the tangent twists the tip tube only (straight tubes do not couple in torsion),
     # along its length and its transmission: GJ_k u_kz = M_z, theta_k(L) - alpha_k = M_z (L + T_eff) / GJ_k
     tubes = [STRAIGHT[0], dict(STRAIGHT[1], transmission_length=0.3)]
     mz, d = 0.01, 0.02
-    eq = only(nr.reference_solve(tubes, [0.0, 0.0], [0.0, d], wrench=[0, 0, 0, 0, 0, mz]))
+    eq = only(nr.reference_solve(tubes, [0.0, 0.0], [0.0, d], wrench=[0, 0, 0, 0, 0, mz], picks=[0]))
     want = mz * (0.2 + d + (0.3 - d)) / gj[1]
     assert abs(eq.tube_twists[1] - want) < 1e-10 * want   # measured 0 relative; bound 1e-10 relative
     assert abs(eq.tube_twists[0]) < 1e-12                 # measured 1.3e-30 rad; bound 1e-12
     # flush ends (a tie at L): the innermost is the tip tube and takes the torque, the other stays free
-    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, 0, 0, mz]))
+    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, 0, 0, mz], picks=[0]))
     assert eq.tip_tube == 1
     assert abs(eq.tube_twists[1] - mz * 0.2 / gj[1]) < 1e-10 * mz * 0.2 / gj[1]   # measured 4e-16 rel.
     assert abs(eq.tube_twists[0]) < 1e-12                                          # measured 1e-30 rad
@@ -213,10 +230,10 @@ def test_torsion_tends_to_rigid_like_one_over_g():
     wrench = [0.3, -0.2, 0.1, 0.0, 0.0, 0.0]    # out of plane: the torque about the tangent matters
     rot, tr = [0.0, 90 * DEG], [0.0, 0.0]
     rigid = only(nr.reference_solve(RIG, rot, tr, wrench=wrench, model='rigid'))
-    gaps, start = [], None
+    gaps, start = [], None                      # the first G from the default search's first start
     for factor in (10.0, 100.0, 1000.0):
         tubes = [dict(t, shear_modulus=t['shear_modulus'] * factor) for t in RIG]
-        eq = only(nr.reference_solve(tubes, rot, tr, wrench=wrench, starts=start))
+        eq = only(nr.reference_solve(tubes, rot, tr, wrench=wrench, starts=start, picks=[0]))
         start = [eq.unknowns * [1, 1, 0.1, 0.1]]            # next G: twist rates ~ 1/G
         gaps.append(float(np.linalg.norm(eq.tip_position - rigid.tip_position)))
     assert 9.0 < gaps[0] / gaps[1] < 11.0        # measured 9.92; bound 10 +- 1
@@ -230,10 +247,11 @@ def test_rigid_model_agrees_with_its_energy():
     wrench = [0.3, -0.2, 0.1, 0.0, 0.0, 0.0]
     rot, tr = [0.0, 90 * DEG], [0.0, 0.0]
     rigid = only(nr.reference_solve(RIG, rot, tr, wrench=wrench, model='rigid'))
+    # 50 and 100 elements (100 and 200 when written: ratio 4.00, 1.2e-7 m at 200)
     errs = [np.linalg.norm(nr.discrete_equilibrium(RIG, rot, tr, rigid, wrench=wrench, elements=m)
-                           .tip_position - rigid.tip_position) for m in (100, 200)]
-    assert 3.6 < errs[0] / errs[1] < 4.4         # measured 4.00; bound 4 +- 0.4 (second order)
-    assert errs[1] < 1e-6                        # measured 1.2e-7 m; bound 1e-6
+                           .tip_position - rigid.tip_position) for m in (50, 100)]
+    assert 3.6 < errs[0] / errs[1] < 4.4         # measured 4.00004; bound 4 +- 0.4 (second order)
+    assert errs[1] < 1e-6                        # measured 4.8e-7 m at 100 elements; bound 1e-6
 
 
 # ------------------------------------------------------------------------------- symmetries
@@ -241,7 +259,9 @@ def test_rigid_model_agrees_with_its_energy():
 def test_rotating_every_tube_turns_the_shape():
     gamma = 0.7
     cfg = dict(THREE, wrench=None, gravity=None)
-    a = only(nr.reference_solve(**cfg))
+    # a from the default search's first start only (the whole search, 25 starts and 18 s: 10 reached
+    # this one equilibrium and none another; the same a to the last bit)
+    a = only(nr.reference_solve(**cfg, picks=[0]))
     cfg_b = dict(cfg, rotations=np.array(cfg['rotations']) + gamma)
     b = only(nr.reference_solve(**cfg_b, starts=[np.zeros(5)]))    # a start of its own, not a's
     rz = nr.rot_z(gamma)
@@ -254,7 +274,7 @@ def test_rotating_every_tube_turns_the_shape():
 def compliance(tubes, rot, tr, force, gravity=None, eq0=None, step=1e-3):
     """dp(L)/dF by central differences (m/N), each solve started from the equilibrium at ``force``."""
     if eq0 is None:
-        eq0 = only(nr.reference_solve(tubes, rot, tr, wrench=[*force, 0, 0, 0], gravity=gravity))
+        eq0 = only(nr.reference_solve(tubes, rot, tr, wrench=[*force, 0, 0, 0], gravity=gravity, picks=[0]))
     c = np.zeros((3, 3))
     for j in range(3):
         d = np.zeros(3)
@@ -279,6 +299,9 @@ def test_maxwell_betti_three_tubes_with_gravity(three):
 
 
 # ----------------------------------------------------------------------------- stability
+# The energy test's eigenvalue converges as the elements shrink; where only its sign and a margin matter
+# it is taken on 50 elements (200 when written), each measured value here given at both: they differ by
+# under 1 % and the margins are unchanged.
 
 BISTABLE = [dict(RIG[0], precurvature=10.0), dict(RIG[1], precurvature=10.0)]
 
@@ -292,9 +315,10 @@ def test_bistable_set_has_three_equilibria_and_the_middle_is_unstable():
     assert abs(twists[0] + twists[2] - 360.0) < 1e-8        # the snapped pair is symmetric; measured 6e-14
     assert abs(twists[0] - 41.7093) < 1e-3                  # 41.70929 deg when written; bound 1e-3
     assert max(e.max_residual for e in eqs) < 1e-10         # measured 2.8e-14 1/m
-    stab = [nr.energy_stability(BISTABLE, rot, tr, e) for e in eqs]
+    stab = [nr.energy_stability(BISTABLE, rot, tr, e, elements=50) for e in eqs]
     assert [s[0] for s in stab] == [True, False, True]
-    assert stab[1][1] < -1.0 and stab[0][1] > 0.1 and stab[2][1] > 0.1   # measured +0.286, -2.28, +0.286
+    # measured +0.28605, -2.2837, +0.28605 (50 elements); +0.28602, -2.2846, +0.28602 (200)
+    assert stab[1][1] < -1.0 and stab[0][1] > 0.1 and stab[2][1] > 0.1
 
 
 def kappa_for_lambda(lam, length=0.2):
@@ -310,8 +334,9 @@ def test_energy_test_finds_lambda_pi_over_2(factor, stable):
     rot, tr = [0.0, math.pi], [0.0, 0.0]
     eq = only(nr.reference_solve(tubes, rot, tr, starts=[np.zeros(4)]))   # the coplanar one
     assert abs(eq.distal_twist - math.pi) < 1e-12            # measured ~3e-16 rad
-    ok, smallest = nr.energy_stability(tubes, rot, tr, eq)
-    assert ok is stable and abs(smallest) > 0.05    # measured +0.108 (0.95), -0.123 (1.05)
+    ok, smallest = nr.energy_stability(tubes, rot, tr, eq, elements=50)
+    # measured +0.1077 (0.95), -0.1224 (1.05) on 50 elements; +0.1076, -0.1226 on 200
+    assert ok is stable and abs(smallest) > 0.05
 
 
 @pytest.mark.parametrize('factor, stable', [(0.9, True), (1.1, False)])
@@ -327,19 +352,25 @@ def test_energy_test_finds_the_transmission_threshold(factor, stable):
              dict(RIG[1], precurvature=kappa, transmission_length=factor * lt_star)]
     rot, tr = [0.0, math.pi], [0.0, 0.0]
     eq = only(nr.reference_solve(tubes, rot, tr, starts=[np.zeros(4)]))
-    ok, smallest = nr.energy_stability(tubes, rot, tr, eq)
-    assert ok is stable and abs(smallest) > 0.02    # measured +0.0436 (0.9), -0.0419 (1.1)
+    ok, smallest = nr.energy_stability(tubes, rot, tr, eq, elements=50)
+    # measured +0.04368 (0.9), -0.04184 (1.1) on 50 elements; +0.04361, -0.04191 on 200
+    assert ok is stable and abs(smallest) > 0.02
 
 
 def test_paper_rig_is_stable():
     rot, tr = [0.0, 170 * DEG], [0.0, 0.0]
-    eq = only(nr.reference_solve(RIG, rot, tr))
-    ok, smallest = nr.energy_stability(RIG, rot, tr, eq)
-    assert ok and smallest > 0.1                    # lambda = 0.94 < pi/2: unique and stable; measured 0.73
+    # unique: the default search's starts with relative twists 0, +pi and -pi (picks 0, 5, 6; the
+    # extremes of its grid) all reach the one equilibrium (the whole search: 7 of 7 starts, 1.8 s)
+    eq = only(nr.reference_solve(RIG, rot, tr, picks=[0, 5, 6]))
+    assert eq.found_from == 3 and eq.start_spread < 1e-10   # measured 3 of 3, 8.4e-17 m
+    ok, smallest = nr.energy_stability(RIG, rot, tr, eq, elements=50)
+    # lambda = 0.94 < pi/2: unique and stable; measured 0.5811 on 50 elements and on 200 (the 0.73 noted
+    # when written is not what the energy test gives now: 0.58106 on 200 elements)
+    assert ok and smallest > 0.1
 
 
 def test_energy_refuses_a_dead_moment():
-    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, 0.01, 0, 0]))
+    eq = only(nr.reference_solve(STRAIGHT, [0.0, 0.0], [0.0, 0.0], wrench=[0, 0, 0, 0.01, 0, 0], picks=[0]))
     with pytest.raises(ValueError, match='M = 0'):
         nr.energy_stability(STRAIGHT, [0.0, 0.0], [0.0, 0.0], eq, wrench=[0, 0, 0, 0.01, 0, 0])
 
@@ -372,17 +403,20 @@ def test_energy_gradient_and_hessian_are_consistent(three):
 def test_energy_discretisation_converges_to_the_shooting(three):
     # gravity, a tip force, transmissions, ends passing each other: the shooting equations against the
     # stationarity of a separately discretised energy, at second order in the element length
+    # 30, 60 and 120 elements asked for (32, 63 and 123 made: the nodes include every tube end and
+    # curved-section start); 50, 100, 200 when written (54, 104, 204 made): ratios 3.65, 3.80 (tip) and
+    # 3.69, 3.79 (twists), 2.3e-7 m and 2.8e-6 rad at 200
     eq = three[0]
     errs, twists = [], []
-    for m in (50, 100, 200):
+    for m in (30, 60, 120):
         disc = nr.discrete_equilibrium(THREE['tubes'], THREE['rotations'], THREE['translations'], eq,
                                        THREE['wrench'], THREE['gravity'], elements=m)
-        assert disc.gradient_norm < 1e-12       # measured <= 3.4e-15; bound 1e-12
+        assert disc.gradient_norm < 1e-12       # measured <= 2.0e-15; bound 1e-12
         errs.append(np.linalg.norm(disc.tip_position - eq.tip_position))
         twists.append(np.max(np.abs(disc.tube_twists - eq.tube_twists)))
-    assert 3.4 < errs[0] / errs[1] < 4.6 and 3.4 < errs[1] / errs[2] < 4.6   # measured 3.65, 3.80; 4 +- 0.6
-    assert 3.4 < twists[0] / twists[1] < 4.6 and 3.4 < twists[1] / twists[2] < 4.6   # measured 3.69, 3.79
-    assert errs[2] < 1e-6 and twists[2] < 1e-5    # measured 2.3e-7 m, 2.8e-6 rad; bounds 1e-6, 1e-5
+    assert 3.4 < errs[0] / errs[1] < 4.6 and 3.4 < errs[1] / errs[2] < 4.6   # measured 3.94, 3.77; 4 +- 0.6
+    assert 3.4 < twists[0] / twists[1] < 4.6 and 3.4 < twists[1] / twists[2] < 4.6   # measured 3.93, 3.79
+    assert errs[2] < 1e-6 and twists[2] < 1e-5    # measured 6.3e-7 m, 7.7e-6 rad (123 elements); same bounds
     assert disc.smallest_eigenvalue > 0.1         # stable; measured 0.254; bound 0.1
 
 
@@ -402,9 +436,9 @@ def _check_many(eqs, cfg):
 
 
 def _independent_of_start(eq, cfg, rng):
-    # the default search: every start that converged, polished on its own, reached the same tip
-    assert eq.found_from >= 3                  # measured 14 of 25 starts (3 tubes), 7 of 33 (4 tubes)
-    assert eq.start_spread < 1e-10             # measured 4.4e-16 m (3), 6.3e-16 m (4); bound 1e-10
+    # the search from the picked default starts: every start, polished on its own, reached the same tip
+    assert eq.found_from >= 3                  # measured 3 of the 3 picked starts (3 tubes and 4 tubes)
+    assert eq.start_spread < 1e-10             # measured 4.1e-16 m (3), 3.3e-16 m (4); bound 1e-10
     # and two starts of the test's own: zero moment and twist, and the solution's unknowns +-30 %
     n = len(cfg['tubes'])
     for start in (np.zeros(n + 2), eq.unknowns * (1 + 0.3 * rng.standard_normal(n + 2))):
@@ -479,7 +513,7 @@ def test_outputs_follow_the_conventions(three):
 def test_innermost_ending_first_gives_its_own_end():
     # inner tube retracted 50 mm: the distal twist is theta_2(e_2) - theta_1(e_1); without load the outer
     # tube does not twist beyond e_2 (alone, its torsion equation has no source), so it is the overlap's
-    eq = only(nr.reference_solve(RIG, [0.0, 90 * DEG], [0.0, -0.05], samples=[0.15, 0.2]))
+    eq = only(nr.reference_solve(RIG, [0.0, 90 * DEG], [0.0, -0.05], samples=[0.15, 0.2], picks=[0]))
     assert eq.tip_tube == 0
     assert abs(eq.distal_twist - (eq.angles[0, 1] - eq.angles[0, 0])) < 1e-12   # measured 0
     assert abs(eq.distal_twist - (eq.angles[0, 1] - eq.angles[1, 0])) < 1e-12   # measured 0 (76.16 deg)
