@@ -130,6 +130,30 @@ def from_translation(msg_or_float: Any, translation_limits: tuple[float, float])
     return JointCommand(translation=_translation(_scalar(msg_or_float), translation_limits))
 
 
+def _named_positions(msg: Any, expected: tuple) -> dict:
+    """{name: position} of a JointState command whose names are ``expected`` ones, each once,
+    with as many positions as names (the checks every JointState command gets first).
+    """
+    names = list(msg.name)
+    positions = list(msg.position)
+    if not names:
+        raise CommandRejected('JointState', 'empty name list (expected '
+                              + ' and/or '.join(expected) + ')', 'no_names')
+    if len(positions) != len(names):
+        raise CommandRejected('JointState', f'{_plural(len(names), "name")} but '
+                              f'{_plural(len(positions), "position")}', 'length_mismatch')
+    seen: set[str] = set()
+    for name in names:
+        if name not in expected:
+            raise CommandRejected('JointState', f'unknown joint name {quote_name(name)} '
+                                  f'(expected {", ".join(expected)})', 'unknown_joint')
+        if name in seen:
+            raise CommandRejected('JointState', f'duplicate joint name {quote_name(name)}',
+                                  'duplicate_joint')
+        seen.add(name)
+    return dict(zip(names, positions))
+
+
 def from_joint_state(msg: Any, translation_limits: tuple[float, float]) -> JointCommand:
     """A sensor_msgs/JointState from JOINT_COMMANDS -> JointCommand.
 
@@ -138,24 +162,7 @@ def from_joint_state(msg: Any, translation_limits: tuple[float, float]) -> Joint
     names present, as many positions as names, every name known and named once, every
     position finite, the translation within ``translation_limits`` (low, high), m.
     """
-    names = list(msg.name)
-    positions = list(msg.position)
-    if not names:
-        raise CommandRejected('JointState', 'empty name list (expected '
-                              + ' and/or '.join(JOINT_NAMES) + ')', 'no_names')
-    if len(positions) != len(names):
-        raise CommandRejected('JointState', f'{_plural(len(names), "name")} but '
-                              f'{_plural(len(positions), "position")}', 'length_mismatch')
-    seen: set[str] = set()
-    for name in names:
-        if name not in JOINT_NAMES:
-            raise CommandRejected('JointState', f'unknown joint name {quote_name(name)} '
-                                  f'(expected {", ".join(JOINT_NAMES)})', 'unknown_joint')
-        if name in seen:
-            raise CommandRejected('JointState', f'duplicate joint name {quote_name(name)}',
-                                  'duplicate_joint')
-        seen.add(name)
-    values = dict(zip(names, positions))
+    values = _named_positions(msg, JOINT_NAMES)
     rotation = translation = None
     if INNER_ROTATION in values:
         rotation = _rotation(values[INNER_ROTATION])
@@ -230,24 +237,7 @@ def joint_values(msg: Any, joints: Joints) -> dict[str, float]:
     finite, rotations within +-MAX_COMMAND_ROTATION, translations within their limits.
     Constraints between tube ends are the model's (the core's TubeStack.check_translations).
     """
-    names = list(msg.name)
-    positions = list(msg.position)
-    if not names:
-        raise CommandRejected('JointState', 'empty name list (expected '
-                              + ' and/or '.join(joints.names) + ')', 'no_names')
-    if len(positions) != len(names):
-        raise CommandRejected('JointState', f'{_plural(len(names), "name")} but '
-                              f'{_plural(len(positions), "position")}', 'length_mismatch')
-    seen: set[str] = set()
-    for name in names:
-        if name not in joints.names:
-            raise CommandRejected('JointState', f'unknown joint name {quote_name(name)} '
-                                  f'(expected {", ".join(joints.names)})', 'unknown_joint')
-        if name in seen:
-            raise CommandRejected('JointState', f'duplicate joint name {quote_name(name)}',
-                                  'duplicate_joint')
-        seen.add(name)
-    return {name: joints.value(name, value) for name, value in zip(names, positions)}
+    return {name: joints.value(name, value) for name, value in _named_positions(msg, joints.names).items()}
 
 
 def joint_value(joint: str, msg_or_float: Any, joints: Joints) -> dict[str, float]:

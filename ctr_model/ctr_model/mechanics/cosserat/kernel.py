@@ -83,19 +83,7 @@ def _stage(model, nt, x, dx, ndir, tau, ln, dln, nend, dnend, gw, dgw, kp, pres,
     m0 = x[12]
     m1 = x[13]
     m2 = x[14]
-    ux = x[0] * m0 + x[3] * m1 + x[6] * m2
-    uy = x[1] * m0 + x[4] * m1 + x[7] * m2
-    for i in range(nt):
-        if pres[i] != 0.0 and kp[i] != 0.0:
-            a = x[15 + i] + phi[i]
-            c = math.cos(a)
-            s = math.sin(a)
-            cs[i] = c
-            sn[i] = s
-            ux += kp[i] * c
-            uy += kp[i] * s
-    ux /= sei
-    uy /= sei
+    ux, uy = _curvature(nt, x, kp, pres, phi, sei, cs, sn)
     uxy[0] = ux
     uxy[1] = uy
     t0 = x[2]
@@ -472,21 +460,31 @@ def integrate(model, nt, plen, psteps, psumei, pw, pk, ppres, pend, pstar, ktip,
 
 
 @njit(cache=True)
-def _store_node(model, nt, x, n, gj, kp, pres, phi, sei, nodes, cs, sn):
-    for k in range(12):
-        nodes[n, k] = x[k]
-    m0 = x[12]
-    m1 = x[13]
-    m2 = x[14]
-    ux = x[0] * m0 + x[3] * m1 + x[6] * m2
-    uy = x[1] * m0 + x[4] * m1 + x[7] * m2
+def _curvature(nt, x, kp, pres, phi, sei, cs, sn):
+    """(u_x, u_y) of the twist-free frame (docs/model.md §14.2): ((R^T m)_xy + sum_i EI_i kappa_i
+    (cos, sin)(theta_i + phi_i)) / sum EI, the curved tubes' cos and sin left in cs, sn.
+    """
+    ux = x[0] * x[12] + x[3] * x[13] + x[6] * x[14]
+    uy = x[1] * x[12] + x[4] * x[13] + x[7] * x[14]
     for i in range(nt):
         if pres[i] != 0.0 and kp[i] != 0.0:
             a = x[15 + i] + phi[i]
-            ux += kp[i] * math.cos(a)
-            uy += kp[i] * math.sin(a)
-    nodes[n, 12] = ux / sei
-    nodes[n, 13] = uy / sei
+            c = math.cos(a)
+            s = math.sin(a)
+            cs[i] = c
+            sn[i] = s
+            ux += kp[i] * c
+            uy += kp[i] * s
+    return ux / sei, uy / sei
+
+
+@njit(cache=True)
+def _store_node(model, nt, x, n, gj, kp, pres, phi, sei, nodes, cs, sn):
+    for k in range(12):
+        nodes[n, k] = x[k]
+    ux, uy = _curvature(nt, x, kp, pres, phi, sei, cs, sn)
+    nodes[n, 12] = ux
+    nodes[n, 13] = uy
     for i in range(nt):
         nodes[n, 14 + i] = x[15 + i]
         nodes[n, 14 + nt + i] = x[15 + nt + i]
