@@ -12,7 +12,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
-from conftest import CONFIG
+from conftest import CONFIG, scaled
 from ctr_msgs_py import contract
 from ctr_rig_driver.sim.parameters import PlantParameters
 from ctr_rig_driver.sim.plant import RigPlant, rig_tube_set, sweep_readings
@@ -225,8 +225,10 @@ class Controller:
 
 def test_controller_settles_the_rig_within_one_division(start_process, ros_client):
     start_process(*driver_args())   # the default rig: 13 deg hysteresis, 0.5 deg noise
+    # the node's own deadline for the rig to settle, scaled like the tests' (a loaded machine
+    # can hold a reading back past the default 10 s)
     start_process(*CONTROLLER, '--ros-args', '--params-file', str(CONFIG),
-                  '-p', 'status_period:=0.2')
+                  '-p', 'status_period:=0.2', '-p', f'settle_timeout:={scaled(10.0):g}')
     rig = Rig(ros_client)
     controller = Controller(ros_client)
     rig.wait_up()
