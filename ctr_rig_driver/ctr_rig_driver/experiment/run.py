@@ -201,7 +201,10 @@ class ExperimentRun:
             return
         deadline = time.monotonic() + max(self.ns.settle_timeout, 10.0)
         while time.monotonic() < deadline:
-            if self.wait(lambda: link.model_count > count
+            # an answer to this command: at its translation and stamped no earlier than it was
+            # sent (the model's prediction at start, at the same translation, arriving late is
+            # none; a rotation sent at once would supersede the command, its prediction lost)
+            if self.wait(lambda: link.model_count > count and link.model_stamp >= link.command_stamp
                          and abs(link.model_translation - translation) <= 1e-12, 0.5):
                 return
             count = link.model_count
