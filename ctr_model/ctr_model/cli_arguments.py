@@ -90,7 +90,7 @@ def number(text: str, quantity: Quantity, what: str) -> tuple[float, str | None]
             other = _UNIT_OF.get(unit)
             expected = f'{quantity.name} ({quantity.hint()})' if quantity.units else quantity.hint()
             if other is None:
-                raise ValueError(f'unknown unit {unit!r} in {text!r} ({what} is {expected})')
+                raise ValueError(f'unknown unit {unit!r} in {text!r}: {what} is {expected}')
             raise ValueError(f'{unit!r} is a unit of {other.kind}, but {what} is {expected}')
         value = quantity.units[unit](value)
     if not math.isfinite(value):
