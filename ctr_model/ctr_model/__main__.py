@@ -82,9 +82,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict]:
                      help='also print d (tip pose, twists) / d (joints) (and the compliance under a load '
                           'or for N tubes)')
     many = sub.add_parser('sweep', parents=[common], help='a sweep of inputs')
-    many.add_argument('--start', type=value_of(ANGLE, 'a rotation'), help='first inner rotation, rad')
+    many.add_argument('--start', type=value_of(ANGLE, 'a rotation'),
+                      help='first innermost rotation, rad (or deg)')
     many.add_argument('--stop', type=value_of(ANGLE, 'a rotation'),
-                      help='last inner rotation, rad (included)')
+                      help='last innermost rotation, rad (included)')
     many.add_argument('--step', type=value_of(ANGLE, 'a rotation'), help='rotation step, rad (> 0)')
     many.add_argument('--joint-sweep', type=joint_sweep, metavar='JOINT=START:STOP:STEP',
                       help='sweep any one joint instead, e.g. middle_rotation=0:360deg:1deg or '
