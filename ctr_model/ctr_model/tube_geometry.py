@@ -4,10 +4,15 @@ analysis's figures draw (numpy only, no ROS, no plotting).
 * ``body_range``: the arc-length range of each tube's visible body, the one rule: the outer
   tube from the base plate to its end; the inner tube to its distal end at L1 + d and back
   over its own length, but not behind the base plate;
+* ``body_ranges``: the same for any tubes: a two-tube TubeSet by ``body_range``, N tubes (a
+  TubeStack, docs/model.md §14.1) each from the base plate to its distal end at L1 + d_i (an
+  N-tube file's tube reaches back to its carriage, so its body starts at the plate);
 * ``TubeBody`` and ``tube_bodies``: each tube's samples, positions and material frames over
-  its range;
+  its range (two for a TubeSet, one per tube for a TubeStack, outermost first);
 * ``tube_surface``: a body's surface (3-D figures); ``silhouette``: its outline seen side-on;
-* ``OUTER_COLOUR``, ``INNER_COLOUR``: the tubes' colours in every view.
+* ``OUTER_COLOUR``, ``INNER_COLOUR``: the two tubes' colours in every view; ``tube_colours``:
+  one per tube of N (the outermost grey-blue, the innermost amber, the tubes between in
+  ``MIDDLE_COLOURS``).
 """
 from __future__ import annotations
 
@@ -15,13 +20,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['OUTER_COLOUR', 'INNER_COLOUR', 'colour_rgba', 'body_range', 'TubeBody', 'tube_bodies',
-           'tube_surface', 'silhouette']
+from .mechanics import TubeStack
+
+__all__ = ['OUTER_COLOUR', 'INNER_COLOUR', 'MIDDLE_COLOURS', 'colour_rgba', 'tube_colours', 'body_range',
+           'body_ranges', 'tube_names', 'TubeBody', 'tube_bodies', 'tube_surface', 'silhouette']
 
 OUTER_COLOUR = '#8496b0'
 """The outer tube's body (grey-blue, drawn translucent over the inner)."""
 INNER_COLOUR = '#e0851b'
 """The inner tube's body (amber)."""
+MIDDLE_COLOURS = ('#4e9a5b', '#8c5fb0', '#2f8fa8', '#b5524a', '#a8922f')
+"""The bodies of the tubes between the outermost and the innermost of N (green, violet, teal,
+brick, ochre; repeated beyond five)."""
+
+
+def tube_colours(count: int) -> tuple[str, ...]:
+    """One colour per tube of ``count`` (>= 2), outermost first: OUTER_COLOUR, the tubes between
+    in MIDDLE_COLOURS, INNER_COLOUR; two tubes are OUTER_COLOUR and INNER_COLOUR.
+    """
+    middle = tuple(MIDDLE_COLOURS[k % len(MIDDLE_COLOURS)] for k in range(count - 2))
+    return (OUTER_COLOUR,) + middle + (INNER_COLOUR,)
 
 
 def colour_rgba(colour: str, alpha: float) -> tuple[float, float, float, float]:
@@ -41,6 +59,28 @@ def body_range(tubes, translation: float, tip_length: float) -> tuple[Span, Span
     inner_end = min(tubes.outer.length + translation, tip_length)
     inner_start = max(0.0, inner_end - tubes.inner.length)
     return (0.0, outer_end), (inner_start, inner_end)
+
+
+def body_ranges(tubes, translations, tip_length: float) -> tuple[Span, ...]:
+    """Arc-length ranges (m) of every tube's body, outermost first: for a TubeSet
+    ``body_range`` at ``translations`` (the inner's, m, or a sequence whose last entry it is);
+    for a TubeStack at ``translations`` (one per tube, m), tube i from the base plate to
+    min(L1 + d_i, ``tip_length``).
+    """
+    if isinstance(tubes, TubeStack):
+        l1 = tubes.outer_length
+        return tuple((0.0, min(l1 + float(d), tip_length)) for d in translations)
+    translation = translations[-1] if hasattr(translations, '__len__') else translations
+    return body_range(tubes, float(translation), tip_length)
+
+
+def tube_names(tubes) -> tuple[str, ...]:
+    """The tubes' names, outermost first (a TubeSet's: outer, inner)."""
+    return tuple(tubes.names) if isinstance(tubes, TubeStack) else ('outer', 'inner')
+
+
+def _tubes_of(tubes) -> tuple:
+    return tuple(tubes.tubes) if isinstance(tubes, TubeStack) else (tubes.outer, tubes.inner)
 
 
 @dataclass(frozen=True)
@@ -82,19 +122,21 @@ def _cut(s: np.ndarray, positions: np.ndarray, rotations: np.ndarray, start: flo
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
 
 
-def tube_bodies(sol) -> tuple[TubeBody, TubeBody]:
-    """The outer and the inner tube of a solve (a Solution with samples), each of its outer
-    diameter over its ``body_range``.
+def tube_bodies(sol) -> tuple[TubeBody, ...]:
+    """Every tube of a solve (a Solution with samples), outermost first, each of its outer
+    diameter over its range (``body_ranges``): the outer and the inner tube of a TubeSet, each
+    tube of a TubeStack under its name.
     """
     from scipy.spatial.transform import Rotation
 
     s = np.asarray(sol.s, dtype=float)
     positions = np.asarray(sol.positions, dtype=float)
     rotations = Rotation.from_quat(np.asarray(sol.quaternions, dtype=float)).as_matrix()
-    ranges = body_range(sol.tubes, sol.translation, float(s[-1]))
+    tubes = sol.tubes
+    translations = sol.translations if isinstance(tubes, TubeStack) else sol.translation
+    ranges = body_ranges(tubes, translations, float(s[-1]))
     return tuple(TubeBody(name, tube.outer_diameter, *_cut(s, positions, rotations, *span))
-                 for name, tube, span in (('outer', sol.tubes.outer, ranges[0]),
-                                          ('inner', sol.tubes.inner, ranges[1])))
+                 for name, tube, span in zip(tube_names(tubes), _tubes_of(tubes), ranges))
 
 
 def tube_surface(body: TubeBody, sides: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ published one; if an rclpy release removes them the intake says so once and the 
 falls back to the executor alone (one command per wait).
 
 :class:`PendingPrediction` is the one prediction waiting to be made: the newest joint
-values, the stamp to give it, and whether a newer command may supersede it.
+values and tip wrench, the stamp to give it, and whether a newer command may supersede it.
 
 :class:`Overwrites` counts the commands DDS overwrote in a subscription's keep-last
 history before the intake took them (they never reach the node), from the publishers'
@@ -37,14 +37,15 @@ SEQUENCE_UNSUPPORTED = 2**64 - 1
 
 @dataclass(frozen=True)
 class PendingPrediction:
-    """A prediction to make: joint values (rad, m) and the stamp (sec, nanosec) it carries.
+    """A prediction to make: the joint values (rad, m; in the node's joint order), the tip
+    wrench (fx, fy, fz, mx, my, mz; N, N m) and the stamp (sec, nanosec) it carries.
 
     ``from_command``: made for a command (a newer command supersedes it, and that is
     counted); False for the prediction at start or after a parameter change.
     """
 
-    rotation: float
-    translation: float
+    joints: tuple
+    wrench: tuple
     stamp: tuple[int, int]
     from_command: bool = True
 

@@ -2,7 +2,8 @@
 
 One DiagnosticStatus ``ctr_model: prediction``: a level and message for the followed
 equilibrium, and key values: the solution (lambda, stability margin, equilibria, branch,
-joint values, twist, disk reading, solve time), the counters (commands accepted,
+which path answered (``exact`` two-tube or ``general``), whether the tubes snapped, joint
+values, twist, disk reading, solve time), the counters (commands accepted,
 superseded, rejected by subject and kind, predictions, solve failures, markers) and the
 reading model's state.
 """
@@ -24,6 +25,8 @@ def level(solution, solve_failures: int, rejected: int, history_failures: int = 
                                   f'last: {last_history_failure}')
     elif not solution.stable:
         name, message = 'WARN', 'the followed equilibrium is unstable (snap expected)'
+    elif solution.snapped:
+        name, message = 'OK', 'the tubes snapped to another equilibrium on the way to this input'
     elif len(solution.equilibria) > 1:
         name, message = 'OK', f'{len(solution.equilibria)} equilibria at this input'
     else:
@@ -44,6 +47,8 @@ def solution_values(solution, disk_reading) -> dict:
         'equilibria': len(solution.equilibria),
         'branch': solution.branch,
         'branch_stable': solution.stable,
+        'path': solution.path,
+        'snapped': solution.snapped,
         'rotation': solution.rotation,
         'translation': solution.translation,
         'distal_twist': solution.distal_twist,

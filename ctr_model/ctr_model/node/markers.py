@@ -10,7 +10,10 @@ Namespaces and ids are stable, so every message replaces the previous one in a v
   predicted centerline whose width (``scale.x``) is the tube's outer diameter: the outer
   tube from the base to its end (translucent, so the inner tube shows inside it), the
   inner tube from where it enters the base (or its proximal end, if that is beyond the
-  base) to its distal end, so its extension beyond the outer tube is visible.
+  base) to its distal end, so its extension beyond the outer tube is visible. N tubes (a
+  TubeStack): id i the i-th tube, outermost first (0 the outermost), each from the base
+  plate to its distal end in its own colour (``tube_geometry.tube_colours``), every tube
+  but the innermost translucent.
 * ``tip_frame``: ids 0, 1, 2 the x, y, z axes of the tip frame as arrows (red, green, blue).
 * ``twist``: id 0 the predicted distal twist (and the disk reading, when a reading model
   is configured) as a TEXT_VIEW_FACING marker beside the tip.
@@ -29,7 +32,7 @@ import numpy as np
 from ctr_msgs_py.convert import MarkerSpec
 
 from ..mechanics import rotation_of
-from ..tube_geometry import INNER_COLOUR, OUTER_COLOUR, body_range, colour_rgba
+from ..tube_geometry import INNER_COLOUR, OUTER_COLOUR, body_ranges, colour_rgba, tube_colours
 
 __all__ = ['MarkerSchedule', 'TUBES_NS', 'TIP_FRAME_NS', 'TWIST_NS', 'OUTER_ID', 'INNER_ID',
            'MAX_BODY_POINTS', 'LINE_STRIP', 'ARROW', 'TEXT_VIEW_FACING', 'ADD', 'DELETEALL',
@@ -49,7 +52,8 @@ OUTER_ID = 0
 INNER_ID = 1
 MAX_BODY_POINTS = 64
 
-OUTER_RGBA = colour_rgba(OUTER_COLOUR, 0.45)   # translucent, so the inner tube shows inside it
+OUTER_ALPHA = 0.45      # translucent, so the tubes inside show
+OUTER_RGBA = colour_rgba(OUTER_COLOUR, OUTER_ALPHA)
 INNER_RGBA = colour_rgba(INNER_COLOUR, 1.0)
 AXIS_COLOURS = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.8, 0.1, 1.0), (0.15, 0.3, 1.0, 1.0))
 TEXT_COLOUR = (1.0, 1.0, 1.0, 1.0)
@@ -91,10 +95,20 @@ def _rotation(q) -> np.ndarray:
     return np.array(rotation_of(*(float(v) for v in q))).reshape(3, 3)
 
 
+@lru_cache(maxsize=16)
+def _bodies(tubes) -> tuple:
+    """(diameter, colour) of every tube of ``tubes`` (a TubeSet or a TubeStack), outermost first."""
+    if hasattr(tubes, 'outer'):
+        return ((tubes.outer.outer_diameter, OUTER_RGBA), (tubes.inner.outer_diameter, INNER_RGBA))
+    colours = tube_colours(tubes.count)
+    return tuple((tube.outer_diameter, colour_rgba(colour, 1.0 if k == tubes.count - 1 else OUTER_ALPHA))
+                 for k, (tube, colour) in enumerate(zip(tubes.tubes, colours)))
+
+
 def marker_specs(solution, tubes, disk_reading: float | None = None,
                  clear: bool = False) -> list[MarkerSpec]:
     """The markers of ``solution`` (a Solution with a centerline) for ``tubes`` (its
-    TubeSet). ``disk_reading`` (rad): shown beside the twist when given.
+    TubeSet or TubeStack). ``disk_reading`` (rad): shown beside the twist when given.
     """
     s = np.asarray(solution.s, dtype=float)
     positions = np.asarray(solution.positions, dtype=float)
@@ -102,17 +116,17 @@ def marker_specs(solution, tubes, disk_reading: float | None = None,
     if len(s) < 2:
         return markers
     length = float(s[-1])
-    ranges = body_range(tubes, solution.translation, length)
-    for marker_id, diameter, color, (start, end) in (
-            (OUTER_ID, tubes.outer.outer_diameter, OUTER_RGBA, ranges[0]),
-            (INNER_ID, tubes.inner.outer_diameter, INNER_RGBA, ranges[1])):
+    bodies = _bodies(tubes)
+    stack = not hasattr(tubes, 'outer')
+    ranges = body_ranges(tubes, solution.translations if stack else solution.translation, length)
+    for marker_id, ((diameter, color), (start, end)) in enumerate(zip(bodies, ranges)):
         points = _along(s, positions, start, end) if end > start else np.empty((0, 3))
         markers.append(MarkerSpec(TUBES_NS, marker_id, LINE_STRIP, ADD, scale=(diameter, 0.0, 0.0),
                                   color=color, points=points))
     tip = positions[-1]
     axes = _rotation(solution.quaternions[-1])
     arrow = AXIS_FRACTION * length
-    shaft = max(tubes.outer.outer_diameter, 0.1 * arrow) * 0.5
+    shaft = max(bodies[0][0], 0.1 * arrow) * 0.5
     for k in range(3):
         markers.append(MarkerSpec(TIP_FRAME_NS, k, ARROW, ADD, scale=(shaft, 2.0 * shaft, 3.0 * shaft),
                                   color=AXIS_COLOURS[k], points=np.vstack([tip, tip + arrow * axes[:, k]])))

@@ -6,6 +6,14 @@ paper's rig (``config/rig.yaml``) as defaults, so a node started without a param
 models that rig. A value is checked twice: alone by its spec (type, plausibility range),
 then with the others as a :class:`TubeSet` (the inner tube fits, walls are thinner than
 the radius, ...), at start-up and for every runtime change.
+
+An N-tube file (``tubes.names`` and one section per tube, docs/model.md §14.1;
+``config/three_tubes.yaml``) is declared by :class:`NodeTubes`, which takes either kind of
+file: ``tubes.names`` (read-only: the tube count sets the node's joints and topics) and, per
+tube, ``tubes.<name>.<field>``, ``tubes.<name>.translation_limits`` and
+``tubes.<name>.density`` (0: the tube's weight is not modelled), with the file's values as
+their defaults; checked alone by their specs, then as a :class:`TubeStack`. For a two-tube
+file :class:`NodeTubes` is the functions below, unchanged.
 """
 from __future__ import annotations
 
@@ -14,17 +22,19 @@ from collections.abc import Iterable, Mapping, Sequence
 from functools import lru_cache
 from typing import Any
 
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from ctr_msgs_py.node import declare_parameters, proposed_values, refuse_bad_changes
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec
 
-from ..mechanics import TUBE_FIELDS, TubeError, TubeSet
-from ..params import TUBE_PREFIXES, default_tube_parameters, tube_parameter_names, tube_set_from_parameters
+from ..mechanics import TUBE_FIELDS, TubeError, TubeSet, TubeStack
+from ..params import (STACK_FIELDS, TUBE_PREFIXES, default_tube_parameters, is_stack, tube_parameter_names,
+                      tube_set_from_parameters, tube_stack_from_parameters)
 
 __all__ = ['tube_specs', 'declare_tube_parameters', 'tube_set_from_node', 'check_tube_change',
-           'touches_tubes', 'check_tube_values']
+           'touches_tubes', 'check_tube_values', 'NAMES', 'NAMES_SPEC', 'stack_specs', 'NodeTubes',
+           'check_any_tube_values']
 
 # field -> (description, units, plausibility range for a bench-top NiTi rig); the physics
 # (positive sizes, the inner tube fits, ...) is checked by TubeSet.
@@ -127,3 +137,154 @@ def check_tube_change(node, parameters: Sequence[Parameter]) -> SetParametersRes
     except TubeError as exc:
         return SetParametersResult(successful=False, reason=str(exc))
     return SetParametersResult(successful=True)
+
+
+# --- N tubes (docs/model.md §14.1) -------------------------------------------------------------
+
+NAMES = 'tubes.names'
+NAMES_SPEC = ParameterSpec(
+    [], 'the tubes, outermost first, each with its section tubes.<name>.* (an N-tube file, '
+    'docs/model.md §14.1); empty: a two-tube file (tubes.outer.*, tubes.inner.*, '
+    'translation_limits)', list_of=str, read_only=True,
+    note='set at start: the tubes name the joints and their command topics')
+
+_STACK_EXTRA: dict[str, tuple[str, str, tuple[float, float]]] = {
+    'density': ('density, for its weight under gravity (0: its weight is not modelled)', 'kg/m^3',
+                (0.0, 1.0e5)),
+}
+
+
+def stack_specs(stack: TubeStack) -> dict[str, ParameterSpec]:
+    """Full name -> spec of every parameter of an N-tube file's tubes, ``stack``'s values as
+    the defaults (``tubes.names`` aside: NAMES_SPEC).
+    """
+    specs = {}
+    count = stack.count
+    for k, (name, tube, limits, density) in enumerate(zip(stack.names, stack.tubes,
+                                                          stack.translation_limits, stack.densities)):
+        where = ('outermost' if k == 0 else 'innermost' if k == count - 1 else f'{k + 1} of {count}')
+        word = f'tube {name} ({where}, outermost first)'
+        for field, (text, units, bounds) in _FIELDS.items():
+            specs[f'tubes.{name}.{field}'] = ParameterSpec(float(getattr(tube, field)), f'{word}: {text}',
+                                                           units, bounds)
+        specs[f'tubes.{name}.translation_limits'] = ParameterSpec(
+            [float(v) for v in limits], f'{word}: [lower, upper] limits of its translation '
+            f'({name}_translation); commands outside are rejected', 'm',
+            note='two finite values, lower <= upper, lower above minus the outer tube length')
+        text, units, bounds = _STACK_EXTRA['density']
+        specs[f'tubes.{name}.density'] = ParameterSpec(0.0 if density is None else float(density),
+                                                       f'{word}: {text}', units, bounds)
+    assert set(STACK_FIELDS) == set(_FIELDS) | {'translation_limits'} | set(_STACK_EXTRA)
+    return specs
+
+
+def _stack_values(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Flat parameter values as ``tube_stack_from_parameters`` takes them: lists as lists, a
+    density of 0 (or none given) meaning no density.
+    """
+    out = {}
+    for key, value in values.items():
+        if key.endswith('.density') and value in (None, 0, 0.0):
+            continue
+        if key == NAMES or key.endswith('.translation_limits'):
+            value = list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
+        out[key] = value
+    return out
+
+
+def _as_stack(values: Mapping[str, Any]) -> TubeStack:
+    try:
+        return tube_stack_from_parameters(_stack_values(values))
+    except TubeError as exc:
+        raise ConfigError(exc.parameter, exc.reason) from None
+
+
+def check_any_tube_values(values: Mapping[str, Any]) -> TubeSet | TubeStack:
+    """Start-up check of a node's merged parameters, a two-tube or an N-tube file (with
+    ``tubes.names``): each tube value by its spec, then the whole set; the tubes, or
+    ConfigError ``parameter: reason``.
+    """
+    if not is_stack(values):
+        check_tube_values(values)
+        merged = {name: spec.default for name, spec in tube_specs().items()}
+        merged.update({k: v for k, v in values.items() if k in merged})
+        return _as_tube_set(merged)
+    names = NAMES_SPEC.check(NAMES, values[NAMES])
+    ours = {k: v for k, v in values.items() if k.startswith('tubes.') or k == 'translation_limits'}
+    stack = _as_stack(ours)
+    specs = stack_specs(stack)
+    for name, value in ours.items():
+        if name in specs:
+            specs[name].check(name, value)
+    if names != list(stack.names):   # cannot happen: the stack is built from them
+        raise ConfigError(NAMES, f'{names!r} read as {list(stack.names)!r}')
+    return stack
+
+
+class NodeTubes:
+    """The tube parameters of one node, from a two-tube file (:func:`tube_specs`) or an
+    N-tube one (``tubes.names``, :func:`stack_specs`): :meth:`declare` them, read the tubes
+    with proposed changes (:meth:`tubes`), check a change (:meth:`check_change`).
+    """
+
+    def __init__(self, specs: Mapping[str, ParameterSpec], stack: bool):
+        self.specs = dict(specs)
+        self.stack = stack
+
+    @classmethod
+    def declare(cls, node) -> tuple['NodeTubes', TubeSet | TubeStack]:
+        """Declare ``tubes.names`` and the tube parameters of the file on ``node``; return them
+        and the tubes. Raises ConfigError (``parameter: reason``).
+        """
+        names = declare_parameters(node, {NAMES: NAMES_SPEC})[NAMES]
+        if not names:
+            return cls(tube_specs(), False), declare_tube_parameters(node)
+        given = {NAMES: list(names)}
+        for name in names:
+            for field in STACK_FIELDS:
+                full = f'tubes.{name}.{field}'
+                value = node.declare_parameter(full, None, ParameterDescriptor(dynamic_typing=True)).value
+                node.undeclare_parameter(full)
+                if value is not None:
+                    given[full] = value
+        stack = _as_stack(given)
+        ours = cls(stack_specs(stack), True)
+        values = declare_parameters(node, ours.specs)
+        return ours, _as_stack({NAMES: list(names), **values})
+
+    def tubes(self, node, changes: Iterable[Parameter] = ()) -> TubeSet | TubeStack:
+        """``node``'s tubes with the proposed ``changes`` applied (nothing is set); TubeError
+        naming the offending parameter.
+        """
+        if not self.stack:
+            return tube_set_from_node(node, changes)
+        changes = list(changes)
+        for parameter in changes:
+            if parameter.name in self.specs and parameter.value is None:
+                raise TubeError(parameter.name, 'cannot be unset')
+        values = proposed_values(node, self.specs, changes)
+        values[NAMES] = list(node.get_parameter(NAMES).value)
+        return tube_stack_from_parameters(_stack_values(values))
+
+    def touches(self, parameters: Iterable[Parameter]) -> bool:
+        """Whether any of ``parameters`` is one of these tube parameters."""
+        if not self.stack:
+            return touches_tubes(parameters)
+        return any(p.name in self.specs for p in parameters)
+
+    def check_change(self, node, parameters: Sequence[Parameter]) -> SetParametersResult:
+        """On-set check of a proposed change: each value by its spec, then the tubes as a
+        whole; unsuccessful with one line ``parameter: reason``.
+        """
+        if not self.stack:
+            return check_tube_change(node, parameters)
+        if not self.touches(parameters):
+            return SetParametersResult(successful=True)
+        result = refuse_bad_changes(self.specs, parameters)
+        if not result.successful:
+            return result
+        try:
+            self.tubes(node, parameters)
+        except TubeError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)

@@ -16,6 +16,12 @@ Pure Python over the core: the owner supplies ``model_at(translation)`` (the rea
 at a translation, m) and ``elastic_twist_at(rotation, translation)`` (rad, following the
 branch of the last solve).
 
+Other inputs (N tubes, a tip load: docs/model.md §14), where the twist is not known to move
+monotonically with one joint, come as ``(key, translation)`` with any hashable non-number
+``key`` in place of the rotation (the owner's whole input; ``translation`` the one the
+reading model is taken at): every such input is a turning point, folded in when the next
+one comes, and ``elastic_twist_at(key, translation)`` solves it.
+
 Test hook: ``fail_above`` (rad; the model node takes it from the environment variable
 ``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE``, :data:`FAULT_ENV`) makes every fold to an elastic
 twist above it raise :class:`HistoryFault`, so the tests can make the history fail on
@@ -39,6 +45,11 @@ class HistoryFault(RuntimeError):
 
 def _sign(value: float) -> int:
     return (value > 0.0) - (value < 0.0)
+
+
+def _number(value) -> bool:
+    """Whether an input's rotation is a number (a move along it may be monotone)."""
+    return isinstance(value, (int, float))
 
 
 class ReadingHistory:
@@ -76,9 +87,12 @@ class ReadingHistory:
         if self.state is None:
             return
         pending = self.pending
+        if pending == (rotation, translation):   # the same input again moves nothing
+            return
         if pending is not None:
             anchor = self.anchor
-            if translation == pending[1] == anchor[1]:
+            if (translation == pending[1] == anchor[1] and _number(rotation) and _number(pending[0])
+                    and _number(anchor[0])):
                 step = _sign(rotation - pending[0])
                 if step == 0 or self._direction == 0 or step == self._direction:
                     self._direction = self._direction or step
@@ -88,7 +102,8 @@ class ReadingHistory:
             self._fold(pending, self.elastic_twist_at(*pending))   # a turning point
         self.pending = (rotation, translation)
         anchor = self.anchor
-        self._direction = _sign(rotation - anchor[0]) if translation == anchor[1] else 0
+        self._direction = (_sign(rotation - anchor[0]) if translation == anchor[1] and _number(rotation)
+                           and _number(anchor[0]) else 0)
 
     def commit(self, rotation: float, translation: float, elastic_twist: float) -> ReadingState | None:
         """The newest command was solved, its elastic twist ``elastic_twist`` (rad): fold
