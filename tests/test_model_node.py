@@ -218,6 +218,37 @@ def test_joint_state_commands_predict_like_the_core(model_node):
     assert values['unique_for_all_inputs'] == str(previous.unique_for_all_inputs)
     assert values['equilibria'] == '1' and values['branch_stable'] == 'True'
     assert float(values['solve_time_ms']) > 0.0
+    assert values['path'] == 'exact' and values['snapped'] == 'False'
+
+    # A tip wrench on the two tubes: the general path, then back to the exact one when it is
+    # lifted, each following the branch; the tubes' twists and the wrench with every prediction.
+    from geometry_msgs.msg import WrenchStamped
+    twists = m.client.collect(JointState, contract.MODEL_TUBE_TWISTS)
+    echoes = m.client.collect(WrenchStamped, contract.MODEL_TIP_WRENCH)
+    pub = m.client.node.create_publisher(WrenchStamped, contract.TIP_WRENCH, contract.COMMAND_QOS)
+    assert m.client.wait_for(lambda: pub.get_subscription_count() > 0
+                             and m.client.node.count_publishers(contract.MODEL_TIP_WRENCH) > 0)
+    for force, path in (((0.0, -0.05, 0.0), 'general'), ((0.0, 0.0, 0.0), 'exact')):
+        m.mark()
+        msg = WrenchStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp = m.next_stamp()
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = force
+        pub.publish(msg)
+        _, path_msg, frames = m.wait_prediction(7.0, 0.1, stamp)
+        sol = solve(TUBES, 7.0, 0.1, previous=previous, wrench=force + (0.0,) * 3 if any(force) else None)
+        previous = sol
+        assert sol.path == path
+        assert_matches(sol, path_msg, frames)
+        assert m.client.wait_for(lambda s=stamp: any((t.header.stamp.sec, t.header.stamp.nanosec) == s
+                                                     for t in twists)
+                                 and any((e.header.stamp.sec, e.header.stamp.nanosec) == s for e in echoes))
+        twist = next(t for t in twists if (t.header.stamp.sec, t.header.stamp.nanosec) == stamp)
+        assert list(twist.name) == ['outer_distal_twist', 'inner_distal_twist']
+        assert max(abs(a - b) for a, b in zip(twist.position, sol.tube_twists)) <= TOL
+        echo = next(e for e in echoes if (e.header.stamp.sec, e.header.stamp.nanosec) == stamp)
+        assert (echo.wrench.force.x, echo.wrench.force.y, echo.wrench.force.z) == force
+        assert echo.header.frame_id == 'ctr_base'
+        m.wait_status(lambda v, p=path: v.get('path') == p)
 
 
 def test_float64_commands_and_partial_joint_states(model_node):

@@ -479,12 +479,14 @@ class ModelNode(Node):
         self._rejected.record(exc)
         kind = exc.kind
         self._rejected_kinds[kind] = self._rejected_kinds.get(kind, 0) + 1
-        logger = self._reject_loggers.get(kind)
+        key = (topic == contract.TIP_WRENCH, kind)
+        logger = self._reject_loggers.get(key)
         if logger is None:
-            # One logger object per kind: rclpy keeps the throttle state per logger object
-            # and call site, so a NaN does not hide the unknown joint name that follows it.
+            # One logger object per kind (the wrench's apart from the joints'): rclpy keeps
+            # the throttle state per logger object and call site, so a NaN does not hide the
+            # unknown joint name that follows it, nor a joint's NaN the wrench's.
             logger = rclpy.logging.get_logger(self.get_logger().name)
-            self._reject_loggers[kind] = logger
+            self._reject_loggers[key] = logger
         logger.warning(f'rejected command on {topic}: {exc} '
                        f'({self._rejected.total} rejected so far)',
                        throttle_duration_sec=WARN_THROTTLE_SEC)

@@ -89,7 +89,10 @@ def point_from_exact(stack: TubeStack, model: int, solution, tolerance: float) -
     if model != kernel.RIGID:
         y0[2:] = rates
     zero = (0.0,) * 3
-    here = Inputs(tuple(solution.rotations), tuple(solution.translations), zero, zero, zero)
+    rotations, translations = tuple(solution.rotations), tuple(solution.translations)
+    if not rotations:   # a TubeSet's exact Solution records the inner's joints only (the outer at 0)
+        rotations, translations = (0.0, solution.rotation), (0.0, solution.translation)
+    here = Inputs(rotations, translations, zero, zero, zero)
     return find_point(stack, model, here, y0, None, tolerance)
 
 
