@@ -2,6 +2,7 @@
 same run: command published -> Path received.
 
     .venv/bin/python benchmarks/bench_latency.py [--rates 100 1000] [--duration 5] [--reading pi]
+    .venv/bin/python benchmarks/bench_latency.py --tubes three --rates 500   # three loaded tubes
 
 One script of about 460 lines: the echo node it starts is this file (``--echo``), so the
 floor and the measurement of it can never drift apart.
@@ -32,6 +33,11 @@ max in ms; ``p99 last 1/4`` shows whether latency grows during the run (a backlo
 the markers' cost per prediction (their build, encode and publish time in the node, from
 its diagnostics), the size of one marker message and what it adds to a bag per minute at
 the default marker rate.
+
+``--tubes three``: the model node with config/three_tubes.yaml (three tubes, the general
+path), gravity on the tubes' weight (``gravity`` [0, -9.81, 0]) and a 10 g mass on the tip
+(a wrench of 0.098 N along -y on /ctr/tip_wrench, sent and predicted before the cases run);
+the commands turn the inner tube (``inner_rotation``) as in the two-tube run.
 """
 from __future__ import annotations
 
@@ -55,11 +61,15 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from ctr_msgs_py import contract, convert  # noqa: E402
 
 CONFIG = ROOT / 'config' / 'rig.yaml'
+THREE_TUBES = ROOT / 'config' / 'three_tubes.yaml'
+GRAVITY = (0.0, -9.81, 0.0)            # m/s^2: --tubes three
+TIP_FORCE = (0.0, -0.01 * 9.81, 0.0)   # N: a 10 g mass on the tip, --tubes three
 ECHO_COMMANDS = '/bench/echo/commands'
 ECHO_CENTERLINE = '/bench/echo/centerline'
 STATUS = f'{contract.MODEL_NODE}: prediction'
@@ -82,9 +92,9 @@ def _env(domain: int) -> dict:
     return env
 
 
-def start_node(domain: int, samples: int, extra=()) -> subprocess.Popen:
+def start_node(domain: int, samples: int, extra=(), config=CONFIG) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-m', 'ctr_model.node.model_node', '--ros-args',
-                             '--params-file', str(CONFIG), '-p', f'samples:={samples}', *extra],
+                             '--params-file', str(config), '-p', f'samples:={samples}', *extra],
                             env=_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
 
@@ -216,6 +226,18 @@ class Bench:
                 stamp = self.send(target, i)
                 if not self.spin_until(lambda: any(s == stamp for s, _ in rx.received), 10.0):
                     raise SystemExit(f'{target} node does not answer')
+
+    def load_tip(self, force, timeout=10.0) -> None:
+        """Put a wrench on the tip (the model node's /ctr/tip_wrench) and wait until a
+        prediction was made under it (the diagnostics show it)."""
+        pub = self.node.create_publisher(WrenchStamped, contract.TIP_WRENCH, contract.COMMAND_QOS)
+        if not self.spin_until(lambda: pub.get_subscription_count() > 0, timeout):
+            raise SystemExit('the model node does not take the tip wrench')
+        msg = WrenchStamped()
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = force
+        pub.publish(msg)
+        if not self.spin_until(lambda: self.status.get('tip_force') == str(list(force)), timeout):
+            raise SystemExit(f'the model node did not predict under the tip wrench {force}')
 
     def set_marker_rate(self, rate: float) -> None:
         request = SetParameters.Request(parameters=[
@@ -356,6 +378,9 @@ def main(argv=None) -> int:
     parser.add_argument('--warmup', type=float, default=1.0, help='s at 100 Hz, not reported')
     parser.add_argument('--reading', choices=['none', 'pi'], default='none',
                         help='reading model of the model node (pi: 14 Prandtl-Ishlinskii plays)')
+    parser.add_argument('--tubes', choices=['two', 'three'], default='two',
+                        help="the model node's tubes: two (config/rig.yaml, the exact path) or three "
+                             '(config/three_tubes.yaml under gravity and a 10 g tip mass: the general path)')
     parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--domain', type=int, default=None)
     args = parser.parse_args(argv)
@@ -370,12 +395,18 @@ def main(argv=None) -> int:
 
 def _bench(args, domain: int) -> int:
     extra = PI_READING if args.reading == 'pi' else []
-    procs = [start_node(domain, args.samples, extra), start_echo(domain, args.samples)]
+    config = CONFIG
+    if args.tubes == 'three':
+        extra = [*extra, '-p', f'gravity:={list(GRAVITY)}']
+        config = THREE_TUBES
+    procs = [start_node(domain, args.samples, extra, config), start_echo(domain, args.samples)]
     bench = Bench(domain)
     rows = []
     marker_rate = None
     try:
         bench.wait_ready(procs)
+        if args.tubes == 'three':
+            bench.load_tip(TIP_FORCE)
         marker_rate = float(bench.fresh_status().get('marker_rate', 30.0))
         if args.warmup > 0:
             for target in ('echo', 'model'):
@@ -419,7 +450,10 @@ def _bench(args, domain: int) -> int:
 def report(args, rows, marker_rate, intake) -> None:
     echo = {r['rate']: r for r in rows if r['case'] == 'echo'}
     off = {r['rate']: r for r in rows if r['case'] == 'markers off'}
-    print(f'model node latency, command published -> Path received ({args.samples} samples, '
+    tubes = ('config/rig.yaml, two tubes' if args.tubes == 'two' else
+             f'config/three_tubes.yaml, three tubes, gravity {list(GRAVITY)} m/s^2, tip force '
+             f'{list(TIP_FORCE)} N')
+    print(f'model node latency, command published -> Path received ({tubes}; {args.samples} samples, '
           f'reading model {args.reading}, {args.duration:g} s per rate and case, one run)')
     print()
     print('| rate (Hz) | case | predicted | lost | p50 / echo p50 | p99 / echo p99 '

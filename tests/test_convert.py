@@ -215,6 +215,10 @@ def test_joint_state_matches_rclpy(frame, names, positions, velocities, efforts)
                                          velocities, efforts, frame_id=frame)
     assert_encodes(encoded, _joint_state(3, 999999999, names, positions, velocities, efforts,
                                          frame))
+    # a tuple of names (a node's own, encoded once and kept): the same bytes, every time
+    for _ in range(2):
+        assert convert.encode_joint_state(3, 999999999, tuple(names), np.array(positions),
+                                          velocities, efforts, frame_id=frame) == encoded
 
 
 def test_publisher_accepts_encoded_bytes(ros_client):

@@ -33,6 +33,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -141,16 +142,8 @@ def _float64_sequence(parts: list, offset: int, values: Any, what: str) -> int:
     return offset
 
 
-def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
-                       positions: Any, velocities: Any = (), efforts: Any = (),
-                       frame_id: str = '') -> bytes:
-    """sensor_msgs/msg/JointState. positions rad or m per joint; velocities, efforts optional.
-
-    Lengths are written as given (ROS allows empty velocity/effort arrays).
-    """
-    head = _header(stamp_sec, stamp_nanosec, frame_id)
-    parts: list[bytes] = [_ENCAPSULATION, head]
-    offset = len(head)
+def _names_into(parts: list, names: Sequence[str], offset: int) -> int:
+    """A JointState's name sequence, starting at ``offset``; the offset after it."""
     pad = _pad(offset, 4)
     parts += [bytes(pad), struct.pack('<I', len(names))]
     offset += pad + 4
@@ -159,6 +152,30 @@ def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
         pad = _pad(offset, 4)
         parts += [bytes(pad), struct.pack('<I', len(data) + 1), data, b'\0']
         offset += pad + 4 + len(data) + 1
+    return offset
+
+
+@lru_cache(maxsize=64)
+def _names(names: tuple, offset: int) -> tuple[bytes, int]:
+    parts: list[bytes] = []
+    end = _names_into(parts, names, offset)
+    return b''.join(parts), end
+
+
+def encode_joint_state(stamp_sec: int, stamp_nanosec: int, names: Sequence[str],
+                       positions: Any, velocities: Any = (), efforts: Any = (),
+                       frame_id: str = '') -> bytes:
+    """sensor_msgs/msg/JointState. positions rad or m per joint; velocities, efforts optional.
+
+    Lengths are written as given (ROS allows empty velocity/effort arrays).
+    """
+    head = _header(stamp_sec, stamp_nanosec, frame_id)
+    if isinstance(names, tuple):   # a node's own names, the same every message: encoded once
+        encoded, offset = _names(names, len(head))
+        parts: list[bytes] = [_ENCAPSULATION, head, encoded]
+    else:
+        parts = [_ENCAPSULATION, head]
+        offset = _names_into(parts, names, len(head))
     offset = _float64_sequence(parts, offset, positions, 'positions')
     offset = _float64_sequence(parts, offset, velocities, 'velocities')
     _float64_sequence(parts, offset, efforts, 'efforts')

@@ -122,7 +122,13 @@ class Solution:
         """(N,) rad: each tube's twist at its distal end, theta_i(e_i) - alpha_i, against the
         frame carried without twist from the base plate (docs/model.md §14.1).
         """
-        return self.general.tube_twists if self.general is not None else self._exact('tube_twists')
+        if self.general is not None:
+            return self.general.tube_twists
+        twists = self._extras.get('tube_twists')
+        if twists is None:   # alone: cheaper than every extra (the model node's every prediction)
+            from .two_tube.extras import exact_tube_twists
+            twists = self._extras['tube_twists'] = exact_tube_twists(self)
+        return twists
 
     @property
     def tube_twist_profiles(self) -> np.ndarray:
@@ -156,7 +162,7 @@ class Solution:
         return self._exact('rates')
 
     def _exact(self, name: str):
-        if not self._extras:
+        if name not in self._extras:
             from .two_tube.extras import exact_extras
             self._extras.update(exact_extras(self))
         return self._extras[name]

@@ -15,27 +15,50 @@ import numpy as np
 
 from .twist import overlap, twist_state
 
-__all__ = ['exact_extras', 'turned']
+__all__ = ['exact_extras', 'exact_tube_twists', 'turned']
+
+
+def _pair(solution):
+    tubes = solution.tubes
+    return tubes if hasattr(tubes, 'outer') else tubes.two_tube_set()
+
+
+def _torsion(solution, pair) -> tuple:
+    """(share, alpha(0), theta_1(0), theta_1 at its end, alpha'(0), psi) of a torsion solve."""
+    ov = overlap(pair, solution.translation)
+    a0, rate = (float(v) for v in twist_state(ov, solution.state[0], 0.0))
+    share = ov.torque_share_outer
+    alpha0 = a0 - ov.phase
+    start = -share * pair.outer.transmission_length * rate        # theta_1(0)
+    end = start - share * (solution.distal_twist - alpha0)         # theta_1 at its end
+    psi = solution.rotation - (solution.rotations[0] if solution.rotations else 0.0)
+    return share, alpha0, start, end, rate, psi
+
+
+def exact_tube_twists(solution) -> np.ndarray:
+    """tube_twists (2,) of an exact-path Solution alone (what ``exact_extras`` gives, without
+    the profiles and the tip frame: the model node publishes it with every prediction).
+    """
+    if solution.model == 'torsion':
+        _, _, _, end, _, psi = _torsion(solution, _pair(solution))
+        twists = np.array([end, end + solution.distal_twist - psi])
+    else:
+        twists = np.zeros(2)
+    twists.setflags(write=False)
+    return twists
 
 
 def exact_extras(solution) -> dict:
     """tube_twists (2,), profiles (samples, 2), rates (2,), tip_material (4,) of an exact-path
     Solution (TubeSet or two-tube TubeStack), computed from its closed form.
     """
-    tubes = solution.tubes
-    pair = tubes if hasattr(tubes, 'outer') else tubes.two_tube_set()
+    pair = _pair(solution)
     d = solution.translation
     n = len(solution.s)
     l1 = pair.outer.length
     alpha = solution.twist_profile
-    psi = solution.rotation - (solution.rotations[0] if solution.rotations else 0.0)
     if solution.model == 'torsion':
-        ov = overlap(pair, d)
-        a0, rate = (float(v) for v in twist_state(ov, solution.state[0], 0.0))
-        share = ov.torque_share_outer
-        alpha0 = a0 - ov.phase
-        start = -share * pair.outer.transmission_length * rate        # theta_1(0)
-        end = start - share * (solution.distal_twist - alpha0)         # theta_1 at its end
+        share, alpha0, start, end, rate, psi = _torsion(solution, pair)
         theta1 = start - share * (alpha - alpha0)
         twists = np.array([end, end + solution.distal_twist - psi])
         inner = theta1 + alpha - psi
