@@ -133,6 +133,14 @@ class NTubeHarness(ModelHarness):
         return found
 
 
+def _with(stack, name, **changes):
+    """``stack`` with tube ``name``'s fields changed."""
+    from dataclasses import replace
+    k = stack.names.index(name)
+    tubes = tuple(replace(t, **changes) if i == k else t for i, t in enumerate(stack.tubes))
+    return type(stack)(tubes, stack.names, stack.translation_limits, stack.densities)
+
+
 def assert_outputs(out, sol, names, wrench, frame='ctr_base'):
     """A prediction's messages against a Solution, to EXACT."""
     path, frames = out['path'], out['frames']
@@ -321,6 +329,22 @@ def test_bad_input_is_rejected_with_a_line_counted_and_harmless(ntube_node, thre
     joints[names.index('middle_translation')] = -0.01
     stamp = m.send_joint_state(['middle_translation'], [-0.01])
     m.wait_outputs(joints, stamp, (0.0, -0.5, 0.0, 0.0, 0.0, 0.0))
+    # The tubes at runtime: refused as a whole with the parameter named, or taken (a new
+    # prediction, from rotation 0: a change of the tubes starts the branch afresh).
+    refusals = {'tubes.middle.translation_limits': ([0.0, 0.05], 'would exclude the current joint values '
+                                                    '(middle_translation: -0.01 m is outside'),
+                'tubes.inner.outer_diameter': (1.3e-3, 'does not fit in middle'),
+                'tubes.names': (['a', 'b'], 'read-only')}
+    for name, (value, text) in refusals.items():
+        (result,) = m.set_parameters(**{name: value})
+        assert not result.successful and text in result.reason, (name, result.reason)
+    m.mark()
+    (result,) = m.set_parameters(**{'tubes.inner.precurvature': 12})
+    assert result.successful, result.reason
+    out = m.wait_outputs(joints, None, (0.0, -0.5, 0.0, 0.0, 0.0, 0.0))
+    changed = _with(stack, 'inner', precurvature=12.0)
+    sol = solve(changed, joints[:3], joints[3:], wrench=(0.0, -0.5, 0.0, 0.0, 0.0, 0.0), gravity=GRAVITY)
+    assert_outputs(out, sol, stack.names, (0.0, -0.5, 0.0, 0.0, 0.0, 0.0))
     assert m.proc.stop() == 0
     output = m.proc.stdout + m.proc.stderr
     # In the log, throttled per kind within a second (the wrench's apart from the joints'):
