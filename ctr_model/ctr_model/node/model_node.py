@@ -33,7 +33,8 @@ model's history advances through every accepted command, superseded ones include
 (:class:`~ctr_model.reading.ReadingHistory`: twist-only solves at the turning
 points, the newest command's twist from its prediction). ``~/reset_history``
 (std_srvs/Trigger) relaxes it at the current elastic twist and publishes a new
-prediction; a change of the tubes, the model or ``reading.*`` relaxes it too.
+prediction; a change of the tubes, the model, ``gravity`` or ``reading.*`` relaxes it too.
+For N tubes or under a load every accepted input is a turning point (docs/model.md §14.9).
 
 When the history fails (a core failure while it folds in a turning point or the newest
 command), the prediction's disk reading is published as NaN: there is no predicted reading
@@ -46,22 +47,24 @@ variable ``CTR_MODEL_TEST_HISTORY_FAILS_ABOVE`` (rad) makes the history fail on 
 above that elastic twist (``ctr_model.reading.FAULT_ENV``; for the tests only).
 
 Stamps: every prediction of one solve carries the command's ``header.stamp`` when a
-JointState command (or a WrenchStamped) carries a non-zero one (so a bag pairs a prediction with its command),
-otherwise the node's clock when the command arrived (or when the prediction at start or
+JointState command (or a WrenchStamped) carries a non-zero one (so a bag pairs a prediction
+with its command), otherwise the node's clock when the command arrived (or when the prediction at start or
 after a parameter change was made).
 
 Branch history: each solve follows the branch of the last one (``previous=``), as the rig
 does (with a reading model, the twist-only solves at turning points count as solves); a
 change of the tubes or the model starts afresh from rotation 0.
 
-A runtime change is validated as a whole (tube set, model, samples, frame id, the reading
-model at the current translation, and a trial solve at the current joint values) and
+A runtime change is validated as a whole (tube set, model, samples, frame id, gravity, the
+tip-wrench limits against the wrench in force, the reading model at the current translation,
+and a trial solve at the current joint values and wrench) and
 either applied, with a new prediction published, or refused with a one-line reason naming
 the parameter, leaving the node as it was.
 
-Why one module of about 700 lines: it is one node's wiring, in sections (parameters, the
+Why one module of about 750 lines: it is one node's wiring, in sections (parameters, the
 reading history, commands, the prediction loop, markers, diagnostics); what stands alone
-lives beside it (command_intake, markers, diagnostics; the history in ctr_model.reading.tracking).
+lives beside it (command_intake, joints, markers, diagnostics; the history in
+ctr_model.reading.tracking).
 """
 from __future__ import annotations
 
