@@ -424,3 +424,20 @@ def test_the_moment_friction_contact_of_n_tubes_is_the_outermost_and_innermost_p
         {'reading.model': 'moment_friction', 'reading.thresholds': [0.1], 'reading.weights': [1.0]},
         pair, layout.contact_translation(joints))
     assert model.contact == MomentContact.from_tubes(pair, 0.03)
+
+
+def test_the_bodies_of_n_tubes_run_from_the_plate_to_each_tubes_end(three_tubes):
+    from ctr_model import tube_geometry
+    _, stack = three_tubes
+    translations = (0.0, 0.02, -0.03)
+    sol = solve(stack, (0.0, 1.0, 2.0), translations)
+    bodies = tube_geometry.tube_bodies(sol)
+    assert [b.name for b in bodies] == list(stack.names)
+    assert [b.diameter for b in bodies] == [t.outer_diameter for t in stack.tubes]
+    for body, d in zip(bodies, translations):
+        assert body.s[0] == 0.0 and body.s[-1] == pytest.approx(stack.outer_length + d, abs=1e-12)
+    np.testing.assert_allclose(bodies[1].positions[-1], sol.positions[-1], atol=1e-12)   # the tip tube
+    colours = tube_geometry.tube_colours(3)
+    assert colours[0] == tube_geometry.OUTER_COLOUR and colours[-1] == tube_geometry.INNER_COLOUR
+    assert len(set(colours)) == 3 and tube_geometry.tube_colours(2) == (tube_geometry.OUTER_COLOUR,
+                                                                        tube_geometry.INNER_COLOUR)

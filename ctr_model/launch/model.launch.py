@@ -3,7 +3,7 @@
     ros2 launch ctr_model model.launch.py
     ros2 launch ctr_model model.launch.py params_file:=/path/to/my_rig.yaml model:=rigid log_level:=debug
     ros2 launch ctr_model model.launch.py rviz:=true
-    ros2 launch ctr_model model.launch.py params_file:=$(ros2 pkg prefix ctr_model)/share/ctr_model/config/three_tubes.yaml
+    ros2 launch ctr_model model.launch.py params_file:=$SHARE/config/three_tubes.yaml   # three tubes
 
 Starts ``model_node`` (node name ``ctr_model``) of package ``ctr_model`` with
 ``share/ctr_model/config/rig.yaml`` (the repository's ``config/rig.yaml``, installed by
@@ -11,7 +11,8 @@ setup.py). ``model`` and ``log_level`` are optional overrides. ``rviz:=true`` (d
 ``false``) also starts ``rviz2`` with ``share/ctr_model/rviz/ctr_model.rviz``: the tube
 bodies, the centerline and the frames in ``ctr_base``. Any tube count: a two-tube file or an
 N-tube one (``tubes.names``, e.g. the installed ``config/three_tubes.yaml``) takes the same
-launch and RViz files (the markers carry one body per tube).
+launch and RViz files (the markers carry one body per tube); ``$SHARE`` above is
+``$(ros2 pkg prefix ctr_model)/share/ctr_model``.
 """
 import os
 
