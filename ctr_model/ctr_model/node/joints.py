@@ -74,9 +74,6 @@ class JointLayout:
         """(joint, Float64 command topic) of every joint: for a TubeSet today's two."""
         return tuple((joint, contract.joint_command_topic(joint)) for joint in self.names)
 
-    def zeros(self) -> tuple[float, ...]:
-        return (0.0,) * len(self.names)
-
     def index(self, joint: str) -> int:
         return self.names.index(joint)
 

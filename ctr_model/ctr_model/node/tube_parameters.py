@@ -209,15 +209,13 @@ def check_any_tube_values(values: Mapping[str, Any]) -> TubeSet | TubeStack:
         merged = {name: spec.default for name, spec in tube_specs().items()}
         merged.update({k: v for k, v in values.items() if k in merged})
         return _as_tube_set(merged)
-    names = NAMES_SPEC.check(NAMES, values[NAMES])
+    NAMES_SPEC.check(NAMES, values[NAMES])
     ours = {k: v for k, v in values.items() if k.startswith('tubes.') or k == 'translation_limits'}
     stack = _as_stack(ours)
     specs = stack_specs(stack)
     for name, value in ours.items():
         if name in specs:
             specs[name].check(name, value)
-    if names != list(stack.names):   # cannot happen: the stack is built from them
-        raise ConfigError(NAMES, f'{names!r} read as {list(stack.names)!r}')
     return stack
 
 
