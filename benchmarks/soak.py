@@ -370,12 +370,13 @@ def phase_flood(client: Client, logs: Path, seconds: float, rate: float, max_age
               and values.get('commands_rejected') == '0' and values.get('solve_failures') == '0')
         exact = solve(TUBES, 0.4, -0.02)
         twist_ok = abs(float(values['distal_twist']) - exact.distal_twist) <= TOL
+        rate_hz, seconds = round(achieved), round(elapsed, 1)   # the row says what the details say
         return dict(
             phase='flood', ok=bool(ok and twist_ok),
-            load=f'{achieved / 1000:.1f} kHz x {elapsed:.0f} s model node',
+            load=f'{rate_hz / 1000:.1f} kHz x {seconds:.0f} s model node',
             faults='-', bad='-', lost='-',
-            details=dict(commands=sent, seconds=round(elapsed, 1),
-                         rate_hz=round(achieved), asked_rate_hz=round(rate),
+            details=dict(commands=sent, seconds=seconds,
+                         rate_hz=rate_hz, asked_rate_hz=round(rate),
                          predictions=len(ages), commands_sent=total,
                          accepted=values.get('commands_accepted'),
                          superseded=values.get('commands_superseded'),
