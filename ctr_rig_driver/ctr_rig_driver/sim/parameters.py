@@ -58,6 +58,14 @@ PLANT_PARAMETERS: dict[str, ParameterSpec] = {
         1.0, "factor on both tubes' shear modulus in the rig's own (\"true\") tubes, so the rig "
         'can differ from the model', '', (0.1, 10.0)),
     'model': ParameterSpec('torsion', 'mechanics model of the true distal twist', one_of=MODELS),
+    'joints': ParameterSpec(
+        [], 'the joints the rig drives, by name (<tube>_rotation, <tube>_translation); a command '
+        'for another joint is not applied (warned about once per joint, counted); empty: the '
+        "innermost tube's rotation and translation (the paper's 2-DOF rig)", list_of=str),
+    'gravity': ParameterSpec(
+        [0.0, 0.0, 0.0], "gravity on the weight of the rig's tubes that have a density in the "
+        'parameter file (x, y, z in the base frame); [0, 0, 0]: none. A tip load comes on '
+        '/ctr/tip_wrench', 'm/s^2', (-100.0, 100.0)),
 }
 
 _DEFAULT = {name: spec.default for name, spec in PLANT_PARAMETERS.items()}
@@ -82,11 +90,23 @@ class PlantParameters:
     seed: int = _DEFAULT['seed']
     shear_modulus_scale: float = _DEFAULT['shear_modulus_scale']
     model: str = _DEFAULT['model']
+    joints: tuple = ()
+    gravity: tuple = (0.0, 0.0, 0.0)
     translation_limits: tuple[float, float] = DEFAULT_TRANSLATION_LIMITS
 
     def __post_init__(self):
         for name, spec in PLANT_PARAMETERS.items():
             object.__setattr__(self, name, spec.check(name, getattr(self, name)))
+        joints = tuple(self.joints)
+        if any(not j for j in joints):
+            raise ConfigError('joints', 'empty joint name')
+        twice = sorted({j for j in joints if joints.count(j) > 1})
+        if twice:
+            raise ConfigError('joints', f'{twice[0]!r} is named twice')
+        object.__setattr__(self, 'joints', joints)
+        if len(self.gravity) != 3:
+            raise ConfigError('gravity', f'expected [x, y, z] in m/s^2, got {list(self.gravity)!r}')
+        object.__setattr__(self, 'gravity', tuple(float(g) + 0.0 for g in self.gravity))
         if 0.0 < self.friction_noise < MIN_FRICTION_NOISE:
             raise ConfigError('friction_noise', f'must be 0 or at least {MIN_FRICTION_NOISE} '
                               f'rad, got {self.friction_noise}')
@@ -113,13 +133,15 @@ class PlantParameters:
     def as_dict(self) -> dict:
         """Parameter values (lists, not tuples)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        out['translation_limits'] = list(self.translation_limits)
+        for name in ('translation_limits', 'joints', 'gravity'):
+            out[name] = list(out[name])
         return out
 
 
 def plant_overrides(items: list[str]) -> dict[str, Any]:
     """``['hysteresis_width=0', 'plant.seed=3']`` -> ``{'hysteresis_width': 0.0, 'seed': 3}``,
     checked against the plant's parameters (ValueError with one line: the runner's --plant-param).
+    A list is comma-separated: ``joints=inner_rotation,inner_translation``, ``gravity=0,-9.81,0``.
     """
     out: dict[str, Any] = {}
     for item in items:
@@ -135,7 +157,12 @@ def plant_overrides(items: list[str]) -> dict[str, Any]:
         text = text.strip()
         kind = PLANT_PARAMETERS[name].kind
         try:
-            out[name] = text if kind == 'str' else int(text) if kind == 'int' else float(text)
+            if kind == 'str_list':
+                out[name] = [t.strip() for t in text.split(',')]
+            elif kind == 'float_list':
+                out[name] = [float(t) for t in text.split(',')]
+            else:
+                out[name] = text if kind == 'str' else int(text) if kind == 'int' else float(text)
         except ValueError:
             raise ValueError(f'--plant-param {name}: not a valid value: {text!r}') from None
     try:
