@@ -10,41 +10,56 @@ Usage::
     python -m ctr_rig_driver.nodes.rig_driver --ros-args -p plant.seed:=3
 
 Subscribes (COMMAND_QOS), as the model node does:
-    /ctr/joint_commands (sensor_msgs/JointState, one joint or both), /ctr/inner_rotation/command
-    and /ctr/inner_translation/command (std_msgs/Float64, rad and m).
+    /ctr/joint_commands (sensor_msgs/JointState, any joints of its tubes) and each joint's
+    /ctr/<joint>/command (std_msgs/Float64, rad or m; for two tubes today's
+    /ctr/inner_rotation/command and /ctr/inner_translation/command);
+    /ctr/tip_wrench (geometry_msgs/WrenchStamped): a dead load at the tip, in ``frame_id``.
 Publishes every 1 / ``publish_rate`` s (STATE_QOS), with one stamp for all three:
-    /ctr/rig/joint_states (sensor_msgs/JointState): inner_rotation, inner_translation as the
-        scales read them (multiples of plant.indexer_resolution and
+    /ctr/rig/joint_states (sensor_msgs/JointState): the joints it drives (``plant.joints``;
+        by default the innermost tube's, for two tubes inner_rotation, inner_translation) as
+        the scales read them (multiples of plant.indexer_resolution and
         plant.translation_resolution), velocity = mean speed over the last step (rad/s, m/s);
     /ctr/rig/disk_reading (std_msgs/Float64): the disk, rad, a multiple of plant.disk_resolution;
     /ctr/rig/disk_reading_stamped (sensor_msgs/JointState, joint ``disk_reading``): the same
         reading with the stamp of the joint states it belongs to (pair them by stamp).
-And every ``diagnostics_period`` s /diagnostics (one DiagnosticStatus ``ctr_rig_driver: rig``):
-    moving/settled, at a stop, targets, commands accepted/rejected/clamped with the last
-    message, the simulated ground truth (``sim.true_twist``) and every plant parameter. Level
-    WARN while a clamped translation holds the screw at (or on its way to) a stop, or when
-    commands were rejected since the previous report.
-Service ``~/reset`` (std_srvs/Trigger): rotation back to 0 at once (translation kept), the
-    hysteresis relaxed and the friction noise restarted from its seed: a fresh, repeatable run.
+And every ``diagnostics_period`` s, and at once when a tip wrench is taken, /diagnostics
+(one DiagnosticStatus ``ctr_rig_driver: rig``): moving/settled, at a stop, targets, the
+joints driven, commands accepted/rejected/clamped/for joints it does not drive with the last
+message, the tip wrench in force (``tip_wrench``: [fx, fy, fz, mx, my, mz], N and N m;
+``tip_wrench_stamp``: its header stamp, ns), the simulated ground truth
+(``sim.true_twist``) and every plant parameter. Level WARN while a clamped translation holds
+a screw at (or on its way to) a stop, or when commands were rejected or named joints it does
+not drive since the previous report.
+Service ``~/reset`` (std_srvs/Trigger): the rotations it drives back to 0 at once
+    (translations kept), the hysteresis relaxed and the friction noise restarted from its
+    seed: a fresh, repeatable run. The tip wrench stays.
 
 Commands. Validation is ``ctr_msgs_py.validate`` (the model node's): names, counts and finite
 values; a bad command is rejected with its one-line message (warning, throttled to 1/s),
-counted, and the last valid target is kept. One deliberate difference from the model node:
+counted, and the last valid target is kept. Two deliberate differences from the model node:
 a finite translation past an end stop (``translation_limits``) is NOT rejected but drives
 the ball screw to that stop and no further, with a warning and ``commands_clamped`` counted,
-as the real screw would do; the rotation of the same JointState is applied.
+as the real screw would do; and a command that names a joint of the tubes the rig does not
+drive (``plant.joints``) is applied to the joints it drives, the others warned about once
+per joint name and counted (``commands_undriven``, ``undriven_by_joint``), as a rig without
+that actuator would do. For N tubes, targets that break the constraints between tube ends
+are rejected (``TubeStack.check_translations``). A tip wrench is checked as the model node
+checks it (``validate.tip_wrench``: the frame empty or ``frame_id``, finite, ``|F| <=
+max_tip_force``, ``|M| <= max_tip_moment``); a bad one is rejected and counted like a
+command, the wrench in force kept. A new wrench moves the rig's true twist under the load
+through the hysteresis, as a move of the joints does.
 
 Parameters (ranges in the descriptors; ``ros2 param describe`` shows them):
-    tubes.outer.*, tubes.inner.*, translation_limits: the rig's tubes and end stops
-        (ctr_model.node.tube_parameters, the same parameters as the model node);
+    the tubes (ctr_model.node.tube_parameters, the same parameters as the model node): the
+        rig's true tubes and end stops;
     plant.*: ``ctr_rig_driver.sim.parameters.PLANT_PARAMETERS`` (rates, resolutions,
         hysteresis, friction noise, seed, shear_modulus_scale for a "true" rig that differs
-        from the model, model);
-    publish_rate, diagnostics_period: PARAMETERS below.
+        from the model, model, joints, gravity);
+    publish_rate, diagnostics_period, frame_id, max_tip_force, max_tip_moment: PARAMETERS.
 Changes are validated as a whole in the on-set callback (refused with ``name: reason``,
 node unchanged). Rates and resolutions apply at once; a change of the tubes, hysteresis,
-noise, seed or model rebuilds the plant where it stands (positions and targets kept,
-hysteresis relaxed, noise restarted from the seed).
+noise, seed, model, joints or gravity rebuilds the plant where it stands (positions,
+targets and the tip wrench kept, hysteresis relaxed, noise restarted from the seed).
 
 Timing: the plant is stepped by the real elapsed (monotonic) time between timer callbacks,
 so the simulated motion runs in real time whatever the timer's jitter; the hysteresis and
@@ -60,12 +75,14 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from ctr_model.mechanics import TubeError, TubeSet
 from ctr_model.node import tube_parameters
 from ctr_msgs_py import contract, convert, messages, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
@@ -73,6 +90,8 @@ from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
 from ctr_msgs_py.parameters import ConfigError, ParameterSpec, check_all
 from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 
+from .. import elastic
+from ..sim.actuators import BallScrew
 from ..sim.parameters import PLANT_PARAMETERS, PlantParameters
 from ..sim.plant import RigPlant
 
@@ -91,6 +110,13 @@ PARAMETERS: dict[str, ParameterSpec] = {
     'publish_rate': ParameterSpec(100.0, 'rate of the plant steps and of joint states and '
                                   'disk readings', 'Hz', (1.0, 1000.0)),
     'diagnostics_period': ParameterSpec(0.5, 'period of /diagnostics', 's', (0.02, 60.0)),
+    'frame_id': ParameterSpec(contract.DEFAULT_FRAME_ID, 'frame of a tip wrench on '
+                              f'{contract.TIP_WRENCH} (the base frame; an empty frame_id means '
+                              'this one, any other is rejected)'),
+    'max_tip_force': ParameterSpec(validate.DEFAULT_MAX_TIP_FORCE, f'largest tip force accepted '
+                                   f'on {contract.TIP_WRENCH} (|F|)', 'N', (0.0, 1.0e6)),
+    'max_tip_moment': ParameterSpec(validate.DEFAULT_MAX_TIP_MOMENT, f'largest tip moment '
+                                    f'accepted on {contract.TIP_WRENCH} (|M|)', 'N m', (0.0, 1.0e6)),
 }
 _PLANT_SPECS = {PLANT_PREFIX + name: spec for name, spec in PLANT_PARAMETERS.items()}
 
@@ -104,6 +130,26 @@ def _plant_parameters(values, translation_limits) -> PlantParameters:
     except ConfigError as exc:
         prefix = '' if exc.parameter == 'translation_limits' else PLANT_PREFIX
         raise ConfigError(prefix + exc.parameter, exc.reason) from None
+
+
+def _plant(params: PlantParameters, tubes, initial=None) -> RigPlant:
+    """The plant, or ConfigError naming the ``plant.*`` parameter these tubes cannot take."""
+    try:
+        return RigPlant(params, tubes=tubes, initial=initial)
+    except ConfigError as exc:
+        name = exc.parameter if exc.parameter.startswith('initial.') else PLANT_PREFIX + exc.parameter
+        raise ConfigError(name, exc.reason) from None
+    except TubeError as exc:
+        raise ConfigError(exc.parameter, exc.reason) from None
+
+
+def _translation_limits(tubes):
+    """The ball screw's end stops a PlantParameters carries: a TubeSet's (an N-tube file gives
+    each tube its own, taken from the tubes).
+    """
+    if isinstance(tubes, TubeSet):
+        return tubes.translation_limits
+    return tube_parameters.tube_specs()['translation_limits'].default
 
 
 def startup_check(values) -> None:
@@ -123,21 +169,29 @@ class RigDriver(Node):
         tubes = tube_parameters.declare_tube_parameters(self)
         plant_values = declare_parameters(self, _PLANT_SPECS)
         declare_parameters(self, PARAMETERS)
-        self._plant_params = _plant_parameters(plant_values, tubes.translation_limits)
-        self.plant = RigPlant(self._plant_params, tubes=tubes)
+        self._plant_params = _plant_parameters(plant_values, _translation_limits(tubes))
+        self.plant = _plant(self._plant_params, tubes)
+        self._set_joints(tubes)
 
         self.accepted = 0
         self.clamped = 0
         self.last_clamp = ''
         self.rejections = RejectionCounter()
         self._rejected_reported = 0
-        self._clamp_in_force = False
+        self.undriven = RejectionCounter()   # commands naming joints the rig does not drive
+        self._undriven_reported = 0
+        self._undriven_warned: set[str] = set()
+        self.wrenches = 0                    # tip wrenches taken
+        self.wrench_stamp = 0                # ns, the header stamp of the wrench in force
+        self._clamped_joints: set[str] = set()   # translations held at a stop by a clamped command
         self._was_at_stop = False
 
         qos = contract.COMMAND_QOS
         self.create_subscription(JointState, contract.JOINT_COMMANDS, self._on_joint_command, qos)
-        self.create_subscription(Float64, contract.ROTATION_COMMAND, self._on_rotation, qos)
-        self.create_subscription(Float64, contract.TRANSLATION_COMMAND, self._on_translation, qos)
+        for joint in self.plant.joint_names:
+            self.create_subscription(Float64, contract.joint_command_topic(joint),
+                                     lambda msg, joint=joint: self._on_float(joint, msg), qos)
+        self.create_subscription(WrenchStamped, contract.TIP_WRENCH, self._on_wrench, qos)
         self._joint_pub = self.create_publisher(JointState, contract.RIG_JOINT_STATES,
                                                 contract.STATE_QOS)
         self._disk_pub = self.create_publisher(Float64, contract.RIG_DISK_READING,
@@ -157,10 +211,20 @@ class RigDriver(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         p = self._plant_params
         self.get_logger().info(
-            f'simulated rig up: {self.get_parameter("publish_rate").value:g} Hz, hysteresis '
+            f'simulated rig up: {self.get_parameter("publish_rate").value:g} Hz, driving '
+            f'{", ".join(self.plant.driven)}, hysteresis '
             f'{math.degrees(p.hysteresis_width):g} deg ({p.hysteresis_elements} elements), '
             f'friction noise {math.degrees(p.friction_noise):g} deg, seed {p.seed}, shear '
-            f'modulus scale {p.shear_modulus_scale:g}, stops {list(p.translation_limits)} m')
+            f'modulus scale {p.shear_modulus_scale:g}, stops '
+            f'{[list(lim) for lim in elastic.translation_limits(self.plant.tubes).values()]} m')
+
+    def _set_joints(self, tubes) -> None:
+        """The checks of the commands for ``tubes``' joints (every one, driven or not; a
+        finite translation is never refused for its limits: the screw stops there).
+        """
+        names = tuple(joint[:-len(elastic.ROTATION)] for joint in elastic.joint_names(tubes)
+                      if joint.endswith(elastic.ROTATION))
+        self._joints = validate.Joints.of_tubes(names, [_NO_LIMITS] * len(names))
 
     # ------------------------------------------------------------------ parameters
 
@@ -178,14 +242,16 @@ class RigDriver(Node):
             if not result.successful:
                 return result
         try:
-            self._plant_values(parameters)
+            params = self._plant_values(parameters)
+            if {p.name for p in parameters} & {PLANT_PREFIX + 'joints', PLANT_PREFIX + 'hysteresis_model'}:
+                _plant(params, tube_parameters.tube_set_from_node(self, parameters), self.plant.initial)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:
         names = {p.name for p in parameters}
-        if names & set(PARAMETERS):
+        if names & {'publish_rate', 'diagnostics_period'}:
             self._start_timers()
         tubes_changed = tube_parameters.touches_tubes(parameters)
         plant_names = {n[len(PLANT_PREFIX):] for n in names if n in _PLANT_SPECS}
@@ -202,22 +268,28 @@ class RigDriver(Node):
     def _retune(self, params: PlantParameters) -> None:
         plant = self.plant
         plant.parameters = params
-        plant.indexer.rate, plant.indexer.resolution = params.rotation_rate, params.indexer_resolution
-        plant.screw.rate, plant.screw.resolution = params.translation_rate, params.translation_resolution
+        for axis in plant.axes.values():
+            if isinstance(axis, BallScrew):
+                axis.rate, axis.resolution = params.translation_rate, params.translation_resolution
+            else:
+                axis.rate, axis.resolution = params.rotation_rate, params.indexer_resolution
         plant.disk.resolution = params.disk_resolution
         self.get_logger().info('plant rates and resolutions updated in place')
 
     def _rebuild(self, params: PlantParameters, tubes) -> None:
         old = self.plant
-        new = RigPlant(params, tubes=tubes)
-        new.reset(rotation=old.indexer.position, translation=old.screw.position)
+        new = _plant(params, tubes, old.initial)
+        new.apply_wrench(old.wrench)
+        new.reset(positions=old.positions())
         new.time = old.time
-        result = new.command(rotation=old.indexer.target, translation=old.screw.target)
-        if result.translation_clamped:
-            self._note_clamp(old.screw.target, result.translation_target)
+        result = new.command_joints({j: old.axes[j].target for j in new.driven})
+        for joint, requested, target in result.clamps:
+            self._note_clamp(joint, requested, target)
         self.plant = new
-        self.get_logger().info('plant rebuilt where it stands: hysteresis relaxed, friction '
-                               f'noise restarted from seed {params.seed}')
+        self._clamped_joints &= set(new.driven)
+        self._undriven_warned.clear()
+        self.get_logger().info(f'plant rebuilt where it stands, driving {", ".join(new.driven)}: '
+                               f'hysteresis relaxed, friction noise restarted from seed {params.seed}')
 
     def _start_timers(self) -> None:
         for timer in (self._step_timer, self._diag_timer):
@@ -231,48 +303,84 @@ class RigDriver(Node):
     # ------------------------------------------------------------------ commands
 
     def _on_joint_command(self, msg: JointState) -> None:
-        self._command(contract.JOINT_COMMANDS, lambda: validate.from_joint_state(msg, _NO_LIMITS))
+        self._command(contract.JOINT_COMMANDS, lambda: validate.joint_values(msg, self._joints))
 
-    def _on_rotation(self, msg: Float64) -> None:
-        self._command(contract.ROTATION_COMMAND, lambda: validate.from_rotation(msg))
+    def _on_float(self, joint: str, msg: Float64) -> None:
+        self._command(contract.joint_command_topic(joint),
+                      lambda: validate.joint_value(joint, msg, self._joints))
 
-    def _on_translation(self, msg: Float64) -> None:
-        self._command(contract.TRANSLATION_COMMAND,
-                      lambda: validate.from_translation(msg, _NO_LIMITS))
+    def _reject(self, topic: str, exc: CommandRejected, what: str = 'target') -> None:
+        self.rejections.record(exc)
+        self.get_logger().warning(
+            f'rejected command on {topic} (#{self.rejections.total}, keeping the last valid '
+            f'{what}): {exc}', throttle_duration_sec=1.0)
 
     def _command(self, topic: str, parse) -> None:
         try:
-            command = parse()
+            values = parse()
+            result = self.plant.command_joints(values)
         except CommandRejected as exc:
-            self.rejections.record(exc)
-            self.get_logger().warning(
-                f'rejected command on {topic} (#{self.rejections.total}, keeping the last valid '
-                f'target): {exc}', throttle_duration_sec=1.0)
+            self._reject(topic, exc)
             return
-        result = self.plant.command(rotation=command.rotation, translation=command.translation)
+        except TubeError as exc:   # targets that break the constraints between tube ends
+            self._reject(topic, CommandRejected(exc.parameter, exc.reason, 'constraint'))
+            return
+        if result.undriven:
+            self._note_undriven(topic, result.undriven)
+        if len(result.undriven) == len(values):
+            return
         self.accepted += 1
-        if command.translation is not None:
-            self._clamp_in_force = result.translation_clamped
-            if result.translation_clamped:
-                self._note_clamp(command.translation, result.translation_target)
+        self._clamped_joints -= set(values)
+        for joint, requested, target in result.clamps:
+            self._note_clamp(joint, requested, target)
 
-    def _note_clamp(self, requested: float, target: float) -> None:
-        low, high = self.plant.parameters.translation_limits
-        which = 'upper' if target >= high else 'lower'
+    @property
+    def _clamp_in_force(self) -> bool:
+        return bool(self._clamped_joints)
+
+    def _note_undriven(self, topic: str, joints) -> None:
+        for joint in joints:
+            exc = CommandRejected(joint, f'the rig does not drive this joint (it drives '
+                                  f'{", ".join(self.plant.driven)}): not applied', 'undriven')
+            self.undriven.record(exc)
+            if joint not in self._undriven_warned:   # once per joint name
+                self._undriven_warned.add(joint)
+                self.get_logger().warning(f'command on {topic}: {exc} (warned once per joint; '
+                                          'counted in /diagnostics)')
+
+    def _note_clamp(self, joint: str, requested: float, target: float) -> None:
+        limits = elastic.translation_limits(self.plant.tubes)[joint]
+        which = 'upper' if target >= limits[1] else 'lower'
         self.clamped += 1
-        self._clamp_in_force = True
-        self.last_clamp = (f'{contract.INNER_TRANSLATION}: {requested} m is past the {which} '
-                           f'end stop {target} m; driving to the stop, not beyond')
+        self._clamped_joints.add(joint)
+        self.last_clamp = (f'{joint}: {requested} m is past the {which} end stop {target} m; '
+                           'driving to the stop, not beyond')
         # Throttled per stop (rclpy throttles per call site): each stop warns at most 1/s.
         if which == 'upper':
             self.get_logger().warning(self.last_clamp, throttle_duration_sec=1.0)
         else:
             self.get_logger().warning(self.last_clamp, throttle_duration_sec=1.0)
 
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            wrench = validate.tip_wrench_from_msg(
+                msg, expected_frame=self.get_parameter('frame_id').value,
+                max_force=self.get_parameter('max_tip_force').value,
+                max_moment=self.get_parameter('max_tip_moment').value)
+        except CommandRejected as exc:
+            self._reject(contract.TIP_WRENCH, exc, 'tip wrench')
+            return
+        self.plant.apply_wrench(wrench.values)
+        self.wrenches += 1
+        self.wrench_stamp = messages.stamp_ns(msg.header.stamp)
+        self._publish_diagnostics()   # the tip wrench taken, at once: a runner waits for it
+
     def _on_reset(self, request, response):
         plant = self.plant
+        kept = {j: plant.axes[j].position for j in plant.driven if j.endswith(elastic.TRANSLATION)}
+        plant.reset(rotation=0.0, positions={**{j: 0.0 for j in plant.driven
+                                                if j.endswith(elastic.ROTATION)}, **kept})
         translation = plant.screw.position
-        plant.reset(rotation=0.0, translation=translation)
         response.success = True
         response.message = (f'plant reset: rotation 0 rad, translation {translation} m kept, '
                             f'hysteresis relaxed, friction noise restarted from seed '
@@ -288,9 +396,7 @@ class RigDriver(Node):
         reading = self.plant.step(max(dt, 0.0))
         sec, nanosec = self.get_clock().now().seconds_nanoseconds()
         self._joint_pub.publish(convert.encode_joint_state(
-            sec, nanosec, contract.JOINT_NAMES,
-            (reading.rotation_reading, reading.translation_reading),
-            (reading.rotation_velocity, reading.translation_velocity)))
+            sec, nanosec, reading.joints, reading.joint_readings, reading.joint_velocities))
         self._disk_pub.publish(convert.encode_float64(reading.disk_reading))
         self._stamped_pub.publish(convert.encode_joint_state(
             sec, nanosec, (contract.DISK_READING_JOINT,), (reading.disk_reading,)))
@@ -303,29 +409,44 @@ class RigDriver(Node):
 
     def status(self) -> tuple:
         """(name, level, message, hardware_id, values) of the rig's DiagnosticStatus."""
-        r = self.plant.reading()
-        p = self.plant.parameters
+        plant = self.plant
+        r = plant.reading()
+        p = plant.parameters
         parts = ['moving' if r.moving else 'settled']
         if r.at_upper_stop or r.at_lower_stop:
             parts.append(f'at the {"upper" if r.at_upper_stop else "lower"} end stop')
         new_rejections = self.rejections.total - self._rejected_reported
         self._rejected_reported = self.rejections.total
+        new_undriven = self.undriven.total - self._undriven_reported
+        self._undriven_reported = self.undriven.total
         if self._clamp_in_force:
             parts.append('translation clamped at an end stop')
         if new_rejections:
             parts.append(f'{new_rejections} command(s) rejected: {self.rejections.last}')
-        level = 'WARN' if (self._clamp_in_force or new_rejections) else 'OK'
+        if new_undriven:
+            parts.append(f'{new_undriven} command(s) for joints it does not drive: {self.undriven.last}')
+        if not plant.load.zero:
+            parts.append('under a tip load')
+        level = 'WARN' if (self._clamp_in_force or new_rejections or new_undriven) else 'OK'
         values = {
             'state': 'moving' if r.moving else 'settled',
             'rotation': r.rotation_reading, 'translation': r.translation_reading,
             'rotation_target': r.rotation_target, 'translation_target': r.translation_target,
             'disk_reading': r.disk_reading,
             'at_lower_stop': r.at_lower_stop, 'at_upper_stop': r.at_upper_stop,
+            'joints_driven': list(plant.driven),
+            'joint_targets': {j: plant.axes[j].target for j in plant.driven},
+            'joints_held': {j: plant.axes[j].position for j in plant.joint_names if j not in plant.driven},
             'commands_accepted': self.accepted,
             'commands_rejected': self.rejections.total,
             'commands_clamped': self.clamped,
+            'commands_undriven': self.undriven.total,
             'last_rejection': self.rejections.last, 'last_clamp': self.last_clamp,
+            'last_undriven': self.undriven.last,
             'rejected_by_subject': dict(self.rejections.by_subject),
+            'undriven_by_joint': dict(self.undriven.by_subject),
+            'tip_wrench': list(plant.wrench), 'tip_wrench_stamp': self.wrench_stamp,
+            'tip_wrenches_accepted': self.wrenches,
             'sim.true_twist': r.true_twist, 'sim.time': r.time,
             'sim.model': p.model,
         }
