@@ -82,8 +82,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from ctr_model.mechanics import TubeError, TubeSet
+from ctr_model.mechanics import DEFAULT_TRANSLATION_LIMITS, TubeError, TubeSet
 from ctr_model.node import tube_parameters
+from ctr_model.node.joints import INITIAL_PREFIX, JointLayout, initial_conflict, initial_specs
 from ctr_msgs_py import contract, convert, messages, validate
 from ctr_msgs_py.node import (accept_integers_for_doubles, declare_parameters,
                               proposed_values, refuse_bad_changes, run_node)
@@ -93,7 +94,7 @@ from ctr_msgs_py.validate import CommandRejected, RejectionCounter
 from .. import elastic
 from ..sim.actuators import BallScrew
 from ..sim.parameters import PLANT_PARAMETERS, PlantParameters
-from ..sim.plant import RigPlant
+from ..sim.plant import RigPlant, driven_joints
 
 NODE_NAME = contract.RIG_NODE
 STATUS_NAME = f'{NODE_NAME}: rig'
@@ -113,27 +114,35 @@ PARAMETERS: dict[str, ParameterSpec] = {
     'frame_id': ParameterSpec(contract.DEFAULT_FRAME_ID, 'frame of a tip wrench on '
                               f'{contract.TIP_WRENCH} (the base frame; an empty frame_id means '
                               'this one, any other is rejected)'),
-    'max_tip_force': ParameterSpec(validate.DEFAULT_MAX_TIP_FORCE, f'largest tip force accepted '
-                                   f'on {contract.TIP_WRENCH} (|F|)', 'N', (0.0, 1.0e6)),
-    'max_tip_moment': ParameterSpec(validate.DEFAULT_MAX_TIP_MOMENT, f'largest tip moment '
-                                    f'accepted on {contract.TIP_WRENCH} (|M|)', 'N m', (0.0, 1.0e6)),
+    'max_tip_force': ParameterSpec(validate.DEFAULT_MAX_TIP_FORCE, f'largest tip force magnitude '
+                                   f'accepted on {contract.TIP_WRENCH}', 'N', (0.0, 1000.0)),
+    'max_tip_moment': ParameterSpec(validate.DEFAULT_MAX_TIP_MOMENT, f'largest tip moment magnitude '
+                                    f'accepted on {contract.TIP_WRENCH}', 'N m', (0.0, 100.0)),
+    'gravity': ParameterSpec(
+        [0.0, 0.0, 0.0], "gravity on the weight of the rig's tubes that have a density "
+        '(tubes.<name>.density of an N-tube file), base-frame components; named as the model '
+        "node's, so one file's /** section gives both (a tip load comes on "
+        f'{contract.TIP_WRENCH})', 'm/s^2', (-1000.0, 1000.0), note='three values'),
 }
 _PLANT_SPECS = {PLANT_PREFIX + name: spec for name, spec in PLANT_PARAMETERS.items()}
 
 
-def _plant_parameters(values, translation_limits) -> PlantParameters:
-    """PlantParameters from ``plant.*`` values; ConfigError ``plant.name: reason``."""
+def _plant_parameters(values, translation_limits, gravity) -> PlantParameters:
+    """PlantParameters from ``plant.*`` values, the end stops (m) and ``gravity`` (m/s^2);
+    ConfigError ``plant.name: reason``.
+    """
     plain = {name[len(PLANT_PREFIX):]: value for name, value in values.items()
              if name.startswith(PLANT_PREFIX)}
     try:
-        return PlantParameters(translation_limits=tuple(translation_limits), **plain)
+        return PlantParameters(translation_limits=tuple(translation_limits), gravity=tuple(gravity),
+                               **plain)
     except ConfigError as exc:
-        prefix = '' if exc.parameter == 'translation_limits' else PLANT_PREFIX
+        prefix = '' if exc.parameter in ('translation_limits', 'gravity') else PLANT_PREFIX
         raise ConfigError(prefix + exc.parameter, exc.reason) from None
 
 
 def _plant(params: PlantParameters, tubes, initial=None) -> RigPlant:
-    """The plant, or ConfigError naming the ``plant.*`` parameter these tubes cannot take."""
+    """The plant, or ConfigError naming the parameter these tubes cannot take."""
     try:
         return RigPlant(params, tubes=tubes, initial=initial)
     except ConfigError as exc:
@@ -143,22 +152,33 @@ def _plant(params: PlantParameters, tubes, initial=None) -> RigPlant:
         raise ConfigError(exc.parameter, exc.reason) from None
 
 
-def _translation_limits(tubes):
-    """The ball screw's end stops a PlantParameters carries: a TubeSet's (an N-tube file gives
-    each tube its own, taken from the tubes).
+def _limits_spec(tubes) -> dict:
+    """``translation_limits``'s spec where the tubes have it (a two-tube file: the ball
+    screw's end stops); an N-tube file gives each tube its own in the tube parameters.
     """
-    if isinstance(tubes, TubeSet):
-        return tubes.translation_limits
-    return tube_parameters.tube_specs()['translation_limits'].default
+    return {'translation_limits': tube_parameters.tube_specs()['translation_limits']} \
+        if isinstance(tubes, TubeSet) else {}
+
+
+def _initial(layout: JointLayout, values) -> dict[str, float]:
+    """{joint: start} from the ``initial.<joint>`` values."""
+    return {joint: values[INITIAL_PREFIX + joint] for joint in layout.names}
 
 
 def startup_check(values) -> None:
     """The start-up values of the driver's parameters (files and -p), before rcl reads them."""
-    tube_parameters.check_tube_values(values)
-    check_all(PARAMETERS, values)
+    tubes = tube_parameters.check_any_tube_values(values)
+    layout = JointLayout.of(tubes)
+    conflict = initial_conflict(layout, values)
+    if conflict is not None:
+        raise ConfigError(conflict.parameter, conflict.reason)
+    check_all(initial_specs(layout), values)
+    checked = check_all(PARAMETERS, values)
     plant = check_all(_PLANT_SPECS, values)
-    _plant_parameters(plant, values.get('translation_limits',
-                                        tube_parameters.tube_specs()['translation_limits'].default))
+    params = _plant_parameters(plant, tubes.translation_limits if isinstance(tubes, TubeSet) else
+                               DEFAULT_TRANSLATION_LIMITS,
+                               checked.get('gravity', PARAMETERS['gravity'].default))
+    driven_joints(tubes, params.joints)
 
 
 class RigDriver(Node):
@@ -166,11 +186,15 @@ class RigDriver(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        tubes = tube_parameters.declare_tube_parameters(self)
+        self._tube_parameters, tubes = tube_parameters.NodeTubes.declare(self)
+        layout = JointLayout.of(tubes)
+        initial = _initial(layout, declare_parameters(self, initial_specs(layout)))
         plant_values = declare_parameters(self, _PLANT_SPECS)
-        declare_parameters(self, PARAMETERS)
-        self._plant_params = _plant_parameters(plant_values, _translation_limits(tubes))
-        self.plant = _plant(self._plant_params, tubes)
+        values = declare_parameters(self, PARAMETERS)
+        self._plant_params = _plant_parameters(
+            plant_values, tubes.translation_limits if isinstance(tubes, TubeSet)
+            else DEFAULT_TRANSLATION_LIMITS, values['gravity'])
+        self.plant = _plant(self._plant_params, tubes, initial)
         self._set_joints(tubes)
 
         self.accepted = 0
@@ -230,12 +254,14 @@ class RigDriver(Node):
 
     def _plant_values(self, changes=()) -> PlantParameters:
         """PlantParameters from the node's parameters with ``changes``; ConfigError."""
-        limits = tube_parameters.tube_specs()['translation_limits']
-        values = proposed_values(self, {**_PLANT_SPECS, 'translation_limits': limits}, changes)
-        return _plant_parameters(values, list(values.pop('translation_limits')))
+        limits = _limits_spec(self.plant.tubes)
+        values = proposed_values(self, {**_PLANT_SPECS, **limits, 'gravity': PARAMETERS['gravity']},
+                                 changes)
+        stops = values.pop('translation_limits', DEFAULT_TRANSLATION_LIMITS)
+        return _plant_parameters(values, list(stops), list(values.pop('gravity')))
 
     def _check_parameters(self, parameters) -> SetParametersResult:
-        for check in (lambda: tube_parameters.check_tube_change(self, parameters),
+        for check in (lambda: self._tube_parameters.check_change(self, parameters),
                       lambda: refuse_bad_changes(_PLANT_SPECS, parameters),
                       lambda: refuse_bad_changes(PARAMETERS, parameters)):
             result = check()
@@ -244,8 +270,8 @@ class RigDriver(Node):
         try:
             params = self._plant_values(parameters)
             if {p.name for p in parameters} & {PLANT_PREFIX + 'joints', PLANT_PREFIX + 'hysteresis_model'}:
-                _plant(params, tube_parameters.tube_set_from_node(self, parameters), self.plant.initial)
-        except ConfigError as exc:
+                _plant(params, self._tube_parameters.tubes(self, parameters), self.plant.initial)
+        except (ConfigError, TubeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
@@ -253,12 +279,14 @@ class RigDriver(Node):
         names = {p.name for p in parameters}
         if names & {'publish_rate', 'diagnostics_period'}:
             self._start_timers()
-        tubes_changed = tube_parameters.touches_tubes(parameters)
+        tubes_changed = self._tube_parameters.touches(parameters)
         plant_names = {n[len(PLANT_PREFIX):] for n in names if n in _PLANT_SPECS}
+        if 'gravity' in names:
+            plant_names.add('gravity')
         if not tubes_changed and not plant_names:
             return
         params = self._plant_values()
-        tubes = tube_parameters.tube_set_from_node(self)
+        tubes = self._tube_parameters.tubes(self)
         if not tubes_changed and plant_names <= _LIVE:
             self._retune(params)
         else:

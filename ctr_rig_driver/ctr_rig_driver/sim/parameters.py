@@ -62,10 +62,6 @@ PLANT_PARAMETERS: dict[str, ParameterSpec] = {
         [], 'the joints the rig drives, by name (<tube>_rotation, <tube>_translation); a command '
         'for another joint is not applied (warned about once per joint, counted); empty: the '
         "innermost tube's rotation and translation (the paper's 2-DOF rig)", list_of=str),
-    'gravity': ParameterSpec(
-        [0.0, 0.0, 0.0], "gravity on the weight of the rig's tubes that have a density in the "
-        'parameter file (x, y, z in the base frame); [0, 0, 0]: none. A tip load comes on '
-        '/ctr/tip_wrench', 'm/s^2', (-100.0, 100.0)),
 }
 
 _DEFAULT = {name: spec.default for name, spec in PLANT_PARAMETERS.items()}
@@ -75,7 +71,9 @@ _DEFAULT = {name: spec.default for name, spec in PLANT_PARAMETERS.items()}
 class PlantParameters:
     """The simulated rig's parameters (see PLANT_PARAMETERS for each), checked on
     construction, plus ``translation_limits`` (lower, upper) m: the ball screw's end stops,
-    the tubes' translation limits. Errors are ValueError ``name: reason``.
+    the tubes' translation limits (a two-tube file's), and ``gravity`` (x, y, z) m/s^2 on the
+    weight of the tubes that have a density (the rig driver's ``gravity``, named as the
+    model node's). Errors are ValueError ``name: reason``.
     """
 
     rotation_rate: float = _DEFAULT['rotation_rate']
@@ -91,8 +89,8 @@ class PlantParameters:
     shear_modulus_scale: float = _DEFAULT['shear_modulus_scale']
     model: str = _DEFAULT['model']
     joints: tuple = ()
-    gravity: tuple = (0.0, 0.0, 0.0)
     translation_limits: tuple[float, float] = DEFAULT_TRANSLATION_LIMITS
+    gravity: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for name, spec in PLANT_PARAMETERS.items():
@@ -104,9 +102,10 @@ class PlantParameters:
         if twice:
             raise ConfigError('joints', f'{twice[0]!r} is named twice')
         object.__setattr__(self, 'joints', joints)
-        if len(self.gravity) != 3:
-            raise ConfigError('gravity', f'expected [x, y, z] in m/s^2, got {list(self.gravity)!r}')
-        object.__setattr__(self, 'gravity', tuple(float(g) + 0.0 for g in self.gravity))
+        gravity = ParameterSpec([0.0, 0.0, 0.0], '', 'm/s^2').check('gravity', list(self.gravity))
+        if len(gravity) != 3:
+            raise ConfigError('gravity', f'expected [x, y, z] in m/s^2, got {gravity!r}')
+        object.__setattr__(self, 'gravity', tuple(g + 0.0 for g in gravity))
         if 0.0 < self.friction_noise < MIN_FRICTION_NOISE:
             raise ConfigError('friction_noise', f'must be 0 or at least {MIN_FRICTION_NOISE} '
                               f'rad, got {self.friction_noise}')

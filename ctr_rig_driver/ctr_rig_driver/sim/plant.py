@@ -321,9 +321,11 @@ class RigPlant:
         """
         clamps, undriven = [], []
         requested = None
-        for joint, value in values.items():
+        for joint in values:
             if joint not in self.axes:
                 raise ValueError(f'{joint}: not a joint of these tubes')
+        self._check_targets(values)
+        for joint, value in values.items():
             if joint not in self.driven:
                 undriven.append(joint)
                 continue
@@ -340,6 +342,25 @@ class RigPlant:
         clamps.sort(key=lambda c: c[0] != self.translation_joint)
         return CommandResult(self.indexer.target, self.screw.target, requested, tuple(clamps),
                              tuple(undriven))
+
+    def _check_targets(self, values: Mapping[str, float]) -> None:
+        """N tubes: the translation targets ``values`` would leave (each clamped at its stops)
+        must keep the constraints between tube ends (the path there keeps them too: they are
+        linear in the translations); TubeError naming the joint otherwise.
+        """
+        if isinstance(self.tubes, TubeSet):
+            return
+        targets = []
+        for joint in self.joint_names:
+            axis = self.axes[joint]
+            if not isinstance(axis, BallScrew):
+                continue
+            target = axis.target
+            if joint in values and joint in self.driven:
+                value = finite(joint, values[joint])
+                target = min(max(value, axis.limits[0]), axis.limits[1])
+            targets.append(target)
+        self.tubes.check_translations(targets)
 
     def step(self, dt: float) -> PlantReading:
         """Advance ``dt`` s: actuators at their rates, then, if one moved or the load changed,
