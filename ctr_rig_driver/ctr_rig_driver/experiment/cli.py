@@ -120,6 +120,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help='give up waiting for a step to settle after this long, s (default 5)')
     g.add_argument('--settle-samples', type=int, default=2, metavar='N',
                    help='consecutive equal disk readings that make a reading steady (default 2)')
+    g.add_argument('--tip-mass', type=float, default=None, metavar='KG',
+                   help='a dead load: a mass hung on the tip, kg (with --gravity: its weight is '
+                        f'the wrench published on {contract.TIP_WRENCH} before the protocol)')
+    g.add_argument('--gravity', type=float, nargs=3, default=None, metavar=('GX', 'GY', 'GZ'),
+                   help='gravity in the base frame, m/s^2 (no default: it depends on how the rig '
+                        "is mounted); also the nodes' gravity on the tubes that have a density")
+    g.add_argument('--tip-wrench', type=float, nargs=6, default=None,
+                   metavar=('FX', 'FY', 'FZ', 'MX', 'MY', 'MZ'),
+                   help='a dead load given as its wrench: the force at the tip (N) and the moment '
+                        'about it (N m), base frame')
     g.add_argument('--command-topic', choices=('rotation', 'joint_commands'), default='rotation',
                    help=f'publish inputs as Float64 on {contract.ROTATION_COMMAND} (default) '
                         f'or as JointState on {contract.JOINT_COMMANDS}')

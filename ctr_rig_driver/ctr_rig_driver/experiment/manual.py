@@ -132,8 +132,8 @@ class ManualRun(ExperimentRun):
     """
 
     def __init__(self, ns: argparse.Namespace, protocol, config, out, overrides, record, stop,
-                 model_config=None, *, stdin_fd: int | None = None):
-        super().__init__(ns, protocol, config, out, {}, record, stop, model_config)
+                 model_config=None, *, stdin_fd: int | None = None, load=None):
+        super().__init__(ns, protocol, config, out, {}, record, stop, model_config, load)
         record.plant_overrides = {}
         self.session = ManualSession(self.steps)
         fd = sys.stdin.fileno() if stdin_fd is None else stdin_fd
@@ -146,16 +146,21 @@ class ManualRun(ExperimentRun):
     def bring_up(self) -> list[str]:
         ns = self.ns
         self.procs = bring_up(self.out, self.config, True, ns.publish_rate, {},
-                              self.model_config, rig_driver=False)
+                              self.model_config, rig_driver=False,
+                              gravity=self.load.gravity if self.load else None)
         self.link = RigLink(self.command_topic)
+        if self.loaded:
+            self.link.enable_load()
         self.rig = ManualRig(self.link.node)
         self._wait_connected(ns.startup_timeout)
+        warnings = self.apply_load('start of the run')
         self.reach_translation()
         self.record.startup_s = time.monotonic() - self.started
-        return []
+        return warnings
 
     def _own_publishers(self) -> list:
-        return [self.link.pub_rotation, self.link.pub_translation, *self.rig.publishers]
+        wrench = [self.link.pub_wrench] if self.loaded else []
+        return [self.link.pub_rotation, self.link.pub_translation, *wrench, *self.rig.publishers]
 
     def _wait_connected(self, timeout: float) -> None:
         """Until the model node takes the commands and the recorder every topic there is, and
@@ -163,6 +168,8 @@ class ManualRun(ExperimentRun):
         """
         link = self.link
         commands = [link.command_topic, contract.TRANSLATION_COMMAND]
+        if self.loaded:
+            commands.append(contract.TIP_WRENCH)
         ours = [*commands, contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
                 contract.RIG_DISK_READING_STAMPED]
         missing: list[str] = []

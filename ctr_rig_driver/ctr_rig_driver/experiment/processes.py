@@ -97,28 +97,32 @@ def ros_value(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)  # always with a '.' or an exponent: a ROS double
     if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, str) for v in value):
+            return '[' + ', '.join(value) + ']'
         return '[' + ', '.join(ros_value(float(v)) for v in value) + ']'
     return str(value)
 
 
 def bring_up(out: Path, config: Path, bringup: bool, publish_rate: float,
              overrides: dict, model_config: Path | None = None, *,
-             rig_driver: bool = True) -> list[Process]:
+             rig_driver: bool = True, gravity: tuple | None = None) -> list[Process]:
     """Start the nodes (model node and rig driver unless ``bringup`` is False; no rig
     driver with ``rig_driver=False``: the hand-operated rig) and the recorder writing
     ``out/bag``; their output goes to ``out/logs/``. The rig driver reads ``config``, the
-    model node ``model_config`` (default ``config``).
+    model node ``model_config`` (default ``config``); ``gravity`` (m/s^2), if given, is
+    both nodes' ``gravity`` (on the weight of the tubes that have a density).
     """
     logs = out / 'logs'
     logs.mkdir()
     procs = []
+    weight = [] if gravity is None else ['-p', f'gravity:={ros_value(list(gravity))}']
     if bringup:
         procs.append(Process('model node', ['ctr_model.node.model_node', '--ros-args',
-                                            '--params-file', str(model_config or config)],
+                                            '--params-file', str(model_config or config), *weight],
                              logs / 'model_node.log'))
     if bringup and rig_driver:
         rig_args = ['ctr_rig_driver.nodes.rig_driver', '--ros-args', '--params-file', str(config),
-                    '-p', f'publish_rate:={ros_value(float(publish_rate))}']
+                    '-p', f'publish_rate:={ros_value(float(publish_rate))}', *weight]
         for name, value in overrides.items():
             rig_args += ['-p', f'plant.{name}:={ros_value(value)}']
         procs.append(Process('rig driver', rig_args, logs / 'rig_driver.log'))

@@ -29,6 +29,9 @@ class RunRecord:
     processes: dict = field(default_factory=dict)
     recording: dict | None = None
     """The bag's ``{topic: {received, lost}}`` (bag.read.recording), as summary.json's."""
+    load: dict | None = None
+    """A loaded run's load (experiment.load.TipLoad.as_record) and each time its wrench was
+    sent (``sent``: why, stamp_ns, taken_by); None: no load."""
 
     def write(self, folder: Path) -> Path:
         """Write ``folder/experiment.json``; returns its path."""

@@ -13,6 +13,8 @@ import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -73,13 +75,58 @@ class RigLink:
         self.command_stamp = 0           # ns, when the last command was sent
         self.seq = 0
         self.joints: list[tuple[int, float, float, float, float]] = []  # seq, rot, vrot, tr, vtr
+        self.joint_names: tuple[str, ...] = ()   # the joints the rig's latest joint state names
         self.disk: list[tuple[int, float]] = []
         self.translation = 0.0
+        self.pub_wrench = None
+        self.model_wrench: tuple[int, tuple] | None = None   # the model's latest echo: stamp ns, wrench
+        self.rig_wrench_stamp: int | None = None             # the rig's wrench in force: its stamp ns
+
+    def enable_load(self) -> None:
+        """A publisher on TIP_WRENCH and what tells that the model (its echo on
+        MODEL_TIP_WRENCH) and the simulated rig (its /diagnostics) have taken a wrench.
+        Only for a loaded run: an unloaded run's bag has no /ctr/tip_wrench.
+        """
+        if self.pub_wrench is not None:
+            return
+        self.pub_wrench = self.node.create_publisher(WrenchStamped, contract.TIP_WRENCH,
+                                                     contract.COMMAND_QOS)
+        self.node.create_subscription(WrenchStamped, contract.MODEL_TIP_WRENCH, self._on_model_wrench,
+                                      contract.PREDICTION_QOS)
+        self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diagnostics,
+                                      contract.DIAGNOSTICS_QOS)
+
+    def _on_model_wrench(self, msg) -> None:
+        w = msg.wrench
+        self.model_wrench = (messages.stamp_ns(msg.header.stamp),
+                             (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name.startswith(contract.RIG_NODE + ':'):
+                for kv in status.values:
+                    if kv.key == 'tip_wrench_stamp':
+                        try:
+                            self.rig_wrench_stamp = int(kv.value)
+                        except ValueError:
+                            pass
+
+    def publish_wrench(self, wrench) -> int:
+        """Publish the tip wrench (N, N m) in the base frame, stamped now; returns the stamp, ns."""
+        now = self.node.get_clock().now()
+        msg = WrenchStamped()
+        msg.header.stamp = now.to_msg()
+        msg.header.frame_id = contract.DEFAULT_FRAME_ID
+        f, m = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in wrench)
+        self.pub_wrench.publish(msg)
+        return now.nanoseconds
 
     # -- callbacks: keep only what settle detection needs
     def _on_joints(self, msg) -> None:
         self.seq += 1
         names = list(msg.name)
+        self.joint_names = tuple(names)
 
         def get(seq, name):
             if name in names:

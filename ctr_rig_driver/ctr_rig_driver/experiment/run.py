@@ -41,6 +41,7 @@ from ..bag import read as bag_read
 from .errors import Interrupted, SystemFault
 from .faults import Fault, FaultPolicy
 from .input_path import InputPath
+from .load import TipLoad, check_driven
 from .processes import Process, bring_up, take_down
 from .progress import Progress
 from .protocol import Protocol
@@ -73,8 +74,9 @@ class ExperimentRun:
 
     def __init__(self, ns: argparse.Namespace, protocol: Protocol, config: Path, out: Path,
                  overrides: dict, record: RunRecord, stop: Callable[[], bool],
-                 model_config: Path | None = None):
+                 model_config: Path | None = None, load: TipLoad | None = None):
         self.ns = ns
+        self.load = load
         self.protocol = protocol
         self.steps = protocol.steps()
         self.config = config
@@ -121,28 +123,40 @@ class ExperimentRun:
         """
         ns = self.ns
         self.procs = bring_up(self.out, self.config, ns.bringup, ns.publish_rate, self.overrides,
-                              self.model_config)
+                              self.model_config, gravity=self.load.gravity if self.load else None)
         self.link = RigLink(self.command_topic)
+        if self.loaded:
+            self.link.enable_load()
         self.resets = HistoryResets(self.link, self.path, self.protocol, ns, self.record, self.wait,
                                     self._answered, self._warn_once)
         warnings = self._wait_ready(ns.bringup, ns.startup_timeout)
+        if not ns.bringup:   # the joints the rig drives: the ones its joint states name
+            check_driven(self.link.joint_names, f'its joint states on {contract.RIG_JOINT_STATES}')
         self._matched = self.link.matched()
+        warnings += self.apply_load('start of the run')
         self.reach_translation()
         self.resets.reset_together('start of the run', 0)
         self.record.startup_s = time.monotonic() - self.started
         return warnings
 
+    @property
+    def loaded(self) -> bool:
+        """Whether the run sends a tip wrench (a load with gravity alone sends none)."""
+        return self.load is not None and self.load.has_wrench
+
     def _wait_ready(self, bringup: bool, timeout: float) -> list[str]:
         link = self.link
         command_topics = [link.command_topic, contract.TRANSLATION_COMMAND]
+        if self.loaded:
+            command_topics.append(contract.TIP_WRENCH)
 
         def nodes_ready() -> bool:
             for topic in command_topics:
                 subs = link.subscribers(topic)
                 if bringup and not {contract.MODEL_NODE, contract.RIG_NODE} <= subs:
                     return False
-                if not subs - {contract.RECORDER_NODE}:
-                    return False
+                if topic != contract.TIP_WRENCH and not subs - {contract.RECORDER_NODE}:
+                    return False   # a real rig need not take the wrench: it carries the load
             return link.heard_from_rig(0)
 
         if not self.wait(nodes_ready, timeout):
@@ -183,6 +197,52 @@ class ExperimentRun:
             if needed:
                 raise SystemFault(unmatched_line(needed, timeout))
             warnings.append(unmatched_line(unmatched, timeout) + '; recording the rest')
+        return warnings
+
+    def apply_load(self, why: str) -> list[str]:
+        """A loaded run: publish its tip wrench on TIP_WRENCH and wait until the model node (its
+        echo on MODEL_TIP_WRENCH, stamped as the wrench) and the simulated rig (its
+        /diagnostics) have taken it, before any command; recorded in experiment.json.
+        Returns warnings; SystemFault when a node that should take it does not.
+        """
+        if not self.loaded:
+            return []
+        link, ns = self.link, self.ns
+        timeout = max(ns.settle_timeout, 10.0)
+        warnings = []
+        model = ns.bringup or bool(link.publishers(contract.MODEL_DISTAL_TWIST))
+        if model and not link.publishers(contract.MODEL_TIP_WRENCH):
+            raise SystemFault(f'the model node publishes no {contract.MODEL_TIP_WRENCH}: it does not '
+                              f'take {contract.TIP_WRENCH} and would predict without the tip load')
+        rig = contract.RIG_NODE in link.subscribers(contract.TIP_WRENCH)
+        if not rig and getattr(ns, 'manual', False):
+            warnings.append(f'hang the load on the tip before the first step ({self.load.describe()}): '
+                            'the model node predicts under it')
+        elif not rig:
+            warnings.append(f'the rig does not take {contract.TIP_WRENCH}: a real rig carries the '
+                            'load hung on its tip, the model node predicts under the wrench sent')
+        # DDS must have matched the publisher with every subscription the graph shows
+        # (volatile: what goes out before is not delivered)
+        self.wait(lambda: link.pub_wrench.get_subscription_count()
+                  >= len(link.node.get_subscriptions_info_by_topic(contract.TIP_WRENCH)), timeout)
+        stamp = link.publish_wrench(self.load.wrench)
+
+        def waiting() -> list[str]:
+            who = []
+            if model and not (link.model_wrench and link.model_wrench[0] == stamp
+                              and link.model_wrench[1] == tuple(self.load.wrench)):
+                who.append('the model node')
+            if rig and link.rig_wrench_stamp != stamp:
+                who.append('the rig driver')
+            return who
+
+        if not self.wait(lambda: not waiting(), timeout):
+            raise SystemFault(f'{" and ".join(waiting())} did not take the tip wrench on '
+                              f'{contract.TIP_WRENCH} within {timeout:g} s (rejected? see the logs '
+                              f'in {self.out / "logs"})')
+        self.record.load.setdefault('sent', []).append(
+            {'why': why, 'stamp_ns': stamp, 'taken_by': [w for w, ok in (('model node', model),
+                                                                         ('rig driver', rig)) if ok]})
         return warnings
 
     def reach_translation(self) -> None:
@@ -336,6 +396,8 @@ class ExperimentRun:
         if not self.wait(back, self.policy.fault_timeout):
             entry['action'] = 'stopped'
             raise SystemFault(self.policy.gave_up(fault, len(self.steps)))
+        for warning in self.apply_load(f'resumed at step {fault.step + 1}'):
+            self._warn_once('load', warning)
         self.reach_translation()
         if restarted is None and not self.resets.rig_where_left():
             restarted = 'rig driver'   # a silent rig that came back elsewhere: restarted

@@ -15,6 +15,7 @@ from ctr_model.params import default_params_file
 from ..analysis import report
 from . import manual
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, Interrupted, SystemFault, UsageError
+from .load import TipLoad, check_driven, load_from_options, simulated_rig_joints
 from ..sim.parameters import plant_overrides
 from .protocol import Protocol
 from .record import RunRecord
@@ -49,8 +50,10 @@ def new_output(requested: str | None) -> Path:
     raise UsageError(f'cannot find a free output folder next to {base}')
 
 
-def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path, Path | None]:
-    """The protocol, the plant overrides, the configuration and the model's, or UsageError."""
+def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path, Path | None, TipLoad | None]:
+    """The protocol, the plant overrides, the configuration and the model's, the load, or
+    UsageError; a simulated rig that would not drive the protocol's joints is refused here.
+    """
     if ns.protocol == 'minor-loops' and ns.range is not None:
         raise UsageError('--range: the minor-loops protocol has its own turning points')
     if ns.protocol != 'random' and (ns.protocol_seed is not None or ns.reversals is not None):
@@ -84,12 +87,16 @@ def _checked(ns: argparse.Namespace) -> tuple[Protocol, dict, Path, Path | None]
     model_config = Path(ns.model_config) if ns.model_config else None
     if model_config is not None and not model_config.is_file():
         raise UsageError(f'--model-config: no such file {model_config}')
-    return protocol, overrides, config, model_config
+    load = load_from_options(ns, config, model_config)
+    if ns.bringup and not ns.manual:
+        check_driven(simulated_rig_joints(config, overrides), 'plant.joints')
+    return protocol, overrides, config, model_config, load
 
 
-def _experiment(ns: argparse.Namespace, *args) -> ExperimentRun:
+def _experiment(ns: argparse.Namespace, *args, load: TipLoad | None = None) -> ExperimentRun:
     """The run: the simulated or running rig, or (``--manual``) a person at the rig."""
-    return manual.ManualRun(ns, *args) if ns.manual else ExperimentRun(ns, *args)
+    kind = manual.ManualRun if ns.manual else ExperimentRun
+    return kind(ns, *args, load=load)
 
 
 def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) -> int:
@@ -97,18 +104,22 @@ def run(ns: argparse.Namespace, stop=lambda: False, result: dict | None = None) 
     ``output`` (the run folder), ``record`` (RunRecord) and ``summary`` (the analysis).
     """
     result = result if result is not None else {}
-    protocol, overrides, config, model_config = _checked(ns)
+    protocol, overrides, config, model_config, load = _checked(ns)
     out = new_output(ns.output)
     result['output'] = out
     record = RunRecord(command=sys.argv[:], protocol=asdict(protocol),
                        options={k: v for k, v in vars(ns).items() if k != 'plant_param'},
                        plant_overrides=overrides,
-                       started_at=datetime.now().isoformat(timespec='seconds'))
+                       started_at=datetime.now().isoformat(timespec='seconds'),
+                       load=None if load is None else load.as_record())
     result['record'] = record
     print(f'experiment: output in {out}', flush=True)
     print(f'experiment: protocol {protocol.describe()}'
           + (f'; model configuration {model_config}' if model_config else ''), flush=True)
-    experiment = _experiment(ns, protocol, config, out, overrides, record, stop, model_config)
+    if load is not None:
+        print(f'experiment: under load: {load.describe()}', flush=True)
+    experiment = _experiment(ns, protocol, config, out, overrides, record, stop, model_config,
+                             load=load)
     status = 0
     try:
         for warning in experiment.bring_up():
