@@ -116,25 +116,30 @@ def solve_at(tubes, values: Mapping[str, float], load: Load | None = None, *, sa
                  **load.solve_arguments())
 
 
-def twist_path(tubes, inputs: Iterable[float], translation: float = 0.0, load: Load | None = None,
+def twist_path(tubes, inputs: Iterable[float], translation: float = 0.0, load=None,
                *, held: Mapping[str, float] | None = None, model: str = 'torsion',
                start=None) -> np.ndarray:
     """The distal twist (rad) along ``inputs`` (the innermost tube's rotation, rad, in the
     order given) at the innermost tube's ``translation`` (m), the other joints at ``held``
-    (default 0), under ``load``; each input reached from the previous one's solution (the
-    first from ``start``, default from rotation 0). A repeated input reuses its solution.
+    (default 0), under ``load`` (a Load, or one per input; None: no load); each input
+    reached from the previous one's solution (the first from ``start``, default from
+    rotation 0). An input repeated under the same load reuses its solution.
     """
+    inputs = [float(x) for x in inputs]
+    loads = load if isinstance(load, (list, tuple)) else [load or Load()] * len(inputs)
+    if len(loads) != len(inputs):
+        raise ValueError(f'load: {len(loads)} loads for {len(inputs)} inputs')
     rotation_joint, translation_joint = innermost_joints(tubes)
     values = dict(held or {})
     values[translation_joint] = float(translation)
     out = []
     previous = start
     last = None
-    for x in inputs:
-        x = float(x)
-        if previous is None or x != last:
+    for x, here in zip(inputs, loads):
+        here = here or Load()
+        if previous is None or (x, here) != last:
             values[rotation_joint] = x
-            previous = solve_at(tubes, values, load, model=model, previous=previous)
-            last = x
+            previous = solve_at(tubes, values, here, model=model, previous=previous)
+            last = (x, here)
         out.append(float(previous.distal_twist))
     return np.asarray(out, dtype=float)

@@ -32,12 +32,13 @@ from typing import Iterable
 import numpy as np
 from scipy.optimize import least_squares
 
-from ctr_model.mechanics import sweep
+from ctr_model.mechanics import TubeSet, sweep
 from ctr_model.reading import serial_inflation
 
+from ..elastic import twist_path, with_shear_modulus_scale
 from ..rig import DEGREE
 
-__all__ = ['CalibrationResult', 'model_twist', 'fit', 'calibrate_steps']
+__all__ = ['CalibrationResult', 'model_twist', 'unloaded', 'fit', 'calibrate_steps']
 
 
 @dataclass(frozen=True)
@@ -90,24 +91,39 @@ class CalibrationResult:
 
 
 def model_twist(tubes, inputs: Iterable[float], translation: float = 0.0,
-                scale: float = 1.0) -> np.ndarray:
-    """The core's distal twist (rad) for ``inputs`` (rad, in the order given), with both
-    tubes' shear modulus scaled by ``scale``.
+                scale: float = 1.0, load=None) -> np.ndarray:
+    """The core's distal twist (rad) for ``inputs`` (rad, in the order given), with every
+    tube's shear modulus scaled by ``scale``, under ``load`` (``elastic.Load``, one per
+    input, or None: no load). Two unloaded tubes: the exact sweep; otherwise the general
+    path followed input by input (``elastic.twist_path``).
     """
     inputs = np.asarray(list(inputs) if not isinstance(inputs, np.ndarray) else inputs, float)
-    return np.asarray(sweep(tubes.with_shear_modulus_scale(scale), inputs, translation).distal_twist)
+    scaled = with_shear_modulus_scale(tubes, scale)
+    if isinstance(tubes, TubeSet) and unloaded(load):
+        return np.asarray(sweep(scaled, inputs, translation).distal_twist)
+    return twist_path(scaled, inputs, translation, load)
+
+
+def unloaded(load) -> bool:
+    """Whether ``load`` (a Load, a list of them or None) is no load at all."""
+    if load is None:
+        return True
+    if isinstance(load, (list, tuple)):
+        return all(x is None or x.zero for x in load)
+    return load.zero
 
 
 def fit(tubes, inputs, directions, readings, translation: float = 0.0,
-        scale_bounds: tuple[float, float] = (0.2, 5.0)) -> CalibrationResult:
+        scale_bounds: tuple[float, float] = (0.2, 5.0), load=None) -> CalibrationResult:
     """Fit the shear-modulus scale and the hysteresis half-width to readings.
 
     Args:
-        tubes: The model's TubeSet (as configured; scale 1 is the model as it stands).
+        tubes: The model's tubes (as configured; scale 1 is the model as it stands).
         inputs: (n,) input rotations, rad, in protocol order.
         directions: (n,) +1 forward (increasing input), -1 reverse.
         readings: (n,) disk readings, rad; NaN entries are left out.
         translation: inner tube translation, m.
+        load: the run's load (``elastic.Load``, one per input, or None), as ``model_twist``.
     """
     x = np.asarray(inputs, float)
     d = np.asarray(directions, float)
@@ -120,15 +136,15 @@ def fit(tubes, inputs, directions, readings, translation: float = 0.0,
                          f'got {int(keep.sum())}')
 
     def residual(p):
-        twist = model_twist(tubes, x, translation, p[0])
+        twist = model_twist(tubes, x, translation, p[0], load)
         return (y - (twist - d * p[1]))[keep]
 
     def jacobian(p):
         # d r / d scale by central differences (the twist is smooth in the scale);
         # d r / d h = direction, exactly.
         step = 1e-4 * max(1.0, abs(p[0]))
-        up = model_twist(tubes, x, translation, p[0] + step)
-        down = model_twist(tubes, x, translation, p[0] - step)
+        up = model_twist(tubes, x, translation, p[0] + step, load)
+        down = model_twist(tubes, x, translation, p[0] - step, load)
         return np.column_stack([-(up - down)[keep] / (2.0 * step), d[keep]])
 
     before = residual(np.array([1.0, 0.0]))
@@ -172,10 +188,11 @@ def fit(tubes, inputs, directions, readings, translation: float = 0.0,
 
 def calibrate_steps(steps, tubes) -> CalibrationResult:
     """Fit the shear-modulus scale and hysteresis half-width to the settled steps of an
-    analysis (``steps.Steps``); ValueError with fewer than 3.
+    analysis (``steps.Steps``), under the load of each (a loaded run: the loaded model);
+    ValueError with fewer than 3.
     """
     sel = steps.settled
     if sel.sum() < 3:
         raise ValueError(f'calibration: only {int(sel.sum())} settled steps')
     return fit(tubes, steps.input[sel], steps.direction[sel], steps.reading[sel],
-               float(np.median(steps.translation[sel])))
+               float(np.median(steps.translation[sel])), load=steps.load_of(sel))

@@ -26,7 +26,7 @@ from ctr_model.mechanics import TubeError
 
 from .calibration import calibrate_steps
 from .reading_calibration import FIT_KINDS, fit_reading, run_from_steps, run_metadata, write_parameter_file
-from .report import AnalysisError, analyze, headline
+from .report import AnalysisError, analyze, headline, run_gravity
 from .steps import extract_steps, read_experiment_bag
 
 __all__ = ['analyze_main', 'calibrate_main']
@@ -99,7 +99,7 @@ def calibrate_main(args: list[str] | None = None) -> int:
                              'to replace it)')
         runs = []
         for bag in ns.bags:
-            steps = extract_steps(read_experiment_bag(bag), tubes)
+            steps = extract_steps(read_experiment_bag(bag), tubes, gravity=run_gravity(bag))
             result = calibrate_steps(steps, tubes)
             prefix = f'{bag}: ' if len(ns.bags) > 1 else ''
             print(prefix + result.describe().replace('\n', '\n' + prefix))

@@ -10,9 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ctr_model.mechanics import solve
-from ctr_model.tube_geometry import (INNER_COLOUR, OUTER_COLOUR, TubeBody, silhouette, tube_bodies,
+from ctr_model.mechanics import TubeSet, solve
+from ctr_model.tube_geometry import (TubeBody, silhouette, tube_bodies, tube_colours, tube_names,
                                      tube_surface)
+
+from ..elastic import innermost_joints, solve_at
 
 from .calibration import CalibrationResult, model_twist
 from .statistics import leg_groups, leg_means
@@ -47,26 +49,68 @@ def _plural(n: int, word: str) -> str:
     return f'{n} {word}{"s" if n != 1 else ""}'
 
 
+def _model_line(steps: Steps, tubes, values: np.ndarray, load=None):
+    """(inputs, twist) rad of the forward model line: the core on a fine grid with ``load``
+    (smooth at any step), else ``values`` at the forward steps.
+    """
+    forward = steps.direction > 0
+    order = np.argsort(steps.input[forward], kind='stable')
+    xm, ym = steps.input[forward][order], values[forward][order]
+    if tubes is not None and not isinstance(load, list):
+        dense = np.linspace(np.min(steps.input), np.max(steps.input), 721)
+        try:
+            return dense, model_twist(tubes, dense, float(np.median(steps.translation)), load=load)
+        except Exception:
+            pass
+    return xm, ym
+
+
+def _load_label(load) -> str:
+    if load is None or isinstance(load, list):
+        return 'under the tip load'
+    force = np.asarray(load.wrench[:3])
+    text = f'|F| {np.linalg.norm(force):.3g} N'
+    if any(load.wrench[3:]):
+        text += f', |M| {np.linalg.norm(load.wrench[3:]):.3g} N m'
+    return f'under the tip load ({text})'
+
+
 def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
     """Model line against the input, forward readings averaged over repetitions as dots, and
-    the model node's predicted forward and reverse readings where the bag has them.
+    the model node's predicted forward and reverse readings where the bag has them. A loaded
+    run: the loaded model line (what the readings are compared with) and the free one (the
+    same tubes without the load) beside it, and below, both and the readings minus the free
+    line, where the load's effect shows at its own scale.
     """
     plt = _pyplot()
     xf, yf, mf = leg_means(steps, +1)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
+    if steps.loaded:
+        fig, (ax, low) = plt.subplots(2, 1, figsize=(6.4, 6.8), dpi=120, sharex=True,
+                                      gridspec_kw={'height_ratios': [3, 1.4]})
+    else:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
     lo, hi = math.degrees(np.min(steps.input)), math.degrees(np.max(steps.input))
     ax.plot([lo, hi], [lo, hi], color='0.8', lw=1, ls=':', label='output = input')
-    order = np.argsort(steps.input[steps.direction > 0], kind='stable')
-    xm = steps.input[steps.direction > 0][order]
-    ym = steps.model[steps.direction > 0][order]
-    if tubes is not None:  # the model on a fine grid, so the line is smooth at any step
-        dense = np.linspace(np.min(steps.input), np.max(steps.input), 721)
-        try:
-            ym_d = model_twist(tubes, dense, float(np.median(steps.translation)))
-            xm, ym = dense, ym_d
-        except Exception:
-            pass
-    ax.plot(np.degrees(xm), np.degrees(ym), color='C0', lw=1.6, label='model: elastic twist')
+    if steps.loaded:
+        load = steps.load_of()
+        xl, yl = _model_line(steps, tubes, steps.model, load)
+        ax.plot(np.degrees(xl), np.degrees(yl), color='C0', lw=1.6,
+                label=f'model: elastic twist {_load_label(load)}')
+        free = steps.free_model if steps.free_model is not None else steps.model
+        xm, ym = _model_line(steps, tubes, free)
+        ax.plot(np.degrees(xm), np.degrees(ym), color='C7', lw=1.2, ls='--',
+                label='model: elastic twist, free (no load)')
+        order = np.argsort(xm, kind='stable')
+        base = lambda x: np.interp(x, xm[order], ym[order])  # noqa: E731 (the free line)
+        low.axhline(0.0, color='C7', lw=1.2, ls='--')
+        low.plot(np.degrees(xl), np.degrees(yl - base(xl)), color='C0', lw=1.6)
+        low.plot(np.degrees(xf), np.degrees(yf - base(xf)), 'o', ms=3.2, color='C3', mfc='none')
+        low.set_xlabel('input rotation of the inner tube [deg]')
+        low.set_ylabel('minus the free twist [deg]')
+        low.grid(alpha=0.3)
+    else:
+        xm, ym = _model_line(steps, tubes, steps.model)
+        ax.plot(np.degrees(xm), np.degrees(ym), color='C0', lw=1.6, label='model: elastic twist')
     for direction, style, word in ((+1, '-', 'forward'), (-1, '--', 'reverse')):
         xp, yp = _predicted_means(steps, direction)
         if xp.size:
@@ -75,9 +119,11 @@ def plot_fig8(steps: Steps, path: Path, tubes=None) -> None:
     reps = steps.repetitions
     ax.plot(np.degrees(xf), np.degrees(yf), 'o', ms=3.2, color='C3', mfc='none',
             label=f'measured, forward, mean of {_plural(reps, "repetition")}')
-    ax.set_xlabel('input rotation of the inner tube [deg]')
+    if not steps.loaded:
+        ax.set_xlabel('input rotation of the inner tube [deg]')
     ax.set_ylabel('distal twist (disk reading) [deg]')
-    ax.set_title('Distal twist against input (cf. Fig. 8)')
+    ax.set_title('Distal twist against input' + (' under a tip load' if steps.loaded else '')
+                 + ' (cf. Fig. 8)')
     ax.grid(alpha=0.3)
     ax.legend(loc='upper left', fontsize=8)
     fig.tight_layout()
@@ -175,12 +221,15 @@ def _part(body: TubeBody, start: float, end: float) -> TubeBody | None:
 
 def _draw_bodies_3d(ax, bodies, sides: int = 12, shade: bool = False,
                     window: tuple[float, float] = (-np.inf, np.inf)) -> None:
-    """The outer tube opaque and the inner tube where it is outside it (matplotlib does not
-    sort surfaces by depth, so a body inside another cannot be drawn through it).
+    """The outer tube opaque and each tube inside it where it is outside the tubes around it
+    (matplotlib does not sort surfaces by depth, so a body inside another cannot be drawn
+    through it).
     """
-    outer, inner = bodies
-    parts = ((_part(outer, *window), OUTER_COLOUR),
-             (_part(inner, max(window[0], outer.s[-1]), window[1]), INNER_COLOUR))
+    parts = []
+    covered = -np.inf   # where the tubes drawn so far end
+    for body, colour in zip(bodies, tube_colours(len(bodies))):
+        parts.append((_part(body, max(window[0], covered), window[1]), colour))
+        covered = max(covered, float(body.s[-1]))
     for body, colour in parts:
         if body is not None:
             x, y, z = (1e3 * a for a in tube_surface(body, sides))
@@ -195,9 +244,15 @@ def _draw_body_2d(ax, body: TubeBody, axes: tuple[int, int], colour: str, alpha:
 
 def _tube_legend(tubes) -> list:
     from matplotlib.patches import Patch
-    return [Patch(color=OUTER_COLOUR, alpha=0.6,
-                  label=f'outer tube, {tubes.outer.outer_diameter * 1e3:.2f} mm'),
-            Patch(color=INNER_COLOUR, label=f'inner tube, {tubes.inner.outer_diameter * 1e3:.2f} mm')]
+    pairs = tuple(zip(tube_names(tubes), _tube_list(tubes)))
+    colours = tube_colours(len(pairs))
+    return [Patch(color=colour, alpha=0.6 if k < len(pairs) - 1 else 1.0,
+                  label=f'{name} tube, {tube.outer_diameter * 1e3:.2f} mm')
+            for k, ((name, tube), colour) in enumerate(zip(pairs, colours))]
+
+
+def _tube_list(tubes) -> tuple:
+    return (tubes.outer, tubes.inner) if isinstance(tubes, TubeSet) else tuple(tubes.tubes)
 
 
 def plot_centerline(steps: Steps, tubes, path: Path) -> None:
@@ -211,12 +266,18 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     plt = _pyplot()
     from matplotlib.ticker import MaxNLocator
     d = float(np.median(steps.translation))
+    load = steps.load_of() if steps.loaded else None
+    load = load[0] if isinstance(load, list) else load
+    rotation_joint, translation_joint = innermost_joints(tubes)
     shapes = []
     previous = None
     for psi in centerline_inputs(steps):
-        sol = solve(tubes, rotation=float(psi), translation=d, samples=61, previous=previous)
+        sol = solve_at(tubes, {rotation_joint: float(psi), translation_joint: d}, load, samples=61,
+                       previous=previous)
         previous = sol
-        shapes.append(sol)
+        shapes.append((float(psi), sol))
+    inputs = [psi for psi, _ in shapes]
+    shapes = [sol for _, sol in shapes]
     points = np.vstack([1e3 * sol.positions for sol in shapes])
     tip = shapes[0].positions[-1]
     side = (1, 2) if abs(tip[1]) >= abs(tip[0]) else (0, 2)   # the plane the tubes bend in
@@ -228,19 +289,19 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     ax3 = fig.add_subplot(grid[0], projection='3d')
     ax_side = fig.add_subplot(grid[1])
     ax_end = fig.add_subplot(grid[2])
-    radius = 0.5e3 * tubes.outer.outer_diameter
+    radius = 0.5e3 * _tube_list(tubes)[0].outer_diameter
     labels = []
     all_bodies = [tube_bodies(sol) for sol in shapes]
+    colours = tube_colours(len(all_bodies[0]))
     for ax, axes in ((ax_side, side), (ax_end, (0, 1))):
-        # every outer tube translucent, then every inner tube over them: a view through
-        # the outer tube, so the inner shows inside it and past its end
-        for outer, _ in all_bodies:
-            _draw_body_2d(ax, outer, axes, OUTER_COLOUR, 0.45)
-        for _, inner in all_bodies:
-            _draw_body_2d(ax, inner, axes, INNER_COLOUR, 1.0)
-    for i, (sol, bodies) in enumerate(zip(shapes, all_bodies)):
+        # tube by tube from the outer one, every tube but the innermost translucent: a view
+        # through the tubes around it, so each shows inside them and past their ends
+        for k, colour in enumerate(colours):
+            for bodies in all_bodies:
+                _draw_body_2d(ax, bodies[k], axes, colour, 1.0 if k == len(colours) - 1 else 0.45)
+    for i, (psi, sol, bodies) in enumerate(zip(inputs, shapes, all_bodies)):
         colour = CURVE_COLOURS[i % len(CURVE_COLOURS)]
-        label = (f'input {math.degrees(sol.rotation):.0f} deg: twist '
+        label = (f'input {math.degrees(psi):.0f} deg: twist '
                  f'{round(math.degrees(sol.distal_twist), 1) + 0.0:.1f} deg')
         p = 1e3 * sol.positions
         _draw_bodies_3d(ax3, bodies)
@@ -269,7 +330,8 @@ def plot_centerline(steps: Steps, tubes, path: Path) -> None:
     ax_end.set_ylabel('y [mm]')
     ax_end.set_title('end view (from the tip side), true scale', fontsize=9)
     ax_end.grid(alpha=0.3)
-    fig.suptitle(f'Predicted shape of the tubes (model, translation {d * 1e3:.1f} mm)')
+    fig.suptitle(f'Predicted shape of the tubes (model, translation {d * 1e3:.1f} mm'
+                 + (f', {_load_label(load)})' if load is not None else ')'))
     fig.savefig(path)
     plt.close(fig)
 
@@ -328,8 +390,9 @@ def plot_calibration(steps: Steps, tubes, result: CalibrationResult, path: Path,
     sel = steps.settled
     x, d, y = steps.input[sel], steps.direction[sel], steps.reading[sel]
     tr = float(np.median(steps.translation[sel]))
-    before = y - model_twist(tubes, x, tr)
-    after = y - (model_twist(tubes, x, tr, result.shear_modulus_scale)
+    load = steps.load_of(sel)
+    before = y - model_twist(tubes, x, tr, load=load)
+    after = y - (model_twist(tubes, x, tr, result.shear_modulus_scale, load)
                  - d * result.hysteresis_half_width)
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
     ax.plot(np.degrees(x), np.degrees(before), '.', ms=2, color='0.6',

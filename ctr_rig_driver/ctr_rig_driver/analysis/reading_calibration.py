@@ -33,10 +33,12 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from ctr_model.mechanics import TubeError, sweep
+from ctr_model.mechanics import TubeError, TubeSet
 from ctr_model.reading import (DEFAULT_ELEMENTS, MomentContact, ReadingFit, fit_with_shear_modulus_scale,
                               readings_along, relaxed_state)
 from ctr_msgs_py.param_file import RosYamlLoader, WILDCARDS
+
+from .calibration import model_twist, unloaded
 
 __all__ = ['FIT_KINDS', 'CalibrationRun', 'ReadingCalibration', 'fit_reading', 'residuals',
            'run_from_steps', 'run_metadata', 'parameter_values', 'write_parameter_file']
@@ -60,6 +62,8 @@ class CalibrationRun:
     translation: float
     source: str = ''
     metadata: dict = field(default_factory=dict)
+    load: Any = None
+    """The run's load (``elastic.Load``, one per step, or None), as ``model_twist`` takes it."""
 
 
 @dataclass(frozen=True)
@@ -93,8 +97,8 @@ class ReadingCalibration:
 
 
 def run_from_steps(steps, source: str = '', metadata: dict | None = None) -> CalibrationRun:
-    """A CalibrationRun from an analysis's steps (``steps.Steps``); ValueError with fewer
-    than 3 settled steps or more than one translation.
+    """A CalibrationRun from an analysis's steps (``steps.Steps``), with their load;
+    ValueError with fewer than 3 settled steps or more than one translation.
     """
     settled = np.asarray(steps.settled, dtype=bool)
     if settled.sum() < 3:
@@ -107,7 +111,7 @@ def run_from_steps(steps, source: str = '', metadata: dict | None = None) -> Cal
                          'runs at one translation each')
     return CalibrationRun(np.asarray(steps.input, dtype=float),
                           np.where(settled, np.asarray(steps.reading, dtype=float), np.nan),
-                          d, source, dict(metadata or {}))
+                          d, source, dict(metadata or {}), steps.load_of())
 
 
 def run_metadata(bag: str | Path) -> dict:
@@ -123,7 +127,7 @@ def run_metadata(bag: str | Path) -> dict:
     options = data.get('options') or {}
     out = {'protocol': data.get('protocol'), 'plant': data.get('plant_overrides'),
            'config': options.get('config'), 'model_config': options.get('model_config'),
-           'started_at': data.get('started_at')}
+           'started_at': data.get('started_at'), 'load': data.get('load')}
     return {k: v for k, v in out.items() if v is not None}
 
 
@@ -149,8 +153,7 @@ def fit_reading(tubes, runs: Sequence[CalibrationRun], kind: str = 'auto',
     starts = np.cumsum([0] + [x.size for x in inputs[:-1]]).tolist()
 
     def elastic_path(scale: float) -> np.ndarray:
-        scaled = tubes.with_shear_modulus_scale(scale)
-        return np.concatenate([sweep(scaled, x, r.translation).distal_twist
+        return np.concatenate([model_twist(tubes, x, r.translation, scale, r.load)
                                for x, r in zip(inputs, runs)])
 
     translations = sorted({round(r.translation, 6) for r in runs})
@@ -160,6 +163,10 @@ def fit_reading(tubes, runs: Sequence[CalibrationRun], kind: str = 'auto',
     for which in kinds:
         options: dict[str, Any] = {}
         if which == 'moment_friction':
+            if not isinstance(tubes, TubeSet):
+                problems[which] = ('moment_friction: the distal contact of two tubes; these are '
+                                   f'{tubes.count} (fit prandtl_ishlinskii)')
+                continue
             if len(translations) > 1:
                 problems[which] = (f'moment_friction: runs at several translations '
                                    f'({", ".join(f"{d:g}" for d in translations)} m) cannot be '
@@ -193,11 +200,11 @@ def residuals(calibration: ReadingCalibration, tubes) -> np.ndarray:
     a step did not settle): each run relaxed at its start on the calibrated elastic path, as
     the fit has it, so their RMS is the fit's.
     """
-    scaled = tubes.with_shear_modulus_scale(calibration.shear_modulus_scale)
     model = calibration.fit.model
     out = []
     for run in calibration.runs:
-        path = sweep(scaled, np.asarray(run.inputs, dtype=float), run.translation).distal_twist
+        path = model_twist(tubes, np.asarray(run.inputs, dtype=float), run.translation,
+                           calibration.shear_modulus_scale, run.load)
         predicted, _ = readings_along(model, relaxed_state(model, path[0]), path)
         out.append(np.asarray(run.readings, dtype=float) - predicted)
     return np.concatenate(out)
@@ -227,12 +234,19 @@ def parameter_values(calibration: ReadingCalibration, tubes) -> dict[str, Any]:
     their calibrated tubes at the translation they are at).
     """
     scale = calibration.shear_modulus_scale
-    scaled = tubes.with_shear_modulus_scale(scale)
-    values = {'tubes.outer.shear_modulus': float(scaled.outer.shear_modulus),
-              'tubes.inner.shear_modulus': float(scaled.inner.shear_modulus)}
+    values = {name: g * scale for name, g in _shear_moduli(tubes)}
     values.update({k: v for k, v in calibration.fit.model.as_parameters().items()
                    if not k.startswith('reading.contact.')})
     return values
+
+
+def _shear_moduli(tubes) -> list[tuple[str, float]]:
+    """(parameter name, G in Pa) of every tube: tubes.outer/inner for two, tubes.<name> for N."""
+    if isinstance(tubes, TubeSet):
+        pairs = (('outer', tubes.outer), ('inner', tubes.inner))
+    else:
+        pairs = tuple(zip(tubes.names, tubes.tubes))
+    return [(f'tubes.{name}.shear_modulus', float(tube.shear_modulus)) for name, tube in pairs]
 
 
 def _set(section: dict, name: str, value) -> None:
@@ -252,10 +266,11 @@ def _comments(calibration: ReadingCalibration, tubes, config: Path) -> list[str]
     lines = [
         f'Calibrated by ctr_rig_driver calibrate on {datetime.now().isoformat(timespec="seconds")}.',
         f'Input configuration: {config}',
-        f'Shear modulus scale (both tubes): {fit.shear_modulus_scale:.6f} +/- '
-        f'{fit.shear_modulus_scale_uncertainty:.6f} (1 sigma); outer G {tubes.outer.shear_modulus:.6g} '
-        f'-> {tubes.outer.shear_modulus * fit.shear_modulus_scale:.6g} Pa, inner G '
-        f'{tubes.inner.shear_modulus:.6g} -> {tubes.inner.shear_modulus * fit.shear_modulus_scale:.6g} Pa',
+        f'Shear modulus scale ({"both tubes" if isinstance(tubes, TubeSet) else "every tube"}): '
+        f'{fit.shear_modulus_scale:.6f} +/- '
+        f'{fit.shear_modulus_scale_uncertainty:.6f} (1 sigma); '
+        + ', '.join(f'{name.split(".")[1]} G {g:.6g} -> {g * fit.shear_modulus_scale:.6g} Pa'
+                    for name, g in _shear_moduli(tubes)),
         f'Reading model: {calibration.kind} (asked: {calibration.requested}), {model.size} plays, '
         f'{fit.active} weights above 0',
         f'  gain (linear weight + weights): {fit.gain:.5f} +/- {fit.gain_uncertainty:.5f}',
@@ -278,7 +293,7 @@ def _comments(calibration: ReadingCalibration, tubes, config: Path) -> list[str]
     for run in calibration.runs:
         settled = int(np.isfinite(run.readings).sum())
         lines.append(f'  {run.source or "(unnamed)"}: {run.inputs.size} steps ({settled} settled) '
-                     f'at translation {run.translation:g} m')
+                     f'at translation {run.translation:g} m' + _load_words(run.load))
         meta = run.metadata
         if meta:
             plant = meta.get('plant') or {}
@@ -291,6 +306,16 @@ def _comments(calibration: ReadingCalibration, tubes, config: Path) -> list[str]
         else:
             lines.append('    no experiment.json beside the bag: protocol and seeds unknown')
     return lines
+
+
+def _load_words(load) -> str:
+    """', under a tip wrench [...] N, N m' for a loaded run ('' unloaded)."""
+    if unloaded(load):
+        return ''
+    if isinstance(load, (list, tuple)):
+        return ', under a tip load that changed during the run'
+    text = f', under the tip wrench {[round(v, 9) for v in load.wrench]} (N, N m)'
+    return text + (f' and gravity {list(load.gravity)} m/s^2' if any(load.gravity) else '')
 
 
 def write_parameter_file(path: str | Path, config: str | Path, calibration: ReadingCalibration,

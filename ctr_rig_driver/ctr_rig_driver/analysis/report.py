@@ -33,12 +33,13 @@ from ctr_model.params import default_params_file, load_tube_set
 from ..bag import read as bag_read
 from ..rig import PAPER_LOOP_PERCENT, PAPER_LOOP_WIDTH_DEG
 from .calibration import calibrate_steps
-from .reading_calibration import fit_reading, residuals, run_from_steps
+from .reading_calibration import fit_reading, residuals, run_from_steps, run_metadata
 from .plots import plot_calibration, plot_centerline, plot_fig8, plot_fig9
 from .statistics import recording_total, summarize
 from .steps import AnalysisError, Steps, extract_steps, read_experiment_bag
 
-__all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline', 'recording_line']
+__all__ = ['AnalysisError', 'OUTPUT_FILES', 'write_csv', 'analyze', 'headline', 'recording_line',
+           'run_gravity']
 
 OUTPUT_FILES = {
     'csv': 'twist.csv',
@@ -59,11 +60,15 @@ def _inside(folder: Path, name: str) -> Path:
 
 
 def write_csv(steps: Steps, path: Path) -> None:
+    """twist.csv; a loaded run's also has the free (unloaded) prediction and the tip force."""
+    loaded = steps.loaded and steps.free_model is not None
     with open(path, 'w', newline='') as f:
         w = csv.writer(f)
         w.writerow(['step', 'time_s', 'repetition', 'leg', 'direction', 'input_deg',
                     'reading_deg', 'model_deg', 'error_deg', 'predicted_reading_deg',
-                    'reading_error_deg', 'translation_m', 'settled'])
+                    'reading_error_deg', 'translation_m', 'settled']
+                   + (['free_model_deg', 'tip_force_x_n', 'tip_force_y_n', 'tip_force_z_n',
+                       'tip_moment_x_nm', 'tip_moment_y_nm', 'tip_moment_z_nm'] if loaded else []))
         for i in range(len(steps)):
             def deg(v):
                 return '' if not np.isfinite(v) else f'{math.degrees(v):.6f}'
@@ -72,7 +77,9 @@ def write_csv(steps: Steps, path: Path) -> None:
                         deg(steps.input[i]), deg(steps.reading[i]), deg(steps.model[i]),
                         deg(steps.error[i]), deg(steps.predicted_reading[i]),
                         deg(steps.reading_error[i]), f'{steps.translation[i]:.6g}',
-                        int(bool(steps.settled[i]))])
+                        int(bool(steps.settled[i]))]
+                       + ([deg(steps.free_model[i])] + [f'{v:.9g}' for v in steps.wrench[i]]
+                          if loaded else []))
 
 
 def analyze(bag_path: str | Path, output: str | Path | None = None,
@@ -94,7 +101,7 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     tubes = load_tube_set(config)
     model_tubes = load_tube_set(model_config) if model_config else tubes
     bag = read_experiment_bag(bag_path)
-    steps = extract_steps(bag, model_tubes)
+    steps = extract_steps(bag, model_tubes, gravity=run_gravity(bag_path))
     counts = bag_read.topic_counts(bag_path)
     result = calibrate_steps(steps, tubes) if calibrate and steps.settled.sum() >= 3 else None
     reading, reading_note = _reading_fit(steps, tubes, bag_path) if result is not None else (None, None)
@@ -127,6 +134,16 @@ def analyze(bag_path: str | Path, output: str | Path | None = None,
     summary['outputs'] = {kind: OUTPUT_FILES[kind] for kind in written}
     paths['summary'].write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def run_gravity(bag: str | Path):
+    """The gravity (m/s^2) the run's nodes had on the tubes' weight, from the runner's
+    experiment.json beside the bag (``--gravity``); None when it had none or there is no
+    record (a bag another tool recorded: the analysis takes no weight of the tubes).
+    """
+    load = run_metadata(bag).get('load') or {}
+    gravity = load.get('gravity')
+    return tuple(float(g) for g in gravity) if gravity else None
 
 
 def _reading_fit(steps: Steps, tubes, bag_path: Path):
@@ -175,6 +192,21 @@ def headline(summary: dict) -> str:
         lines.append(f'model error (reading - model): RMS {avg["rms_deg"]:.2f} deg, largest '
                      f'{avg["max_abs_deg"]:.2f} deg (mean over repetitions); forward average: '
                      f'RMS {err["forward_average"]["rms_deg"]:.2f} deg')
+    load = summary.get('load')
+    if load:
+        wrench = load['tip_wrench']
+        what = ('tip wrench F = (' + ', '.join(f'{v:.4g}' for v in wrench[:3]) + ') N, M = ('
+                + ', '.join(f'{v:.4g}' for v in wrench[3:]) + ') N m') if wrench else \
+            f'{len(load["tip_wrenches"])} tip wrenches during the run'
+        if load.get('gravity'):
+            what += ', gravity (' + ', '.join(f'{g:g}' for g in load['gravity']) + ') m/s^2'
+        loaded, free = load['reading_minus_loaded_model'], load['reading_minus_free_model']
+        if loaded['rms_deg'] is not None and free['rms_deg'] is not None:
+            lines.append(f'load: {what}; reading - loaded model RMS {loaded["rms_deg"]:.2f} deg, '
+                         f'reading - free model RMS {free["rms_deg"]:.2f} deg (loaded - free: largest '
+                         f'{load["loaded_minus_free_model"]["max_abs_deg"]:.2f} deg)')
+        else:
+            lines.append(f'load: {what}')
     pred = summary.get('reading_prediction') or {}
     if pred.get('rms_deg') is not None:
         lines.append(f'reading prediction (reading - predicted reading): RMS {pred["rms_deg"]:.2f} '

@@ -212,7 +212,30 @@ def summarize(steps: Steps, counts: dict[str, int],
         'message_counts': dict(sorted(counts.items())),
         'calibration': calibration.as_dict() if calibration is not None else None,
     }
+    if steps.loaded:
+        summary['load'] = load_summary(steps)
     return clean_json(summary)
+
+
+def load_summary(steps: Steps) -> dict[str, Any]:
+    """A loaded run's load and how the reading compares with the loaded and the free
+    (unloaded) prediction (settled steps, degrees): summary.json's ``load``.
+    """
+    rows = sorted({tuple(row) for row in steps.wrench.tolist()})
+    free = steps.free_model if steps.free_model is not None else np.full(len(steps), np.nan)
+    settled = steps.settled
+    return {
+        'definition': 'the tip wrench each step was predicted under (N, N m, base frame: the '
+                      'force at the tip and the moment about it) and the gravity on the tubes\' '
+                      'weight (m/s^2); model_error (above) is the reading minus the loaded '
+                      'prediction',
+        'tip_wrench': list(rows[0]) if len(rows) == 1 else None,
+        'tip_wrenches': [list(r) for r in rows] if len(rows) > 1 else None,
+        'gravity': list(steps.gravity) if steps.gravity is not None else None,
+        'reading_minus_loaded_model': _errors(steps.error),
+        'reading_minus_free_model': _errors(np.where(settled, steps.reading - free, np.nan)),
+        'loaded_minus_free_model': _errors(np.where(settled, steps.model - free, np.nan)),
+    }
 
 
 def recording_total(recording: dict[str, dict] | None) -> dict[str, Any]:

@@ -17,7 +17,12 @@ bag itself, never from the runner's state:
   step's input (paired with ``MODEL_JOINT_STATES``, the joint values of each prediction:
   one each per prediction), else the last twist of the step; where the bag has none (the
   model node skips superseded commands), the mechanics core's twist for the configured
-  tubes.
+  tubes, under the step's load.
+* load: the tip wrench each step's prediction was made for (``MODEL_TIP_WRENCH``, the
+  model's echo, paired like the twist), else the latest one before its command (the echo,
+  else ``TIP_WRENCH``), zero in a bag without any; and the gravity on the tubes' weight the
+  caller knows of (experiment.json). A loaded run's steps also carry the core's free
+  (unloaded) prediction, for the comparison.
 * predicted reading: the ``MODEL_DISK_READING`` the model node made for the step's input,
   paired the same way; NaN where the bag has none. Never computed here: it carries the
   history the model node kept, which is what is being tested.
@@ -37,6 +42,7 @@ from ctr_model.params import load_tube_set
 from ctr_msgs_py import contract
 
 from ..bag import read as bag_read
+from ..elastic import Load
 from ..rig import DEGREE, at_rest, on_target
 from .calibration import model_twist
 
@@ -45,7 +51,8 @@ __all__ = ['AnalysisError', 'TOPICS', 'Steps', 'read_experiment_bag', 'extract_s
 TOPICS = (contract.ROTATION_COMMAND, contract.JOINT_COMMANDS, contract.TRANSLATION_COMMAND,
           contract.RIG_JOINT_STATES, contract.RIG_DISK_READING,
           contract.RIG_DISK_READING_STAMPED, contract.MODEL_DISTAL_TWIST,
-          contract.MODEL_JOINT_STATES, contract.MODEL_DISK_READING)
+          contract.MODEL_JOINT_STATES, contract.MODEL_DISK_READING, contract.TIP_WRENCH,
+          contract.MODEL_TIP_WRENCH)
 
 
 class AnalysisError(Exception):
@@ -74,12 +81,40 @@ class Steps:
     """Per step: the model node's predicted disk reading from the bag, rad (NaN: none)."""
     leg: np.ndarray | None = None
     """Per step: the leg (1-based), a run of steps in one direction."""
+    wrench: np.ndarray | None = None
+    """Per step (n, 6): the tip wrench in force (fx, fy, fz, mx, my, mz; N and N m, base
+    frame): the one the step's prediction was made for (``MODEL_TIP_WRENCH``), else the
+    latest sent before its command (``TIP_WRENCH``); zero without any."""
+    gravity: tuple | None = None
+    """The gravity on the tubes' own weight (m/s^2) the run's model had, where known (the
+    runner's experiment.json); None: none."""
+    free_model: np.ndarray | None = None
+    """Per step, a loaded run only: the core's prediction without the load (rad)."""
 
     def __post_init__(self):
         if self.predicted_reading is None:
             self.predicted_reading = np.full(self.input.shape, np.nan)
         if self.leg is None:
             self.leg = legs_of(self.direction)
+        if self.wrench is None:
+            self.wrench = np.zeros((self.input.size, 6))
+
+    @property
+    def loaded(self) -> bool:
+        """Whether the run was under a load: a tip wrench at some step, or gravity."""
+        return bool(np.any(self.wrench != 0.0)) or bool(self.gravity is not None and any(self.gravity))
+
+    def load_of(self, selection=None):
+        """The load of the steps ``selection`` picks (all by default), as ``model_twist``
+        takes it: None unloaded, one Load when it is the same at every step, else one each.
+        """
+        wrench = self.wrench if selection is None else self.wrench[selection]
+        if not self.loaded:
+            return None
+        rows = {tuple(row) for row in wrench.tolist()}
+        if len(rows) <= 1:
+            return Load(next(iter(rows)) if rows else None, self.gravity)
+        return [Load(row, self.gravity) for row in wrench.tolist()]
 
     def __len__(self) -> int:
         return int(self.input.size)
@@ -249,7 +284,39 @@ def _directions(inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return direction, repetition
 
 
-def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
+def _wrench_series(bag, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """(log times s, (n, 6) wrenches) of a WrenchStamped topic."""
+    items = bag.get(topic, [])
+    t = np.array([t_ns for t_ns, _ in items], dtype=float) * 1e-9
+    values = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
+                        m.wrench.torque.y, m.wrench.torque.z] for _, m in items], dtype=float)
+    return t, values.reshape(len(items), 6)
+
+
+def _latest_before(t_series: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Per time of ``t``, the last row of ``values`` logged before it (zero before any)."""
+    k = np.searchsorted(t_series, t, side='right') - 1
+    out = np.zeros((t.size, values.shape[1] if values.ndim == 2 else 6))
+    ok = k >= 0
+    out[ok] = values[k[ok]]
+    return out
+
+
+def _step_wrenches(bag, solved, t_cmd, cmd) -> np.ndarray:
+    """(n, 6): the wrench each step's prediction was made for (the model's echo, paired as
+    the twist is), else the latest echo, else the latest wrench sent, before the command.
+    """
+    t_echo, echo = _wrench_series(bag, contract.MODEL_TIP_WRENCH)
+    t_sent, sent = _wrench_series(bag, contract.TIP_WRENCH)
+    if echo.size:
+        before = _latest_before(t_echo, echo, t_cmd)
+        out = np.column_stack([_paired(t_echo, echo[:, k], solved, t_cmd, cmd)
+                               if solved[0].size else np.full(t_cmd.size, np.nan) for k in range(6)])
+        return np.where(np.isnan(out), before, out)
+    return _latest_before(t_sent, sent, t_cmd)
+
+
+def extract_steps(bag, tubes=None, resolution: float = DEGREE, gravity=None) -> Steps:
     """Pair each protocol step's input with its settled reading and model prediction.
 
     A step's reading is the disk reading of the last rig sample at rest at the commanded
@@ -260,9 +327,11 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
 
     Args:
         bag: ``read_experiment_bag`` result (topic -> [(t_ns, msg)]).
-        tubes: TubeSet for the core's predictions where the bag has none (loaded from the
+        tubes: the tubes for the core's predictions where the bag has none (loaded from the
             default config if needed).
         resolution: the indexer's resolution, rad.
+        gravity: the gravity (m/s^2) on the tubes' weight the run's model had (None: none):
+            the core's predictions are made under it and each step's tip wrench.
     """
     t_cmd, cmd = _commands(bag, contract.ROTATION_COMMAND, contract.INNER_ROTATION)
     ticks = _rig_ticks(bag)
@@ -339,18 +408,24 @@ def extract_steps(bag, tubes=None, resolution: float = DEGREE) -> Steps:
         _, tr = _commands(bag, contract.TRANSLATION_COMMAND, contract.INNER_TRANSLATION)
         translation[:] = tr[-1] if tr.size else 0.0
     translation = np.where(np.isnan(translation), np.nanmedian(translation), translation)
-    model_source = 'bag'
+    wrench = _step_wrenches(bag, solved, t_cmd, cmd)
+    gravity = None if gravity is None or not any(gravity) else tuple(float(g) for g in gravity)
+    direction, repetition = _directions(cmd)
+    steps = Steps(time=t_cmd, input=cmd, translation=translation, direction=direction,
+                  repetition=repetition, reading=reading, model=prediction, settled=settled,
+                  segmentation=segmentation, predicted_reading=predicted_reading, wrench=wrench,
+                  gravity=gravity)
     missing = np.isnan(prediction)
-    if missing.any():
+    steps.model_in_bag = ~missing
+    if missing.any() or steps.loaded:
         tubes = tubes if tubes is not None else load_tube_set()
         d = float(np.median(translation))
-        prediction[missing] = model_twist(tubes, cmd, d)[missing]
-        model_source = 'core' if missing.all() else 'mixed'
-    direction, repetition = _directions(cmd)
-    return Steps(time=t_cmd, input=cmd, translation=translation, direction=direction,
-                 repetition=repetition, reading=reading, model=prediction, settled=settled,
-                 model_source=model_source, segmentation=segmentation,
-                 model_in_bag=~missing, predicted_reading=predicted_reading)
+    if missing.any():
+        prediction[missing] = model_twist(tubes, cmd, d, load=steps.load_of())[missing]
+        steps.model_source = 'core' if missing.all() else 'mixed'
+    if steps.loaded:
+        steps.free_model = model_twist(tubes, cmd, d)
+    return steps
 
 
 # s: how much later than the model node received a command the recorder may log it and
