@@ -236,6 +236,30 @@ def test_interrupt_takes_everything_down_and_closes_the_bag(start_process, ros_c
     (['--protocol', 'random', '--protocol-seed', '-1'], '--protocol-seed: expected an integer >= 0'),
     (['--protocol', 'random', '--step', '100'], '--step: 100 deg leaves no leg amplitude in [2, 90]'),
     (['--model-config', '/nonexistent/cal.yaml'], '--model-config: no such file /nonexistent/cal.yaml'),
+    # a tip load: gravity has no default direction; the wrench is checked as the nodes check it
+    (['--tip-mass', '0.02'], '--tip-mass: gravity has no default direction (it depends on how the '
+                             'rig is mounted): give --gravity GX GY GZ in m/s^2, base frame'),
+    (['--tip-mass', '0.02', '--gravity', '0', '-9.81', '0', '--tip-wrench', '0', '0', '0', '0', '0', '0'],
+     '--tip-mass, --tip-wrench: give one'),
+    (['--tip-mass', '0', '--gravity', '0', '-9.81', '0'], '--tip-mass: must be above 0 kg, got 0'),
+    (['--tip-mass', 'nan', '--gravity', '0', '-9.81', '0'],
+     '--tip-mass: every value must be finite, got nan'),
+    (['--tip-mass', '2', '--gravity', '0', '-9.81', '0'],
+     '--tip-mass: force 19.62 N is above max_tip_force 10 N'),
+    (['--tip-wrench', '0', 'inf', '0', '0', '0', '0'], '--tip-wrench: every value must be finite, got inf'),
+    (['--tip-wrench', '0', '0', '0', '0', '1.5', '0'],
+     '--tip-wrench: torque 1.5 N m is above max_tip_moment 1 N m'),
+    (['--gravity', 'nan', '0', '0'], '--gravity: every value must be finite, got nan'),
+    # a protocol needing a joint the rig does not drive: refused before anything is sent
+    (['--plant-param', 'joints=inner_rotation'],
+     'the protocol commands inner_rotation and inner_translation, but the rig drives inner_rotation '
+     '(plant.joints): refused before anything is sent (model and rig would disagree about '
+     'inner_translation)'),
+    (['--config', '{three}', '--plant-param', 'joints=middle_rotation,middle_translation'],
+     'but the rig drives middle_rotation, middle_translation (plant.joints)'),
+    (['--plant-param', 'joints=middle_rotation'],
+     "--plant-param plant.joints: 'middle_rotation' is not a joint of these tubes (they have "
+     'inner_rotation, inner_translation)'),
 ])
 def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     # rejected before anything starts: run in-process
@@ -243,7 +267,7 @@ def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
 
     existing = tmp_path / 'exists'
     existing.mkdir()
-    args = [a.format(existing=existing) for a in args]
+    args = [a.format(existing=existing, three=CONFIG.parent / 'three_tubes.yaml') for a in args]
     if '--output' not in args:
         args += ['--output', str(tmp_path / 'new')]
     assert experiment.main(['--config', str(CONFIG), *args]) == 2

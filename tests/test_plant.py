@@ -375,3 +375,109 @@ def test_moment_friction_refuses_a_width_that_would_depend_on_the_step():
                               'of the friction shape, 1.5, is not below 1)')
     assert friction.update(0.5) == pytest.approx(0.5 + np.mean(np.clip(
         0.0, 0.5 - friction.thresholds * shape(0.5, 0.0), 0.5 + friction.thresholds * shape(0.5, 0.0)) - 0.5))
+
+
+# ------------------------------------------------------------------- a tip load and the joints it drives
+
+def ideal(**changes) -> PlantParameters:
+    """Hysteresis and noise off, an exact disk, a fast indexer: the disk reads the twist."""
+    return PlantParameters(**{'hysteresis_width': 0.0, 'friction_noise': 0.0, 'disk_resolution': 0.0,
+                              'rotation_rate': 1000.0, **changes})
+
+
+MASS_WRENCH = (-0.05 * 9.81, 0.0, 0.0, 0.0, 0.0, 0.0)   # 50 g hung on the tip, gravity along -x
+
+
+def test_the_disk_reads_the_rigs_own_tubes_under_the_tip_load():
+    from ctr_model.mechanics import solve
+
+    from ctr_rig_driver.elastic import Load, twist_path
+
+    inputs = np.radians(np.arange(0.0, 361.0, 30.0))
+    free = sweep_readings(RigPlant(ideal()), inputs)
+    rig = RigPlant(ideal())
+    assert rig.apply_wrench(MASS_WRENCH) and not rig.apply_wrench(MASS_WRENCH)
+    assert rig.wrench == MASS_WRENCH
+    loaded = sweep_readings(rig, inputs)
+    tubes = rig_tube_set()
+    core = twist_path(tubes, inputs, 0.0, Load(MASS_WRENCH))
+    np.testing.assert_allclose(loaded, core, atol=1e-7)   # the general path's tolerance: 1e-6
+    # the load moves the twist by what the core says (0.28 deg at 0, 5.98 deg at 180 deg here)
+    difference = np.degrees(loaded - free)
+    assert difference[6] == pytest.approx(5.98, abs=0.01) and difference[0] == pytest.approx(0.28, abs=0.01)
+    at_180 = (solve(tubes, math.pi, wrench=MASS_WRENCH, samples=0).distal_twist
+              - solve(tubes, math.pi, samples=0).distal_twist)
+    assert np.degrees(at_180) == pytest.approx(difference[6], abs=1e-4)
+    # a load hung at rest moves the twist, and the reading follows it through the hysteresis
+    # as it follows a move of the joints: at 90 deg, reached going forward, the load raises the
+    # twist by 1.44 deg, forward again, so the engaged plays pass all of it on; a rig relaxed
+    # under the load there reads the twist itself, 6.5 deg (half the loop) above
+    width = math.radians(13.0)
+    late = RigPlant(ideal(hysteresis_width=width))
+    early = RigPlant(ideal(hysteresis_width=width))
+    for rig_ in (late, early):
+        rig_.command(rotation=math.pi / 2)
+        rig_.step(1.0)
+    early.apply_wrench(MASS_WRENCH)
+    early.reset(rotation=math.pi / 2)      # relaxed under the load
+    before = late.reading().disk_reading
+    late.apply_wrench(MASS_WRENCH)
+    assert not late.settled
+    after = late.step(1e-3)
+    assert late.settled and after.true_twist == pytest.approx(early.reading().true_twist, abs=1e-9)
+    rise = after.true_twist - late.twist_model(math.pi / 2, 0.0)
+    assert rise == pytest.approx(math.radians(1.44), abs=2e-4)
+    assert after.disk_reading - before == pytest.approx(rise, abs=1e-12)
+    assert early.reading().disk_reading - after.disk_reading == pytest.approx(width / 2, abs=1e-9)
+    # the reset keeps the load; a stand-in twist model takes none
+    assert early.wrench == MASS_WRENCH
+    with pytest.raises(ValueError, match=r'^tip wrench: this twist model takes no load$'):
+        plant().apply_wrench(MASS_WRENCH)
+
+
+def test_the_rig_drives_the_joints_it_is_given_and_holds_the_others():
+    from ctr_model.params import load_tube_set
+    from ctr_msgs_py.parameters import ConfigError
+
+    from conftest import ROOT
+
+    three = load_tube_set(ROOT / 'config' / 'three_tubes.yaml')
+    rig = RigPlant(ideal(), tubes=three)
+    assert rig.driven == ('inner_rotation', 'inner_translation')   # the innermost tube's, by default
+    assert rig.joint_names == ('outer_rotation', 'middle_rotation', 'inner_rotation',
+                               'outer_translation', 'middle_translation', 'inner_translation')
+    rig = RigPlant(ideal(joints=('inner_rotation', 'middle_rotation')), tubes=three,
+                   initial={'middle_translation': 0.01})
+    assert rig.driven == ('middle_rotation', 'inner_rotation')    # in the tubes' joint order
+    result = rig.command_joints({'inner_rotation': 1.0, 'middle_translation': 0.02,
+                                 'middle_rotation': 0.5})
+    assert result.undriven == ('middle_translation',) and result.clamps == ()
+    reading = rig.step(10.0)
+    assert reading.joints == ('middle_rotation', 'inner_rotation')
+    assert reading.joint_readings == (quantize(0.5, DEGREE), quantize(1.0, DEGREE))
+    assert rig.positions()['middle_translation'] == 0.01        # held at its start
+    assert rig.positions()['outer_rotation'] == 0.0
+    from ctr_rig_driver.elastic import solve_at
+    assert reading.true_twist == pytest.approx(solve_at(three, rig.positions()).distal_twist, abs=1e-9)
+    # the reset puts the driven rotations back at 0; what it does not drive stays
+    rig.reset(rotation=0.0, positions={'middle_rotation': 0.0})
+    assert rig.positions() == {**dict.fromkeys(rig.joint_names, 0.0), 'middle_translation': 0.01}
+    with pytest.raises(ConfigError, match=r"^joints: 'inner_twist' is not a joint of these tubes \(they "
+                                          r'have outer_rotation, middle_rotation, inner_rotation, '):
+        RigPlant(ideal(joints=('inner_twist',)), tubes=three)
+    with pytest.raises(ConfigError, match=r"^joints: 'inner_rotation' is named twice$"):
+        PlantParameters(joints=('inner_rotation', 'inner_rotation'))
+    with pytest.raises(ConfigError, match=r'^hysteresis_model: moment_friction acts at the distal '
+                                          r'contact of two tubes; these are 3'):
+        RigPlant(PlantParameters(hysteresis_model='moment_friction'), tubes=three)
+    # the two-tube rig: its two joints, the paper's 2-DOF rig
+    assert RigPlant(ideal()).driven == ('inner_rotation', 'inner_translation')
+
+
+def test_list_valued_plant_overrides():
+    from ctr_rig_driver.sim.parameters import plant_overrides
+
+    assert plant_overrides(['joints=inner_rotation, inner_translation']) == {
+        'joints': ['inner_rotation', 'inner_translation']}
+    with pytest.raises(ValueError, match=r"^--plant-param joints: 'inner_rotation' is named twice$"):
+        plant_overrides(['joints=inner_rotation,inner_rotation'])

@@ -14,6 +14,7 @@ import signal
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import JointState
@@ -425,6 +426,10 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
          'plant.hysteresis_width: -0.1 rad is outside the range [0, 1.5708] rad'),
         (['-p', 'tubes.inner.outer_diameter:=3e-3'], 'tubes.inner.outer_diameter'),
         (['--params-file', str(bad_yaml)], 'not valid YAML'),
+        (['-p', 'plant.joints:=[inner_twist]'],
+         "plant.joints: 'inner_twist' is not a joint of these tubes (they have inner_rotation, "
+         'inner_translation)'),
+        (['-p', 'max_tip_force:=-1.0'], 'max_tip_force: -1.0 N is outside the range [0, 1000] N'),
     ]
     procs = [start_process(*DRIVER, '--ros-args', *args) for args, _ in cases]
     for proc, (_, expected) in zip(procs, cases):
@@ -433,3 +438,109 @@ def test_bad_configuration_at_start_exits_2_with_one_line(start_process, tmp_pat
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('ctr_rig_driver: '), proc.stderr
         assert expected in lines[0]
+
+
+# ------------------------------------------------------- N tubes, a tip load, joints it does not drive
+
+WRENCH_REJECTIONS = [
+    ('world', (0.0, -0.2, 0.0), (0.0, 0.0, 0.0),
+     "WrenchStamped: frame 'world' is not 'ctr_base' (the wrench is in the base frame; empty means it)"),
+    ('', (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0), 'WrenchStamped: force.x is NaN'),
+    ('ctr_base', (0.0, 0.0, 0.0), (0.0, 0.0, math.inf), 'WrenchStamped: torque.z is inf'),
+    ('', (0.0, 11.0, 0.0), (0.0, 0.0, 0.0), 'WrenchStamped: force 11 N is above max_tip_force 10 N'),
+    ('', (0.0, 0.0, 0.0), (2.0, 0.0, 0.0), 'WrenchStamped: torque 2 N m is above max_tip_moment 1 N m'),
+]
+
+
+def wrench_msg(frame: str, force, moment, stamp=(0, 0)) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = force
+    m.x, m.y, m.z = moment
+    return msg
+
+
+def test_three_tubes_under_a_tip_wrench_driving_two_joints(start_process, ros_client):
+    """A three-tube rig driving middle_rotation and inner_rotation: a command naming a joint
+    it does not drive moves the joints it drives, is warned about once per joint name and
+    counted; every bad tip wrench is rejected with its line and counted, the wrench in force
+    kept; a good one moves the disk to the core's twist under it at the rig's joints."""
+    from ctr_model.params import load_tube_set
+
+    from ctr_rig_driver.elastic import Load, solve_at
+
+    three = CONFIG.parent / 'three_tubes.yaml'
+    driver = start_process(*driver_args(
+        'plant.joints:=[inner_rotation, middle_rotation]', 'diagnostics_period:=0.05',
+        'plant.hysteresis_width:=0.0', 'plant.friction_noise:=0.0', 'plant.disk_resolution:=0.0',
+        'plant.rotation_rate:=50.0', 'initial.middle_translation:=0.01', config=three))
+    client, node = ros_client, ros_client.node
+    joints = client.collect(JointState, contract.RIG_JOINT_STATES, contract.STATE_QOS)
+    stamped = client.collect(JointState, contract.RIG_DISK_READING_STAMPED, contract.STATE_QOS)
+    diagnostics = client.collect(DiagnosticArray, contract.DIAGNOSTICS, contract.DIAGNOSTICS_QOS)
+    joint_pub = node.create_publisher(JointState, contract.JOINT_COMMANDS, contract.COMMAND_QOS)
+    undriven_pub = node.create_publisher(Float64, contract.joint_command_topic('inner_translation'),
+                                         contract.COMMAND_QOS)
+    wrench_pub = node.create_publisher(WrenchStamped, contract.TIP_WRENCH, contract.COMMAND_QOS)
+    assert client.wait_for(lambda: joints and stamped and diagnostics and all(
+        p.get_subscription_count() for p in (joint_pub, undriven_pub, wrench_pub)), 20.0)
+    assert list(joints[-1].name) == ['middle_rotation', 'inner_rotation']   # the joints it drives
+
+    def status() -> dict:
+        return {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+
+    def wait_status(predicate) -> dict:
+        start = len(diagnostics)
+        assert client.wait_for(lambda: len(diagnostics) > start and predicate(status()), 10.0), status()
+        return status()
+
+    def at_rest_reading() -> float:
+        """The disk reading of a joint state at rest on (0.5, 1.0) published from now on."""
+        seen = len(joints)
+        found = []
+        assert client.wait_for(lambda: any(
+            list(m.position) == [round(0.5 / DEG) * DEG, round(1.0 / DEG) * DEG]
+            and list(m.velocity) == [0.0, 0.0] and found.append(m) is None for m in joints[seen:]), 10.0)
+        stamp = found[0].header.stamp
+        disk = []
+        assert client.wait_for(lambda: any(m.header.stamp == stamp and disk.append(m) is None
+                                           for m in stamped), 5.0)
+        return disk[0].position[0]
+
+    # a command naming a joint it does not drive: the driven ones applied, the other counted
+    joint_pub.publish(JointState(name=['inner_rotation', 'inner_translation', 'middle_rotation'],
+                                 position=[1.0, 0.02, 0.5]))
+    values = wait_status(lambda s: s['commands_undriven'] == '1')
+    assert values['commands_accepted'] == '1' and values['undriven_by_joint'] == "{'inner_translation': 1}"
+    assert values['last_undriven'] == ('inner_translation: the rig does not drive this joint (it drives '
+                                       'middle_rotation, inner_rotation): not applied')
+    free = at_rest_reading()
+    undriven_pub.publish(Float64(data=0.03))
+    values = wait_status(lambda s: s['commands_undriven'] == '2')
+    assert values['commands_accepted'] == '1' and values['commands_rejected'] == '0'
+    held = values['joints_held']
+    assert "'inner_translation': 0.0" in held and "'middle_translation': 0.01" in held
+    tubes = load_tube_set(three)
+    where = {'middle_rotation': 0.5, 'inner_rotation': 1.0, 'middle_translation': 0.01}
+    assert free == pytest.approx(solve_at(tubes, where).distal_twist, abs=1e-9)
+
+    # every bad wrench: rejected with its line, counted, the wrench in force kept
+    for count, (frame, force, moment, line) in enumerate(WRENCH_REJECTIONS, start=1):
+        wrench_pub.publish(wrench_msg(frame, force, moment))
+        values = wait_status(lambda s: s['commands_rejected'] == str(count))
+        assert values['last_rejection'] == line
+        assert values['tip_wrench'] == str([0.0] * 6) and values['tip_wrenches_accepted'] == '0'
+    # a good one (an empty frame is the base frame): the disk reads the twist under it
+    wrench_pub.publish(wrench_msg('', (-0.5, 0.0, 0.0), (0.0, 0.0, 0.01), stamp=(12, 345)))
+    values = wait_status(lambda s: s['tip_wrenches_accepted'] == '1')
+    assert values['tip_wrench'] == str([-0.5, 0.0, 0.0, 0.0, 0.0, 0.01])
+    assert values['tip_wrench_stamp'] == str(12 * 10**9 + 345)
+    loaded = at_rest_reading()
+    core = solve_at(tubes, where, Load((-0.5, 0.0, 0.0, 0.0, 0.0, 0.01))).distal_twist
+    assert loaded == pytest.approx(core, abs=2e-6)
+    assert math.degrees(loaded - free) == pytest.approx(1.106, abs=0.001)   # what the load does here
+    assert driver.stop() == 0
+    # warned once for the joint it does not drive, however often it was commanded
+    assert driver.stderr.count('the rig does not drive this joint') == 1, driver.stderr

@@ -178,7 +178,10 @@ def startup_check(values) -> None:
     params = _plant_parameters(plant, tubes.translation_limits if isinstance(tubes, TubeSet) else
                                DEFAULT_TRANSLATION_LIMITS,
                                checked.get('gravity', PARAMETERS['gravity'].default))
-    driven_joints(tubes, params.joints)
+    try:
+        driven_joints(tubes, params.joints)
+    except ConfigError as exc:
+        raise ConfigError(PLANT_PREFIX + exc.parameter, exc.reason) from None
 
 
 class RigDriver(Node):
