@@ -107,6 +107,81 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
     assert record['unsettled_steps'] == []
 
 
+def test_a_loaded_paper_run_records_the_load_and_is_analysed_under_it(start_process, tmp_path, capsys):
+    """The paper's protocol (short) under a 50 g dead load, gravity along -x, hysteresis and
+    noise off: the runner sends the wrench before the protocol (the model node and the rig
+    both take it before the first command), the bag and experiment.json record it, the disk
+    reads the rig's tubes under it, and the analysis compares the reading with the loaded
+    prediction and draws the free one beside it; calibrate works on the run."""
+    from ctr_rig_driver.analysis.calibration import model_twist
+    from ctr_rig_driver.analysis.cli import calibrate_main
+    from ctr_rig_driver.elastic import Load
+
+    out = tmp_path / 'run'
+    proc = run_experiment(start_process, '--step', '30', '--repetitions', '1', '--output', str(out),
+                          '--tip-mass', '0.05', '--gravity', '-9.81', '0', '0',
+                          '--plant-param', 'hysteresis_width=0', '--plant-param', 'friction_noise=0')
+    assert proc.proc.returncode == 0, proc.stdout + proc.stderr
+    wrench = [0.05 * -9.81, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert ('experiment: under load: a 50 g mass on the tip; tip wrench F = (-0.4905, 0, 0) N, '
+            'M = (0, 0, 0) N m in ctr_base') in proc.stdout
+    # experiment.json: the load, sent once and taken by both nodes before the first command
+    record = json.loads((out / 'experiment.json').read_text())
+    load = record['load']
+    assert load['tip_mass_kg'] == 0.05 and load['gravity'] == [-9.81, 0.0, 0.0]
+    assert load['tip_wrench'] == wrench and load['frame_id'] == 'ctr_base'
+    assert [(s['why'], s['taken_by']) for s in load['sent']] == [('start of the run',
+                                                                  ['model node', 'rig driver'])]
+    lost = {topic: row['lost'] for topic, row in record['recording'].items()}
+    assert lost.pop(contract.DIAGNOSTICS) in (0, None) and set(lost.values()) == {0}, lost
+    # the bag: the wrench sent, stamped as sent, and the model's echo with every prediction
+    bag = bagio.read_bag(out / 'bag', [contract.TIP_WRENCH, contract.MODEL_TIP_WRENCH,
+                                       contract.ROTATION_COMMAND])
+    (t_sent, sent), = bag[contract.TIP_WRENCH]
+    assert sent.header.frame_id == 'ctr_base'
+    assert int(sent.header.stamp.sec) * 10**9 + sent.header.stamp.nanosec == load['sent'][0]['stamp_ns']
+    assert [sent.wrench.force.x, sent.wrench.force.y, sent.wrench.force.z] == wrench[:3]
+    assert t_sent < bag[contract.ROTATION_COMMAND][0][0]                 # before the protocol
+    echoes = [(m.wrench.force.x, m.wrench.torque.z) for t, m in bag[contract.MODEL_TIP_WRENCH]
+              if t > t_sent]
+    assert len(echoes) >= 25 + 1 and set(echoes) == {(wrench[0], 0.0)}
+    # the readings: the rig's own tubes under the load, as the plant reads them offline
+    inputs = np.array([x for _, x, _ in Protocol(step_deg=30, repetitions=1).steps()])
+    plant = RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0))
+    plant.apply_wrench(wrench)
+    rows = csv_rows(out / 'twist.csv')
+    measured = np.radians([float(r['reading_deg']) for r in rows])
+    np.testing.assert_allclose(measured, sweep_readings(plant, inputs), atol=1e-9)
+    # the predictions: the model node's, under the load (the core's loaded twist on the path,
+    # within the general path's tolerance); the free one beside it, the core's without load
+    tubes = plant.tubes
+    loaded = model_twist(tubes, inputs, 0.0, load=Load(wrench, (-9.81, 0.0, 0.0)))
+    free = model_twist(tubes, inputs)
+    np.testing.assert_allclose(np.radians([float(r['model_deg']) for r in rows]), loaded, atol=1e-5)
+    np.testing.assert_allclose(np.radians([float(r['free_model_deg']) for r in rows]), free, atol=1e-9)
+    assert [float(r['tip_force_x_n']) for r in rows] == pytest.approx([wrench[0]] * len(rows), abs=1e-9)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['load']['tip_wrench'] == wrench and summary['load']['gravity'] == [-9.81, 0.0, 0.0]
+    shift = summary['load']['loaded_minus_free_model']
+    assert shift['max_abs_deg'] == pytest.approx(np.degrees(np.max(np.abs(loaded - free))), abs=1e-4)
+    assert shift['max_abs_deg'] == pytest.approx(5.98, abs=0.01)          # at 180 deg
+    # the reading follows the loaded prediction on the 1 deg disk, not the free one
+    assert summary['model_error']['all_steps']['max_abs_deg'] <= 0.5 + 1e-6
+    assert summary['load']['reading_minus_loaded_model']['max_abs_deg'] <= 0.5 + 1e-6
+    assert summary['load']['reading_minus_free_model']['max_abs_deg'] >= 5.5
+    assert 'load: tip wrench F = (-0.4905, 0, 0) N, M = (0, 0, 0) N m, gravity (-9.81, 0, 0) m/s^2; ' \
+           'reading - loaded model RMS' in proc.stdout
+    assert summary['calibration']['shear_modulus_scale'] == pytest.approx(1.0, abs=0.02)
+    data = (out / 'fig8_twist.png').read_bytes()
+    assert data.startswith(PNG) and len(data) > 10_000
+    # calibrate on the loaded run: the loaded model, so the scale comes out at 1
+    capsys.readouterr()
+    assert calibrate_main([str(out / 'bag'), '--config', str(CONFIG)]) == 0
+    printed = capsys.readouterr().out
+    scale = float(printed.split('shear modulus scale ')[1].split()[0])
+    assert scale == pytest.approx(1.0, abs=0.02), printed
+
+
 def test_a_publisher_the_recorder_never_matches_stops_the_run_naming_its_topic(
         start_process, ros_client, tmp_path):
     """Before the first command the runner waits until the recorder has matched every
