@@ -84,11 +84,11 @@ class Load:
         return not any(self.wrench) and not any(self.gravity)
 
     def solve_arguments(self) -> dict:
-        # The wrench always, zero or not: without one, solve() answers two tubes by the
-        # exact path alone and its Solution carries no per-tube joints (rotations,
-        # translations), which the general path needs to follow on from it when a load
-        # comes; with a zero wrench it is the same exact-path answer (bit for bit) with them.
-        return {'wrench': self.wrench, 'gravity': self.gravity if any(self.gravity) else None}
+        """What ``solve`` takes for this load: None for a zero wrench and a zero gravity, as
+        the model node gives them (two unloaded tubes keep the exact path).
+        """
+        return {'wrench': self.wrench if any(self.wrench) else None,
+                'gravity': self.gravity if any(self.gravity) else None}
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Load) and (self.wrench, self.gravity) == (other.wrench, other.gravity)
