@@ -3,7 +3,9 @@
 Starts the rig driver (node ``ctr_rig_driver``) with the rig's parameter file, installed by
 ctr_model as share/ctr_model/config/rig.yaml. Arguments:
 
-    params_file:=<path>     another parameter file (default: that rig.yaml)
+    params_file:=<path>     another parameter file (default: that rig.yaml; any tube count:
+                            share/ctr_model/config/three_tubes.yaml, the joints the rig drives
+                            in its /ctr_rig_driver: section as plant.joints)
     publish_rate:=<Hz>      joint states and disk readings per second (default 100.0)
     rotation_rate:=<rad/s>  speed of the simulated indexer, plant.rotation_rate (default 2.0)
     controller:=true        also start the twist controller (node ``twist_controller``) with

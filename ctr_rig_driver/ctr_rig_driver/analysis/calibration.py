@@ -6,8 +6,9 @@ Measurement model (angles in rad)::
     reading_i = twist(input_i; G scale) + h   (reverse)
 
 ``twist`` is the mechanics core's distal twist (``ctr_model.mechanics.sweep``, inputs in
-protocol order so a branch is followed as the rig follows it) with the shear modulus of
-both tubes multiplied by the scale; ``h`` is the hysteresis half-width, so the loop width
+protocol order so a branch is followed as the rig follows it; under a tip load or for N
+tubes the general path along the same order, ``elastic.twist_path``) with the shear modulus
+of every tube multiplied by the scale; ``h`` is the hysteresis half-width, so the loop width
 (largest forward/reverse difference of a saturated loop) is ``2 h``.
 
 Uncertainties are standard uncertainties (one sigma) from the Jacobian at the optimum and

@@ -10,6 +10,11 @@ full scale), ``centerline_3d.png`` (the core's centerline at several inputs) and
 ``calibration.reading_model``). Angles in the outputs are in degrees (the paper's unit;
 the bag is in rad).
 
+A loaded run (a tip wrench in the bag, gravity in the runner's experiment.json) is analysed
+under its load: the model error is the reading minus the loaded prediction, the fits and the
+core's lines are made under it, Fig. 8 draws the free (unloaded) line beside the loaded one,
+and summary.json's ``load`` compares the reading with both.
+
 Two configurations: ``config``, the base (the rig's tubes as configured, which the
 least-squares calibration starts from), and ``model_config``, the model side (the tubes
 the model node was given: its elastic line on Fig. 8, its predictions where the bag has

@@ -9,6 +9,8 @@ Usage::
     experiment --protocol random --protocol-seed 7 --reversals 20
     experiment --no-bringup                                   # nodes already running (real rig, ros2 launch)
     experiment --manual --step 10 --repetitions 1             # a hand-operated rig: type the disk readings
+    experiment --tip-mass 0.02 --gravity 0 -9.81 0            # under a dead tip load (experiment.load)
+    experiment --tip-wrench 0 -0.1 0 0 0 0.005                # the load as its wrench (N, N m)
 
 Protocols (``protocol``): ``paper`` (start -> end -> start, ``--range``), ``minor-loops``
 (turning points 0, 180, 90, 270, 150, 210, 170, 190, 176, 184, 180, 360, 0 deg) and
@@ -29,7 +31,9 @@ What it does:
    ``<output>/bag`` (rosbag2, MCAP). Their output goes to ``<output>/logs/``. It waits
    (with a timeout) until the nodes subscribe to the command topics and the recorder has
    subscribed to the commands, the rig's readings and the model's twist.
-2. Protocol: translation ``--translation`` on ``/ctr/inner_translation/command``; then the
+2. Protocol: a loaded run first publishes its tip wrench on ``/ctr/tip_wrench`` and waits
+   until the model node has echoed it and the simulated rig shows it (``apply_load``); then
+   translation ``--translation`` on ``/ctr/inner_translation/command``; then the
    rig's ``~/reset`` and the model's ``~/reset_history`` (both start from one relaxed state);
    then per repetition the protocol's inputs in ``--step`` degrees on
    ``/ctr/inner_rotation/command`` (std_msgs/Float64, or ``--command-topic joint_commands``:
