@@ -176,7 +176,8 @@ def test_a_loaded_paper_run_records_the_load_and_is_analysed_under_it(start_proc
     assert data.startswith(PNG) and len(data) > 10_000
     # calibrate on the loaded run: the loaded model, so the scale comes out at 1
     capsys.readouterr()
-    assert calibrate_main([str(out / 'bag'), '--config', str(CONFIG)]) == 0
+    assert calibrate_main([str(out / 'bag'), '--config', str(CONFIG), '--reading-model',
+                           'prandtl_ishlinskii']) == 0
     printed = capsys.readouterr().out
     scale = float(printed.split('shear modulus scale ')[1].split()[0])
     assert scale == pytest.approx(1.0, abs=0.02), printed

@@ -57,7 +57,8 @@ def _model_line(steps: Steps, tubes, values: np.ndarray, load=None):
     order = np.argsort(steps.input[forward], kind='stable')
     xm, ym = steps.input[forward][order], values[forward][order]
     if tubes is not None and not isinstance(load, list):
-        dense = np.linspace(np.min(steps.input), np.max(steps.input), 721)
+        # the exact path's sweep is cheap at any density; a loaded line solves point by point
+        dense = np.linspace(np.min(steps.input), np.max(steps.input), 721 if load is None else 241)
         try:
             return dense, model_twist(tubes, dense, float(np.median(steps.translation)), load=load)
         except Exception:
