@@ -538,6 +538,9 @@ def test_three_tubes_under_a_tip_wrench_driving_two_joints(start_process, ros_cl
     assert values['tip_wrench'] == str([-0.5, 0.0, 0.0, 0.0, 0.0, 0.01])
     assert values['tip_wrench_stamp'] == str(12 * 10**9 + 345)
     loaded = at_rest_reading()
+    # the limits cannot drop below the wrench in force (as the model node's)
+    results = Rig(client).set_parameters(max_tip_force=0.4)
+    assert [r.reason for r in results] == ['max_tip_force: 0.4 N is below the tip wrench in force (0.5 N)']
     core = solve_at(tubes, where, Load((-0.5, 0.0, 0.0, 0.0, 0.0, 0.01))).distal_twist
     assert loaded == pytest.approx(core, abs=2e-6)
     assert math.degrees(loaded - free) == pytest.approx(1.106, abs=0.001)   # what the load does here

@@ -270,6 +270,14 @@ class RigDriver(Node):
             result = check()
             if not result.successful:
                 return result
+        proposed = {p.name: p.value for p in parameters}
+        wrench = self.plant.wrench
+        for name, part, units in (('max_tip_force', wrench[:3], 'N'), ('max_tip_moment', wrench[3:], 'N m')):
+            size = math.sqrt(sum(v * v for v in part))
+            if name in proposed and proposed[name] < size:
+                return SetParametersResult(successful=False, reason=(
+                    f'{name}: {proposed[name]:g} {units} is below the tip wrench in force '
+                    f'({size:.6g} {units})'))
         try:
             params = self._plant_values(parameters)
             if {p.name for p in parameters} & {PLANT_PREFIX + 'joints', PLANT_PREFIX + 'hysteresis_model'}:
