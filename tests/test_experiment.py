@@ -352,6 +352,21 @@ def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     assert list(existing.iterdir()) == [] and not (tmp_path / 'new').exists()
 
 
+def test_a_running_rig_that_lacks_a_joint_is_refused_by_its_joint_states():
+    """--no-bringup: the joints the rig drives are those its joint states name (checked in
+    bring_up before the first command, by this rule)."""
+    from ctr_rig_driver.experiment.errors import UsageError
+    from ctr_rig_driver.experiment.load import check_driven
+
+    check_driven(('inner_rotation', 'inner_translation'), 'its joint states')
+    with pytest.raises(UsageError) as err:
+        check_driven(('inner_rotation',), f'its joint states on {contract.RIG_JOINT_STATES}')
+    assert str(err.value) == ('the protocol commands inner_rotation and inner_translation, but the rig '
+                              'drives inner_rotation (its joint states on /ctr/rig/joint_states): refused '
+                              'before anything is sent (model and rig would disagree about '
+                              'inner_translation)')
+
+
 def test_protocol_inputs():
     steps = Protocol().steps()
     assert len(steps) == 2163  # 721 per repetition: 0..360 forward, 359..0 reverse
