@@ -107,6 +107,82 @@ def test_short_protocol_end_to_end(start_process, tmp_path):
     assert record['unsettled_steps'] == []
 
 
+def test_a_loaded_paper_run_records_the_load_and_is_analysed_under_it(start_process, tmp_path, capsys):
+    """The paper's protocol (short) under a 50 g dead load, gravity along -x, hysteresis and
+    noise off: the runner sends the wrench before the protocol (the model node and the rig
+    both take it before the first command), the bag and experiment.json record it, the disk
+    reads the rig's tubes under it, and the analysis compares the reading with the loaded
+    prediction and draws the free one beside it; calibrate works on the run."""
+    from ctr_rig_driver.analysis.calibration import model_twist
+    from ctr_rig_driver.analysis.cli import calibrate_main
+    from ctr_rig_driver.elastic import Load
+
+    out = tmp_path / 'run'
+    proc = run_experiment(start_process, '--step', '30', '--repetitions', '1', '--output', str(out),
+                          '--tip-mass', '0.05', '--gravity', '-9.81', '0', '0',
+                          '--plant-param', 'hysteresis_width=0', '--plant-param', 'friction_noise=0')
+    assert proc.proc.returncode == 0, proc.stdout + proc.stderr
+    wrench = [0.05 * -9.81, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert ('experiment: under load: a 50 g mass on the tip; tip wrench F = (-0.4905, 0, 0) N, '
+            'M = (0, 0, 0) N m in ctr_base') in proc.stdout
+    # experiment.json: the load, sent once and taken by both nodes before the first command
+    record = json.loads((out / 'experiment.json').read_text())
+    load = record['load']
+    assert load['tip_mass_kg'] == 0.05 and load['gravity'] == [-9.81, 0.0, 0.0]
+    assert load['tip_wrench'] == wrench and load['frame_id'] == 'ctr_base'
+    assert [(s['why'], s['taken_by']) for s in load['sent']] == [('start of the run',
+                                                                  ['model node', 'rig driver'])]
+    lost = {topic: row['lost'] for topic, row in record['recording'].items()}
+    assert lost.pop(contract.DIAGNOSTICS) in (0, None) and set(lost.values()) == {0}, lost
+    # the bag: the wrench sent, stamped as sent, and the model's echo with every prediction
+    bag = bagio.read_bag(out / 'bag', [contract.TIP_WRENCH, contract.MODEL_TIP_WRENCH,
+                                       contract.ROTATION_COMMAND])
+    (t_sent, sent), = bag[contract.TIP_WRENCH]
+    assert sent.header.frame_id == 'ctr_base'
+    assert int(sent.header.stamp.sec) * 10**9 + sent.header.stamp.nanosec == load['sent'][0]['stamp_ns']
+    assert [sent.wrench.force.x, sent.wrench.force.y, sent.wrench.force.z] == wrench[:3]
+    assert t_sent < bag[contract.ROTATION_COMMAND][0][0]                 # before the protocol
+    echoes = [(m.wrench.force.x, m.wrench.torque.z) for t, m in bag[contract.MODEL_TIP_WRENCH]
+              if t > t_sent]
+    assert len(echoes) >= 25 + 1 and set(echoes) == {(wrench[0], 0.0)}
+    # the readings: the rig's own tubes under the load, as the plant reads them offline
+    inputs = np.array([x for _, x, _ in Protocol(step_deg=30, repetitions=1).steps()])
+    plant = RigPlant(PlantParameters(hysteresis_width=0.0, friction_noise=0.0))
+    plant.apply_wrench(wrench)
+    rows = csv_rows(out / 'twist.csv')
+    measured = np.radians([float(r['reading_deg']) for r in rows])
+    np.testing.assert_allclose(measured, sweep_readings(plant, inputs), atol=1e-9)
+    # the predictions: the model node's, under the load (the core's loaded twist on the path,
+    # within the general path's tolerance); the free one beside it, the core's without load
+    tubes = plant.tubes
+    loaded = model_twist(tubes, inputs, 0.0, load=Load(wrench, (-9.81, 0.0, 0.0)))
+    free = model_twist(tubes, inputs)
+    np.testing.assert_allclose(np.radians([float(r['model_deg']) for r in rows]), loaded, atol=1e-5)
+    np.testing.assert_allclose(np.radians([float(r['free_model_deg']) for r in rows]), free, atol=1e-9)
+    assert [float(r['tip_force_x_n']) for r in rows] == pytest.approx([wrench[0]] * len(rows), abs=1e-9)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['load']['tip_wrench'] == wrench and summary['load']['gravity'] == [-9.81, 0.0, 0.0]
+    shift = summary['load']['loaded_minus_free_model']
+    assert shift['max_abs_deg'] == pytest.approx(np.degrees(np.max(np.abs(loaded - free))), abs=1e-4)
+    assert shift['max_abs_deg'] == pytest.approx(5.98, abs=0.01)          # at 180 deg
+    # the reading follows the loaded prediction on the 1 deg disk, not the free one
+    assert summary['model_error']['all_steps']['max_abs_deg'] <= 0.5 + 1e-6
+    assert summary['load']['reading_minus_loaded_model']['max_abs_deg'] <= 0.5 + 1e-6
+    assert summary['load']['reading_minus_free_model']['max_abs_deg'] >= 5.5
+    assert 'load: tip wrench F = (-0.4905, 0, 0) N, M = (0, 0, 0) N m, gravity (-9.81, 0, 0) m/s^2; ' \
+           'reading - loaded model RMS' in proc.stdout
+    assert summary['calibration']['shear_modulus_scale'] == pytest.approx(1.0, abs=0.02)
+    data = (out / 'fig8_twist.png').read_bytes()
+    assert data.startswith(PNG) and len(data) > 10_000
+    # calibrate on the loaded run: the loaded model, so the scale comes out at 1
+    capsys.readouterr()
+    assert calibrate_main([str(out / 'bag'), '--config', str(CONFIG), '--reading-model',
+                           'prandtl_ishlinskii']) == 0
+    printed = capsys.readouterr().out
+    scale = float(printed.split('shear modulus scale ')[1].split()[0])
+    assert scale == pytest.approx(1.0, abs=0.02), printed
+
+
 def test_a_publisher_the_recorder_never_matches_stops_the_run_naming_its_topic(
         start_process, ros_client, tmp_path):
     """Before the first command the runner waits until the recorder has matched every
@@ -236,6 +312,30 @@ def test_interrupt_takes_everything_down_and_closes_the_bag(start_process, ros_c
     (['--protocol', 'random', '--protocol-seed', '-1'], '--protocol-seed: expected an integer >= 0'),
     (['--protocol', 'random', '--step', '100'], '--step: 100 deg leaves no leg amplitude in [2, 90]'),
     (['--model-config', '/nonexistent/cal.yaml'], '--model-config: no such file /nonexistent/cal.yaml'),
+    # a tip load: gravity has no default direction; the wrench is checked as the nodes check it
+    (['--tip-mass', '0.02'], '--tip-mass: gravity has no default direction (it depends on how the '
+                             'rig is mounted): give --gravity GX GY GZ in m/s^2, base frame'),
+    (['--tip-mass', '0.02', '--gravity', '0', '-9.81', '0', '--tip-wrench', '0', '0', '0', '0', '0', '0'],
+     '--tip-mass, --tip-wrench: give one'),
+    (['--tip-mass', '0', '--gravity', '0', '-9.81', '0'], '--tip-mass: must be above 0 kg, got 0'),
+    (['--tip-mass', 'nan', '--gravity', '0', '-9.81', '0'],
+     '--tip-mass: every value must be finite, got nan'),
+    (['--tip-mass', '2', '--gravity', '0', '-9.81', '0'],
+     '--tip-mass: force 19.62 N is above max_tip_force 10 N'),
+    (['--tip-wrench', '0', 'inf', '0', '0', '0', '0'], '--tip-wrench: every value must be finite, got inf'),
+    (['--tip-wrench', '0', '0', '0', '0', '1.5', '0'],
+     '--tip-wrench: torque 1.5 N m is above max_tip_moment 1 N m'),
+    (['--gravity', 'nan', '0', '0'], '--gravity: every value must be finite, got nan'),
+    # a protocol needing a joint the rig does not drive: refused before anything is sent
+    (['--plant-param', 'joints=inner_rotation'],
+     'the protocol commands inner_rotation and inner_translation, but the rig drives inner_rotation '
+     '(plant.joints): refused before anything is sent (model and rig would disagree about '
+     'inner_translation)'),
+    (['--config', '{three}', '--plant-param', 'joints=middle_rotation,middle_translation'],
+     'but the rig drives middle_rotation, middle_translation (plant.joints)'),
+    (['--plant-param', 'joints=middle_rotation'],
+     "--plant-param plant.joints: 'middle_rotation' is not a joint of these tubes (they have "
+     'inner_rotation, inner_translation)'),
 ])
 def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
     # rejected before anything starts: run in-process
@@ -243,13 +343,28 @@ def test_usage_errors_are_one_line(tmp_path, capsys, args, fragment):
 
     existing = tmp_path / 'exists'
     existing.mkdir()
-    args = [a.format(existing=existing) for a in args]
+    args = [a.format(existing=existing, three=CONFIG.parent / 'three_tubes.yaml') for a in args]
     if '--output' not in args:
         args += ['--output', str(tmp_path / 'new')]
     assert experiment.main(['--config', str(CONFIG), *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith('experiment: ') and '\n' not in err and fragment in err, err
     assert list(existing.iterdir()) == [] and not (tmp_path / 'new').exists()
+
+
+def test_a_running_rig_that_lacks_a_joint_is_refused_by_its_joint_states():
+    """--no-bringup: the joints the rig drives are those its joint states name (checked in
+    bring_up before the first command, by this rule)."""
+    from ctr_rig_driver.experiment.errors import UsageError
+    from ctr_rig_driver.experiment.load import check_driven
+
+    check_driven(('inner_rotation', 'inner_translation'), 'its joint states')
+    with pytest.raises(UsageError) as err:
+        check_driven(('inner_rotation',), f'its joint states on {contract.RIG_JOINT_STATES}')
+    assert str(err.value) == ('the protocol commands inner_rotation and inner_translation, but the rig '
+                              'drives inner_rotation (its joint states on /ctr/rig/joint_states): refused '
+                              'before anything is sent (model and rig would disagree about '
+                              'inner_translation)')
 
 
 def test_protocol_inputs():

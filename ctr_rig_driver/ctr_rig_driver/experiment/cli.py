@@ -9,6 +9,8 @@ Usage::
     experiment --protocol random --protocol-seed 7 --reversals 20
     experiment --no-bringup                                   # nodes already running (real rig, ros2 launch)
     experiment --manual --step 10 --repetitions 1             # a hand-operated rig: type the disk readings
+    experiment --tip-mass 0.02 --gravity 0 -9.81 0            # under a dead tip load (experiment.load)
+    experiment --tip-wrench 0 -0.1 0 0 0 0.005                # the load as its wrench (N, N m)
 
 Protocols (``protocol``): ``paper`` (start -> end -> start, ``--range``), ``minor-loops``
 (turning points 0, 180, 90, 270, 150, 210, 170, 190, 176, 184, 180, 360, 0 deg) and
@@ -29,7 +31,9 @@ What it does:
    ``<output>/bag`` (rosbag2, MCAP). Their output goes to ``<output>/logs/``. It waits
    (with a timeout) until the nodes subscribe to the command topics and the recorder has
    subscribed to the commands, the rig's readings and the model's twist.
-2. Protocol: translation ``--translation`` on ``/ctr/inner_translation/command``; then the
+2. Protocol: a loaded run first publishes its tip wrench on ``/ctr/tip_wrench`` and waits
+   until the model node has echoed it and the simulated rig shows it (``apply_load``); then
+   translation ``--translation`` on ``/ctr/inner_translation/command``; then the
    rig's ``~/reset`` and the model's ``~/reset_history`` (both start from one relaxed state);
    then per repetition the protocol's inputs in ``--step`` degrees on
    ``/ctr/inner_rotation/command`` (std_msgs/Float64, or ``--command-topic joint_commands``:
@@ -120,6 +124,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help='give up waiting for a step to settle after this long, s (default 5)')
     g.add_argument('--settle-samples', type=int, default=2, metavar='N',
                    help='consecutive equal disk readings that make a reading steady (default 2)')
+    g.add_argument('--tip-mass', type=float, default=None, metavar='KG',
+                   help='a dead load: a mass hung on the tip, kg (with --gravity: its weight is '
+                        f'the wrench published on {contract.TIP_WRENCH} before the protocol)')
+    g.add_argument('--gravity', type=float, nargs=3, default=None, metavar=('GX', 'GY', 'GZ'),
+                   help='gravity in the base frame, m/s^2 (no default: it depends on how the rig '
+                        "is mounted); also the nodes' gravity on the tubes that have a density")
+    g.add_argument('--tip-wrench', type=float, nargs=6, default=None,
+                   metavar=('FX', 'FY', 'FZ', 'MX', 'MY', 'MZ'),
+                   help='a dead load given as its wrench: the force at the tip (N) and the moment '
+                        'about it (N m), base frame')
     g.add_argument('--command-topic', choices=('rotation', 'joint_commands'), default='rotation',
                    help=f'publish inputs as Float64 on {contract.ROTATION_COMMAND} (default) '
                         f'or as JointState on {contract.JOINT_COMMANDS}')
